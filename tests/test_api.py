@@ -13,10 +13,11 @@ names = [bk.FiniteMDP, bk.FiniteMDP.from_function, bk.FiniteMDP.from_gymnasium, 
          bk.collect, bk.estimate_mdp, bk.q_learning, bk.sarsa, bk.expected_sarsa, bk.double_q_learning,
          bandits.BernoulliBandit, bandits.GaussianBandit, bandits.Testbed, bandits.EpsilonGreedy, bandits.UCB1,
          bandits.KLUCB, bandits.ThompsonSampling, bandits.EXP3, bandits.GradientBandit, bandits.simulate,
-         bandits.LinUCB, bandits.LinearThompson, bandits.SupervisedBandit]
+         bandits.LinUCB, bandits.LinearThompson, bandits.SupervisedBandit,
+         bk.DQN, bk.DQNConfig, bk.DQN.load, bk.DQN.resume, bk.deep.train_many]
 missing = [n for n in bk.__all__ if not hasattr(bk, n)]
 assert not missing, missing
-for sub in ("tabular", "estimation", "bandits", "experiments", "planning", "mdp", "examples"):
+for sub in ("tabular", "estimation", "bandits", "experiments", "planning", "mdp", "examples", "deep"):
     getattr(bk, sub)
 print("ok", len(names))
 """
@@ -29,6 +30,6 @@ def test_contract_names_exist_in_a_fresh_interpreter():
 
 
 def test_import_is_lazy():
-    code = "import sys, bellkit; print(sorted(m for m in ('numba', 'gymnasium', 'matplotlib', 'scipy.optimize') if m in sys.modules))"
+    code = "import sys, bellkit; print(sorted(m for m in ('numba', 'gymnasium', 'matplotlib', 'scipy.optimize', 'jax') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

@@ -31,6 +31,8 @@ _EXPORTS = {
     "Transitions": "bellkit.estimation.transitions",
     "collect": "bellkit.estimation.collect",
     "estimate_mdp": "bellkit.estimation.estimate",
+    "DQN": "bellkit.deep",
+    "DQNConfig": "bellkit.deep",
 }
 _SUBMODULES = {
     "examples": "bellkit.mdp.examples",
@@ -40,16 +42,20 @@ _SUBMODULES = {
     "estimation": "bellkit.estimation",
     "bandits": "bellkit.bandits",
     "experiments": "bellkit.experiments",
+    "deep": "bellkit.deep",
 }
 
 __all__ = [*sorted(_EXPORTS), *sorted(_SUBMODULES), "__version__"]
 
 if TYPE_CHECKING:
     from bellkit import bandits as bandits
+    from bellkit import deep as deep
     from bellkit import estimation as estimation
     from bellkit import experiments as experiments
     from bellkit import planning as planning
     from bellkit import tabular as tabular
+    from bellkit.deep import DQN as DQN
+    from bellkit.deep import DQNConfig as DQNConfig
     from bellkit.estimation import (
         Transitions as Transitions,
     )

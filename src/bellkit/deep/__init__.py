@@ -1,0 +1,23 @@
+"""Neural Q-learning: DQN in JAX + optax (``pip install 'bellkit[deep]'``).
+
+``DQN(env, DQNConfig(), seed).learn(steps)`` trains on a Gymnasium env; ``train_many(config, env,
+seeds, steps)`` trains many seeds in one compiled call on an environment written in JAX.
+"""
+
+from __future__ import annotations
+
+try:
+    import equinox  # noqa: F401
+    import jax  # noqa: F401
+    import optax  # noqa: F401
+except ImportError as exc:  # pragma: no cover - exercised only without the extra
+    raise ImportError(
+        f"bellkit.deep needs JAX, optax and equinox ({exc.name} is missing): pip install 'bellkit[deep]'"
+    ) from exc
+
+from bellkit.deep.agent import DQN, StepInfo
+from bellkit.deep.compiled import ManyResult, train_many
+from bellkit.deep.config import RL_ZOO, DQNConfig
+from bellkit.deep.envs import CartPole, make_jax_env
+
+__all__ = ["DQN", "RL_ZOO", "CartPole", "DQNConfig", "ManyResult", "StepInfo", "make_jax_env", "train_many"]

@@ -1,0 +1,609 @@
+"""``DQN``: the agent on Gymnasium environments (one env or a vector env stepped in Python).
+
+Each call of ``env.step`` is followed by one jitted function that stores the transition, updates
+the target network and trains when due, and picks the next actions, so the per-step cost outside
+the environment is one dispatch. Saving writes safetensors (weights) with the configuration as JSON
+in the file's header; nothing is pickled. A checkpoint holds the whole run (buffer, optimizer,
+counters, PRNG key and the environments' RNG states and actions since their last reset), and a
+resumed run continues bit for bit where the checkpoint stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
+from safetensors import safe_open
+from safetensors.numpy import save_file
+
+from bellkit.deep.config import DQNConfig
+from bellkit.deep.monitor import Monitor
+from bellkit.deep.updates import DQNCore, Params, TrainState
+
+MODEL_FORMAT = "bellkit-dqn-model"
+CHECKPOINT_FORMAT = "bellkit-dqn-checkpoint"
+FORMAT_VERSION = 1
+
+EnvLike = str | gym.Env[Any, Any] | VectorEnv[Any, Any, Any]
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What a ``learn`` callback sees after each call of ``env.step``.
+
+    Attributes:
+        env_steps: Environment steps so far (summed over the vector envs).
+        episode_returns: Returns of the episodes that ended at this step.
+        loss: Mean loss of the training phase run at this step, or NaN if none ran.
+        epsilon: Exploration rate used for the next actions.
+    """
+
+    env_steps: int
+    episode_returns: tuple[float, ...]
+    loss: float
+    epsilon: float
+
+
+Callback = Callable[["DQN", StepInfo], bool | None]
+
+
+class _Replayable(gym.Wrapper[Any, Any, Any, Any]):
+    """Records what rebuilds this env's state without pickling it: how it was last reset, then the actions."""
+
+    def __init__(self, env: gym.Env[Any, Any]) -> None:
+        super().__init__(env)
+        self.record: dict[str, Any] = {"seed": None, "rng": None, "actions": []}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        rng = None if seed is not None else self.env.unwrapped.np_random.bit_generator.state
+        out = self.env.reset(seed=seed, options=options)
+        self.record = {"seed": seed, "rng": rng, "options": options, "actions": []}
+        return out
+
+    def step(self, action: Any) -> Any:
+        self.record["actions"].append(int(action))
+        return self.env.step(action)
+
+    def restore(self, record: dict[str, Any]) -> Any:
+        """Put the env back in the state the record describes; returns the current observation."""
+        if record["seed"] is not None:
+            obs, _ = self.env.reset(seed=record["seed"], options=record.get("options"))
+        else:
+            state = record["rng"]
+            bitgen = getattr(np.random, state["bit_generator"])()
+            bitgen.state = state
+            self.env.unwrapped.np_random = np.random.Generator(bitgen)
+            obs, _ = self.env.reset(options=record.get("options"))
+        for a in record["actions"]:
+            obs, *_ = self.env.step(a)
+        self.record = json.loads(json.dumps(record))
+        return obs
+
+
+def _make_vec_env(env: EnvLike, num_envs: int) -> tuple[VectorEnv[Any, Any, Any], str | None]:
+    """A SAME_STEP-autoreset Gymnasium vector env and the env id when known."""
+    if isinstance(env, str):
+        env_id = env
+        gym.spec(env_id)  # unknown ids fail here with Gymnasium's own message
+        fns = [lambda: _Replayable(gym.make(env_id)) for _ in range(num_envs)]
+        return SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP), env_id
+    if isinstance(env, VectorEnv):
+        mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+        if mode != AutoresetMode.SAME_STEP:
+            raise ValueError(
+                f"the vector env's autoreset mode is {mode}; DQN needs AutoresetMode.SAME_STEP "
+                "(pass vector_kwargs={'autoreset_mode': AutoresetMode.SAME_STEP} to gymnasium.make_vec)"
+            )
+        if env.num_envs != num_envs:
+            raise ValueError(f"the vector env has {env.num_envs} envs but DQNConfig.num_envs is {num_envs}")
+        return env, (env.spec.id if env.spec is not None else None)
+    if isinstance(env, gym.Env):
+        if num_envs != 1:
+            raise ValueError(f"a single env was given but DQNConfig.num_envs is {num_envs}; pass an env id")
+        single = env
+        spec_id = env.spec.id if env.spec is not None else None
+        return SyncVectorEnv([lambda: _Replayable(single)], autoreset_mode=AutoresetMode.SAME_STEP), spec_id
+    raise TypeError(f"env must be a Gymnasium env id, Env or VectorEnv, got {type(env).__name__}")
+
+
+def _spaces(vec: VectorEnv[Any, Any, Any]) -> tuple[tuple[int, ...], int]:
+    obs_space, act_space = vec.single_observation_space, vec.single_action_space
+    if not isinstance(act_space, gym.spaces.Discrete) or int(act_space.start) != 0:
+        raise ValueError(f"DQN needs a Discrete action space starting at 0, got {act_space}")
+    if not isinstance(obs_space, gym.spaces.Box):
+        raise ValueError(f"DQN needs a Box observation space, got {obs_space}")
+    return tuple(int(d) for d in obs_space.shape), int(act_space.n)
+
+
+def _leaves_to_numpy(tree: Any, prefix: str) -> dict[str, np.ndarray]:
+    out = {}
+    for i, leaf in enumerate(jax.tree.leaves(tree)):
+        arr = jax.random.key_data(leaf) if jnp.issubdtype(leaf.dtype, jax.dtypes.prng_key) else leaf
+        out[f"{prefix}/{i:04d}"] = np.asarray(arr)
+    return out
+
+
+def _numpy_to_leaves(template: Any, arrays: dict[str, np.ndarray], prefix: str, path: Path) -> Any:
+    leaves, treedef = jax.tree.flatten(template)
+    new = []
+    for i, leaf in enumerate(leaves):
+        name = f"{prefix}/{i:04d}"
+        if name not in arrays:
+            raise ValueError(
+                f"{path}: tensor {name!r} is missing; the file does not match this configuration"
+            )
+        is_key = jnp.issubdtype(leaf.dtype, jax.dtypes.prng_key)
+        ref = jax.random.key_data(leaf) if is_key else leaf
+        arr = arrays[name]
+        if arr.shape != ref.shape or arr.dtype != ref.dtype:
+            raise ValueError(
+                f"{path}: tensor {name!r} has shape {arr.shape} {arr.dtype}, expected {ref.shape} {ref.dtype}"
+            )
+        new.append(jax.random.wrap_key_data(jnp.asarray(arr)) if is_key else jnp.asarray(arr))
+    extra = sorted(
+        k
+        for k in arrays
+        if k.startswith(prefix + "/") and k not in {f"{prefix}/{i:04d}" for i in range(len(leaves))}
+    )
+    if extra:
+        raise ValueError(
+            f"{path}: unexpected tensor(s) {extra[:3]}; the file does not match this configuration"
+        )
+    return jax.tree.unflatten(treedef, new)
+
+
+def _read(path: Path, expected: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    try:
+        with safe_open(str(path), "np") as f:
+            header = f.metadata() or {}
+            arrays = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (safe_open has no __iter__)
+    except Exception as exc:  # safetensors raises its own error types for malformed files
+        raise ValueError(f"{path}: not a safetensors file ({exc})") from exc
+    if header.get("format") != expected:
+        raise ValueError(f"{path}: expected a {expected!r} file, found format {header.get('format')!r}")
+    meta: dict[str, Any] = json.loads(header["meta"])
+    if meta.get("version") != FORMAT_VERSION:
+        raise ValueError(
+            f"{path}: format version {meta.get('version')!r} is not supported ({FORMAT_VERSION})"
+        )
+    return arrays, meta
+
+
+def _write(path: Path, arrays: dict[str, np.ndarray], fmt: str, meta: dict[str, Any]) -> None:
+    """Write atomically: a killed process leaves the previous file intact, never half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    save_file(
+        arrays, str(tmp), metadata={"format": fmt, "meta": json.dumps({"version": FORMAT_VERSION, **meta})}
+    )
+    with tmp.open("rb") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+class DQN:
+    """Deep Q-learning (Mnih et al. 2015) on a Gymnasium env: ``DQN(env, config, seed).learn(steps)``.
+
+    Args:
+        env: A Gymnasium env id (``config.num_envs`` copies are made), an ``Env`` (num_envs = 1), or a
+            ``VectorEnv`` with ``AutoresetMode.SAME_STEP``. Observations must be a ``Box``, actions a
+            ``Discrete`` space.
+        config: Hyperparameters; the defaults solve CartPole-v1.
+        seed: Seeds the network, exploration, replay sampling and the env resets.
+    """
+
+    def __init__(self, env: EnvLike, config: DQNConfig | None = None, seed: int = 0) -> None:
+        self.config = config if config is not None else DQNConfig()
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        self.seed = int(seed)
+        self.env, self.env_id = _make_vec_env(env, self.config.num_envs)
+        self.obs_shape, self.num_actions = _spaces(self.env)
+        self.core = DQNCore(self.config, self.obs_shape, jnp.float32, self.num_actions)
+        self.state: TrainState = self.core.init(jax.random.key(self.seed))
+        self.total_steps: int | None = None
+        self.episode_returns: list[float] = []
+        self.episode_ends: list[int] = []
+        self.losses: list[tuple[int, float]] = []
+        self._obs: np.ndarray | None = None
+        self._action: np.ndarray | None = None
+        self._running = np.zeros(self.config.num_envs)
+        self._env_steps = 0
+        self._vec_steps = 0
+        self._predict_rng = np.random.default_rng(self.seed)
+        self._greedy = jax.jit(self.core.greedy)
+        self._act = jax.jit(self.core.act, static_argnames="total_steps")
+        self._step = jax.jit(self._fused_step, static_argnames="total_steps", donate_argnums=0)
+
+    # -- the loop -----------------------------------------------------------------------------------
+    def _fused_step(
+        self,
+        state: TrainState,
+        obs: jax.Array,
+        action: jax.Array,
+        reward: jax.Array,
+        next_obs: jax.Array,
+        terminated: jax.Array,
+        done: jax.Array,
+        new_obs: jax.Array,
+        total_steps: int,
+    ) -> tuple[TrainState, jax.Array, jax.Array, jax.Array]:
+        state, loss = self.core.observe(state, obs, action, reward, next_obs, terminated, done, total_steps)
+        eps = self.core.behaviour_epsilon(state, total_steps)
+        state, new_action = self.core.act(state, new_obs, total_steps)
+        return state, new_action, loss, eps
+
+    def _trains_now(self) -> bool:
+        cfg = self.config
+        return (
+            self._vec_steps % cfg.train_freq == 0
+            and self._env_steps > cfg.learning_starts
+            and self._vec_steps >= cfg.n_step
+        )
+
+    def learn(
+        self,
+        total_steps: int,
+        callback: Callback | None = None,
+        *,
+        progress: bool = False,
+        log_dir: str | Path | None = None,
+        log_interval: int = 1_000,
+        tensorboard: bool = True,
+        eval_env: str | gym.Env[Any, Any] | None = None,
+        eval_every: int = 0,
+        eval_episodes: int = 10,
+        checkpoint: str | Path | None = None,
+        checkpoint_every: int = 0,
+    ) -> DQN:
+        """Run until ``total_steps`` environment steps in all (a resumed run continues to the same total).
+
+        Args:
+            total_steps: Length of the run in environment steps (summed over vector envs); the epsilon
+                schedule is laid out over it.
+            callback: Called after every ``env.step`` with the agent and a :class:`StepInfo`; returning
+                ``False`` stops the run.
+            progress: Show a progress bar (steps/s, recent return, loss, epsilon).
+            log_dir: Write ``progress.csv`` (and TensorBoard scalars) there every ``log_interval`` steps.
+            log_interval: Environment steps between log rows.
+            tensorboard: Also write TensorBoard event files in ``log_dir``.
+            eval_env: Env (or id) for periodic greedy evaluation; defaults to a fresh copy of the env id.
+            eval_every: Environment steps between evaluations (0: none).
+            eval_episodes: Episodes per evaluation.
+            checkpoint: File to keep the latest checkpoint in (written atomically).
+            checkpoint_every: Environment steps between checkpoints (0: only at the end of ``learn``).
+
+        Returns:
+            The agent itself.
+        """
+        cfg = self.config
+        if isinstance(total_steps, bool) or not isinstance(total_steps, int) or total_steps < cfg.num_envs:
+            raise ValueError(
+                f"total_steps must be an integer >= num_envs ({cfg.num_envs}), got {total_steps!r}"
+            )
+        if self.total_steps is not None and self._env_steps > 0 and total_steps != self.total_steps:
+            raise ValueError(
+                f"this run was started with total_steps = {self.total_steps} (the epsilon schedule depends "
+                f"on it); continue it with the same value, not {total_steps}"
+            )
+        for name, value in (("log_interval", log_interval), ("eval_episodes", eval_episodes)):
+            if value < 1:
+                raise ValueError(f"{name} must be >= 1, got {value}")
+        for name, value in (("eval_every", eval_every), ("checkpoint_every", checkpoint_every)):
+            if value < 0:
+                raise ValueError(f"{name} must be >= 0, got {value}")
+        self.total_steps = total_steps
+        if self._obs is None:
+            obs, _ = self.env.reset(seed=self.seed)
+            self._obs = np.asarray(obs, np.float32)
+            self.state, action = self._act(self.state, self._obs, total_steps=total_steps)
+            self._action = np.asarray(action)
+        monitor = Monitor(log_dir, tensorboard=tensorboard, append=self._env_steps > 0) if log_dir else None
+        evaluator = eval_env if eval_env is not None else self.env_id
+        if eval_every and evaluator is None:
+            raise ValueError("eval_every needs eval_env (the training env has no id to copy)")
+        bar = _progress_bar(progress, total_steps, self._env_steps)
+        start, start_steps = time.perf_counter(), self._env_steps
+        last_loss, eps = math.nan, math.nan
+        recent: deque[float] = deque(self.episode_returns[-20:], maxlen=20)
+        try:
+            while self._env_steps < total_steps:
+                obs, action = self._obs, self._action
+                assert obs is not None and action is not None
+                next_obs, reward, terminated, truncated, info = self.env.step(action)
+                next_obs = np.asarray(next_obs, np.float32)
+                done = np.logical_or(terminated, truncated)
+                stored = next_obs
+                if done.any():
+                    stored = next_obs.copy()
+                    for i in np.flatnonzero(done):
+                        stored[i] = info["final_obs"][i]
+                self.state, new_action, loss, eps_arr = self._step(
+                    self.state,
+                    obs,
+                    action,
+                    reward,
+                    stored,
+                    terminated,
+                    done,
+                    next_obs,
+                    total_steps=total_steps,
+                )
+                self._vec_steps += 1
+                self._env_steps += cfg.num_envs
+                self._running += reward
+                ended = []
+                for i in np.flatnonzero(done):
+                    ended.append(float(self._running[i]))
+                    self.episode_returns.append(float(self._running[i]))
+                    self.episode_ends.append(self._env_steps)
+                    self._running[i] = 0.0
+                recent.extend(ended)
+                step_loss = math.nan
+                if self._trains_now():
+                    step_loss = last_loss = float(loss)
+                    self.losses.append((self._env_steps, last_loss))
+                self._obs, self._action = next_obs, np.asarray(new_action)
+                eps = float(eps_arr) if (monitor or bar or callback) else math.nan
+                if bar is not None:
+                    bar.update(
+                        cfg.num_envs,
+                        ret=np.mean(recent) if recent else math.nan,
+                        loss=last_loss,
+                        eps=eps,
+                    )
+                evaluated = math.nan, math.nan
+                if eval_every and self._env_steps % eval_every < cfg.num_envs:
+                    rets = self.evaluate(evaluator, eval_episodes)
+                    evaluated = float(rets.mean()), float(rets.std())
+                if monitor is not None and (
+                    self._env_steps % log_interval < cfg.num_envs or not math.isnan(evaluated[0])
+                ):
+                    elapsed = time.perf_counter() - start
+                    monitor.write(
+                        {
+                            "step": self._env_steps,
+                            "wall_s": elapsed,
+                            "episodes": len(self.episode_returns),
+                            "recent_return": float(np.mean(recent)) if recent else math.nan,
+                            "loss": last_loss,
+                            "epsilon": eps,
+                            "steps_per_s": (self._env_steps - start_steps) / max(elapsed, 1e-9),
+                            "eval_return": evaluated[0],
+                            "eval_std": evaluated[1],
+                        }
+                    )
+                if (
+                    checkpoint is not None
+                    and checkpoint_every
+                    and self._env_steps % checkpoint_every < cfg.num_envs
+                ):
+                    self.save_checkpoint(checkpoint)
+                if callback is not None:
+                    info_obj = StepInfo(self._env_steps, tuple(ended), step_loss, eps)
+                    if callback(self, info_obj) is False:
+                        break
+            if checkpoint is not None:
+                self.save_checkpoint(checkpoint)
+        finally:
+            if monitor is not None:
+                monitor.close()
+            if bar is not None:
+                bar.close()
+        return self
+
+    # -- using the policy ---------------------------------------------------------------------------
+    @property
+    def params(self) -> Params:
+        """The online network's weights."""
+        return self.state.params
+
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        """``Q(s, .)`` for one observation or a batch."""
+        arr = np.asarray(obs, np.float32)
+        single = arr.shape == self.obs_shape
+        batch = arr[None] if single else arr
+        q = np.asarray(jax.vmap(self.core.model(self.state.params))(jnp.asarray(batch)))
+        return q[0] if single else q
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> int | np.ndarray:
+        """The greedy action (or epsilon-greedy with the final epsilon) for one observation or a batch."""
+        arr = np.asarray(obs, np.float32)
+        single = arr.shape == self.obs_shape
+        if not single and arr.shape[1:] != self.obs_shape:
+            raise ValueError(f"observation shape {arr.shape} does not match the env's {self.obs_shape}")
+        batch = arr[None] if single else arr
+        actions = np.asarray(self._greedy(self.state.params, batch))
+        if not deterministic:
+            explore = self._predict_rng.random(len(batch)) < self.config.exploration_final_eps
+            actions = np.where(
+                explore, self._predict_rng.integers(self.num_actions, size=len(batch)), actions
+            )
+        return int(actions[0]) if single else actions
+
+    def evaluate(
+        self, env: str | gym.Env[Any, Any] | None = None, episodes: int = 10, seed: int = 0
+    ) -> np.ndarray:
+        """Returns of ``episodes`` greedy episodes (resets seeded ``seed, seed + 1, ...``)."""
+        target = env if env is not None else self.env_id
+        if target is None:
+            raise ValueError("evaluate needs env (the training env has no id to copy)")
+        made = isinstance(target, str)
+        eval_env = gym.make(target) if isinstance(target, str) else target
+        returns = np.zeros(episodes)
+        try:
+            for ep in range(episodes):
+                obs, _ = eval_env.reset(seed=seed + ep)
+                done = False
+                while not done:
+                    obs, reward, terminated, truncated, _ = eval_env.step(self.predict(obs))
+                    returns[ep] += float(reward)
+                    done = bool(terminated or truncated)
+        finally:
+            if made:
+                eval_env.close()
+        return returns
+
+    # -- files --------------------------------------------------------------------------------------
+    def _meta(self) -> dict[str, Any]:
+        return {
+            "config": self.config.to_dict(),
+            "seed": self.seed,
+            "env_id": self.env_id,
+            "obs_shape": list(self.obs_shape),
+            "num_actions": self.num_actions,
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write the online weights and the configuration (safetensors + JSON header; no pickle)."""
+        out = Path(path)
+        _write(out, _leaves_to_numpy(self.state.params, "params"), MODEL_FORMAT, self._meta())
+        return out
+
+    @classmethod
+    def load(cls, path: str | Path, env: EnvLike | None = None) -> DQN:
+        """An agent with the saved weights, ready to ``predict`` (or to learn again, with a new buffer).
+
+        Args:
+            path: A file written by :meth:`save`.
+            env: The env to attach; defaults to the saved env id.
+        """
+        p = Path(path)
+        arrays, meta = _read(p, MODEL_FORMAT)
+        agent = cls._from_meta(meta, env, p)
+        params = _numpy_to_leaves(agent.state.params, arrays, "params", p)
+        agent.state = agent.state._replace(params=params, target_params=params)
+        return agent
+
+    @classmethod
+    def _from_meta(cls, meta: dict[str, Any], env: EnvLike | None, path: Path) -> DQN:
+        target = env if env is not None else meta.get("env_id")
+        if target is None:
+            raise ValueError(f"{path}: the file names no env id; pass env=")
+        agent = cls(target, DQNConfig.from_dict(meta["config"]), seed=int(meta["seed"]))
+        if list(agent.obs_shape) != meta["obs_shape"] or agent.num_actions != meta["num_actions"]:
+            raise ValueError(
+                f"{path}: saved for observations {tuple(meta['obs_shape'])} and "
+                f"{meta['num_actions']} actions, "
+                f"but the env has {agent.obs_shape} and {agent.num_actions}"
+            )
+        return agent
+
+    def save_checkpoint(self, path: str | Path) -> Path:
+        """Write the whole run so that :meth:`resume` continues it exactly (atomic replace)."""
+        envs = getattr(self.env, "envs", None)
+        records = None
+        if envs is not None and all(isinstance(e, _Replayable) for e in envs):
+            records = [e.record for e in envs]
+        meta = {
+            **self._meta(),
+            "total_steps": self.total_steps,
+            "env_steps": self._env_steps,
+            "vec_steps": self._vec_steps,
+            "running": self._running.tolist(),
+            "episode_returns": self.episode_returns,
+            "episode_ends": self.episode_ends,
+            "losses": self.losses,
+            "env_records": records,
+            "predict_rng": self._predict_rng.bit_generator.state,
+        }
+        arrays = _leaves_to_numpy(self.state, "state")
+        if self._obs is not None and self._action is not None:
+            arrays["obs"] = np.asarray(self._obs)
+            arrays["action"] = np.asarray(self._action)
+        out = Path(path)
+        _write(out, arrays, CHECKPOINT_FORMAT, meta)
+        return out
+
+    @classmethod
+    def resume(cls, path: str | Path, env: EnvLike | None = None) -> DQN:
+        """The run saved by :meth:`save_checkpoint`, ready to ``learn(total_steps)`` on.
+
+        With an env id (or an env DQN wrapped itself) the environments are put back in the state they
+        had, by replaying their actions since their last reset from the recorded RNG state; the run then
+        continues exactly as if it had not stopped.
+        """
+        p = Path(path)
+        arrays, meta = _read(p, CHECKPOINT_FORMAT)
+        agent = cls._from_meta(meta, env, p)
+        agent.state = _numpy_to_leaves(agent.state, arrays, "state", p)
+        agent.total_steps = meta["total_steps"]
+        agent._env_steps = int(meta["env_steps"])
+        agent._vec_steps = int(meta["vec_steps"])
+        agent._running = np.asarray(meta["running"], dtype=np.float64)
+        agent.episode_returns = [float(x) for x in meta["episode_returns"]]
+        agent.episode_ends = [int(x) for x in meta["episode_ends"]]
+        agent.losses = [(int(s), float(v)) for s, v in meta["losses"]]
+        rng_state = meta["predict_rng"]
+        agent._predict_rng.bit_generator.state = rng_state
+        if "obs" in arrays:
+            agent._obs = arrays["obs"].astype(np.float32)
+            agent._action = arrays["action"]
+            records = meta["env_records"]
+            envs = getattr(agent.env, "envs", None)
+            if records is None or envs is None or not all(isinstance(e, _Replayable) for e in envs):
+                raise ValueError(
+                    f"{p}: the environments' state was not recorded (the run used an env bellkit did not "
+                    "wrap); resume needs the env id"
+                )
+            for sub, record in zip(envs, records, strict=True):
+                sub.restore(record)
+        return agent
+
+
+def _progress_bar(show: bool, total: int, done: int) -> Any:
+    if not show:
+        return None
+    return _Bar(total, done)
+
+
+class _Bar:
+    """A rich progress bar with DQN's fields."""
+
+    def __init__(self, total: int, done: int) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self._progress = Progress(
+            TextColumn("DQN"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]:>7.0f} steps/s  return {task.fields[ret]:>7.1f}"),
+            TextColumn("loss {task.fields[loss]:.3g}  eps {task.fields[eps]:.3f}"),
+            TimeRemainingColumn(),
+            transient=False,
+        )
+        self._task = self._progress.add_task(
+            "dqn", total=total, completed=done, rate=0.0, ret=math.nan, loss=math.nan, eps=math.nan
+        )
+        self._start = time.perf_counter()
+        self._done0 = done
+        self._done = done
+        self._last_draw = 0.0
+        self._progress.start()
+
+    def update(self, n: int, *, ret: float, loss: float, eps: float) -> None:
+        self._done += n
+        now = time.perf_counter()
+        if now - self._last_draw < 0.1:
+            return
+        self._last_draw = now
+        rate = (self._done - self._done0) / max(now - self._start, 1e-9)
+        self._progress.update(self._task, completed=self._done, rate=rate, ret=ret, loss=loss, eps=eps)
+
+    def close(self) -> None:
+        self._progress.update(self._task, completed=self._done)
+        self._progress.stop()

@@ -1,0 +1,186 @@
+"""The whole DQN run as one compiled function, and many seeds of it in one call.
+
+For an environment written in JAX (:mod:`bellkit.deep.envs`), acting, stepping the env, storing,
+updating the target and training are all inside ``lax.scan``; ``jax.vmap`` over the seeds trains
+them side by side. The loop is the same as the Gymnasium agent's (the same ``DQNCore`` functions,
+the same counters), only the environment differs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from bellkit._types import Seed
+from bellkit.deep import replay as rb
+from bellkit.deep.config import DQNConfig
+from bellkit.deep.envs import CartPole, EnvState, make_jax_env
+from bellkit.deep.updates import DQNCore, Params, TrainState
+
+
+@dataclass(frozen=True)
+class ManyResult:
+    """What ``train_many`` returns; arrays have a leading seed axis.
+
+    Attributes:
+        config: The configuration trained.
+        seeds: The seeds, in order.
+        total_steps: Environment steps per seed.
+        params: Final online weights, one set per seed (a pytree of arrays with a leading seed axis).
+        episode_end: Environment step (1-based, summed over vector envs) at which each episode ended,
+            per seed; ragged, so a tuple of 1-D arrays.
+        episode_return: Return of each of those episodes.
+        eval_returns: Returns of the final greedy policy, ``(seeds, eval_episodes)``.
+        losses: Mean loss of each training phase, ``(seeds, phases)`` (NaN before learning starts).
+    """
+
+    config: DQNConfig
+    seeds: tuple[int, ...]
+    total_steps: int
+    params: Params
+    episode_end: tuple[np.ndarray, ...]
+    episode_return: tuple[np.ndarray, ...]
+    eval_returns: np.ndarray
+    losses: np.ndarray
+
+    def learning_curve(self, points: int = 50, window: int = 10) -> tuple[np.ndarray, np.ndarray]:
+        """Mean return of the last ``window`` finished episodes at ``points`` evenly spaced steps.
+
+        Returns:
+            ``(steps, returns)`` with ``returns`` of shape ``(seeds, points)`` (NaN before an episode ends).
+        """
+        steps = np.linspace(self.total_steps / points, self.total_steps, points)
+        curves = np.full((len(self.seeds), points), np.nan)
+        for i, (ends, rets) in enumerate(zip(self.episode_end, self.episode_return, strict=True)):
+            for j, s in enumerate(steps):
+                done = rets[ends <= s]
+                if done.size:
+                    curves[i, j] = done[-window:].mean()
+        return steps, curves
+
+
+def _run_fn(core: DQNCore, env: CartPole, total_steps: int, eval_episodes: int) -> Any:
+    cfg = core.config
+    n_envs = cfg.num_envs
+    phases, rest = divmod(total_steps // n_envs, cfg.train_freq)
+    target_every = max(cfg.target_update_interval // n_envs, 1)
+
+    def env_step(carry: tuple[TrainState, EnvState, jax.Array], _: None) -> tuple[Any, Any]:
+        state, env_state, obs = carry
+        state, action = core.act(state, obs, total_steps)
+        env_state, ts = jax.vmap(env.step)(env_state, action)
+        done = ts.terminated | ts.truncated
+        state = state._replace(
+            replay=rb.add(state.replay, obs, action, ts.reward, ts.final_obs, ts.terminated, done),
+            env_steps=state.env_steps + n_envs,
+            vec_steps=state.vec_steps + 1,
+        )
+        state = jax.lax.cond(state.vec_steps % target_every == 0, core.update_target, lambda s: s, state)
+        return (state, env_state, ts.obs), (done, ts.episode_return)
+
+    def phase(carry: tuple[TrainState, EnvState, jax.Array], _: None) -> tuple[Any, Any]:
+        carry, (done, ret) = jax.lax.scan(env_step, carry, None, length=cfg.train_freq)
+        state, env_state, obs = carry
+        due = state.env_steps > cfg.learning_starts
+        state, loss = jax.lax.cond(due, core.train_phase, lambda s: (s, jnp.float32(jnp.nan)), state)
+        return (state, env_state, obs), (done, ret, loss)
+
+    def run(key: jax.Array) -> Any:
+        k_train, k_env, k_eval = jax.random.split(key, 3)
+        state = core.init(k_train)
+        env_state, obs = jax.vmap(env.reset)(jax.random.split(k_env, n_envs))
+        carry, (done, ret, loss) = jax.lax.scan(phase, (state, env_state, obs), None, length=phases)
+        if rest:
+            carry, (done_r, ret_r) = jax.lax.scan(env_step, carry, None, length=rest)
+        else:
+            done_r = jnp.zeros((0, n_envs), jnp.bool_)
+            ret_r = jnp.zeros((0, n_envs), jnp.float32)
+        done = jnp.concatenate([done.reshape(-1, n_envs), done_r])
+        ret = jnp.concatenate([ret.reshape(-1, n_envs), ret_r])
+        params = carry[0].params
+        return params, done, ret, loss, evaluate_jax(core, params, env, k_eval, eval_episodes)
+
+    return run
+
+
+def evaluate_jax(core: DQNCore, params: Params, env: CartPole, key: jax.Array, episodes: int) -> jax.Array:
+    """Returns of ``episodes`` greedy episodes on a JAX env (each run to its end or step limit)."""
+
+    def one(k: jax.Array) -> jax.Array:
+        env_state, obs = env.reset(k)
+
+        def body(c: tuple[EnvState, jax.Array, jax.Array, jax.Array], _: None) -> tuple[Any, None]:
+            es, o, total, alive = c
+            a = core.greedy(params, o[None])[0]
+            es, ts = env.step(es, a)
+            total = total + jnp.where(alive, ts.reward, 0.0)
+            alive = alive & ~(ts.terminated | ts.truncated)
+            return (es, ts.obs, total, alive), None
+
+        init = (env_state, obs, jnp.float32(0.0), jnp.bool_(True))
+        final, _ = jax.lax.scan(body, init, None, length=env.max_episode_steps)
+        total: jax.Array = final[2]
+        return total
+
+    returns: jax.Array = jax.vmap(one)(jax.random.split(key, episodes))
+    return returns
+
+
+def train_many(
+    config: DQNConfig,
+    env: CartPole | str,
+    seeds: Seed | list[int] | tuple[int, ...] | range,
+    total_steps: int,
+    *,
+    eval_episodes: int = 20,
+) -> ManyResult:
+    """Train one DQN per seed, all in one compiled, vectorised call.
+
+    Args:
+        config: Hyperparameters (the same meaning as for :class:`bellkit.deep.DQN`).
+        env: A JAX env (:class:`bellkit.deep.envs.CartPole`) or its Gymnasium id.
+        seeds: The seeds; an int ``n`` means seeds ``0..n-1``.
+        total_steps: Environment steps per seed (summed over ``config.num_envs``). A last partial
+            training phase is collected but not trained on.
+        eval_episodes: Greedy evaluation episodes per seed after training.
+
+    Returns:
+        A :class:`ManyResult`; seed ``s`` gives the same numbers whatever other seeds it trains with.
+    """
+    jax_env = make_jax_env(env) if isinstance(env, str) else env
+    if isinstance(seeds, int):
+        seed_list = list(range(seeds))
+    else:
+        seed_list = [int(s) for s in seeds]  # type: ignore[union-attr]
+    if not seed_list:
+        raise ValueError("train_many needs at least one seed")
+    if total_steps < config.num_envs:
+        raise ValueError(f"total_steps ({total_steps}) is smaller than num_envs ({config.num_envs})")
+    if eval_episodes < 1:
+        raise ValueError(f"eval_episodes must be >= 1, got {eval_episodes}")
+    core = DQNCore(config, jax_env.obs_shape, jax_env.obs_dtype, jax_env.num_actions)
+    run = _run_fn(core, jax_env, total_steps, eval_episodes)
+    keys = jnp.stack([jax.random.key_data(jax.random.key(s)) for s in seed_list])
+    params, done, ret, loss, evals = jax.jit(jax.vmap(lambda k: run(jax.random.wrap_key_data(k))))(keys)
+    done_np, ret_np = np.asarray(done), np.asarray(ret)
+    n_envs = config.num_envs
+    ends, returns = [], []
+    for i in range(len(seed_list)):
+        t_idx, e_idx = np.nonzero(done_np[i])
+        order = np.lexsort((e_idx, t_idx))
+        ends.append((t_idx[order] + 1) * n_envs)
+        returns.append(ret_np[i][t_idx[order], e_idx[order]].astype(np.float64))
+    return ManyResult(
+        config=config,
+        seeds=tuple(seed_list),
+        total_steps=total_steps,
+        params=params,
+        episode_end=tuple(ends),
+        episode_return=tuple(returns),
+        eval_returns=np.asarray(evals, dtype=np.float64),
+        losses=np.asarray(loss, dtype=np.float64),
+    )

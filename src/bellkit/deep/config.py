@@ -1,0 +1,186 @@
+"""The DQN configuration: one frozen dataclass, validated when it is made."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+Loss = Literal["huber", "squared"]
+Activation = Literal["relu", "tanh"]
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Hyperparameters of DQN (Mnih et al. 2015) and the variants bellkit supports.
+
+    The defaults are RL-Zoo's tuned values for CartPole-v1, which solve it (mean return 500) in
+    50,000 steps. Step counts follow Stable-Baselines3's meaning, so RL-Zoo's tables can be used as
+    they are: ``learning_starts`` and ``target_update_interval`` count environment steps (summed over
+    the vector envs), ``train_freq`` counts calls of ``env.step`` on the vector env.
+
+    Attributes:
+        learning_rate: Adam's step size.
+        batch_size: Transitions per gradient step, sampled uniformly from the replay buffer.
+        buffer_size: Capacity of the replay buffer (transitions, over all vector envs); the oldest
+            transitions are overwritten first.
+        learning_starts: Environment steps collected before the first gradient step.
+        gamma: Discount factor, in [0, 1].
+        target_update_interval: Environment steps between target-network updates.
+        tau: Target update coefficient: 1.0 copies the online network (hard update); a value in (0, 1)
+            moves the target toward it (Polyak averaging, ``target <- tau online + (1 - tau) target``).
+        train_freq: Calls of ``env.step`` between training phases.
+        gradient_steps: Gradient steps per training phase; -1 means as many as environment steps
+            collected in the phase (``train_freq * num_envs``).
+        exploration_fraction: Fraction of the run over which epsilon falls linearly.
+        exploration_initial_eps: Epsilon at the start of the run.
+        exploration_final_eps: Epsilon after ``exploration_fraction`` of the run, kept to the end.
+        hidden_sizes: Widths of the hidden layers of the Q-network's multilayer perceptron.
+        activation: Nonlinearity between layers.
+        loss: ``"huber"`` (delta 1, as in the DQN paper and SB3) or ``"squared"`` (half squared error)
+            Bellman error.
+        max_grad_norm: Gradients are clipped to this global norm before the Adam step.
+        double_dqn: Use Double DQN's target (van Hasselt et al. 2016): the online network picks the
+            next action, the target network values it.
+        dueling: Use a dueling head (Wang et al. 2016): ``Q = V + A - mean(A)``.
+        n_step: Length of the multi-step return used in the target (1 is the one-step Bellman target).
+        num_envs: Number of environments stepped together (a Gymnasium vector env).
+    """
+
+    learning_rate: float = 2.3e-3
+    batch_size: int = 64
+    buffer_size: int = 100_000
+    learning_starts: int = 1_000
+    gamma: float = 0.99
+    target_update_interval: int = 10
+    tau: float = 1.0
+    train_freq: int = 256
+    gradient_steps: int = 128
+    exploration_fraction: float = 0.16
+    exploration_initial_eps: float = 1.0
+    exploration_final_eps: float = 0.04
+    hidden_sizes: tuple[int, ...] = field(default=(256, 256))
+    activation: Activation = "relu"
+    loss: Loss = "huber"
+    max_grad_norm: float = 10.0
+    double_dqn: bool = False
+    dueling: bool = False
+    n_step: int = 1
+    num_envs: int = 1
+
+    def __post_init__(self) -> None:
+        """Reject values no run could use, naming the field and the value."""
+        object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))
+        positive = ("batch_size", "buffer_size", "target_update_interval", "train_freq", "n_step", "num_envs")
+        for name in positive:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"DQNConfig.{name} must be a positive integer, got {value!r}")
+        if self.learning_starts < 0:
+            raise ValueError(f"DQNConfig.learning_starts must be >= 0, got {self.learning_starts!r}")
+        if self.gradient_steps != -1 and self.gradient_steps < 1:
+            raise ValueError(f"DQNConfig.gradient_steps must be >= 1 or -1, got {self.gradient_steps!r}")
+        if not self.learning_rate > 0:
+            raise ValueError(f"DQNConfig.learning_rate must be > 0, got {self.learning_rate!r}")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"DQNConfig.gamma must lie in [0, 1], got {self.gamma!r}")
+        if not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"DQNConfig.tau must lie in (0, 1], got {self.tau!r}")
+        if not 0.0 <= self.exploration_fraction <= 1.0:
+            raise ValueError(
+                f"DQNConfig.exploration_fraction must lie in [0, 1], got {self.exploration_fraction!r}"
+            )
+        for name in ("exploration_initial_eps", "exploration_final_eps"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"DQNConfig.{name} must lie in [0, 1], got {value!r}")
+        if not self.max_grad_norm > 0:
+            raise ValueError(f"DQNConfig.max_grad_norm must be > 0, got {self.max_grad_norm!r}")
+        if not self.hidden_sizes or min(self.hidden_sizes) < 1:
+            raise ValueError(f"DQNConfig.hidden_sizes must be positive widths, got {self.hidden_sizes!r}")
+        if self.activation not in ("relu", "tanh"):
+            raise ValueError(f"DQNConfig.activation must be 'relu' or 'tanh', got {self.activation!r}")
+        if self.loss not in ("huber", "squared"):
+            raise ValueError(f"DQNConfig.loss must be 'huber' or 'squared', got {self.loss!r}")
+        if self.buffer_size < self.num_envs:
+            raise ValueError(
+                f"DQNConfig.buffer_size ({self.buffer_size}) must hold at least one transition per env "
+                f"(num_envs = {self.num_envs})"
+            )
+        if self.buffer_size < self.batch_size:
+            raise ValueError(
+                f"DQNConfig.buffer_size ({self.buffer_size}) is smaller than batch_size ({self.batch_size})"
+            )
+        if self.capacity_per_env < self.n_step + 1:
+            raise ValueError(
+                f"DQNConfig.buffer_size ({self.buffer_size}) leaves {self.capacity_per_env} slots per env, "
+                f"too few for n_step = {self.n_step}"
+            )
+
+    @property
+    def capacity_per_env(self) -> int:
+        """Replay slots per vector env (the buffer is laid out time-major, one column per env)."""
+        return self.buffer_size // self.num_envs
+
+    @property
+    def updates_per_phase(self) -> int:
+        """Gradient steps in one training phase (``gradient_steps`` with -1 resolved)."""
+        return self.train_freq * self.num_envs if self.gradient_steps == -1 else self.gradient_steps
+
+    def replace(self, **changes: Any) -> DQNConfig:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as JSON-ready values."""
+        data = dataclasses.asdict(self)
+        data["hidden_sizes"] = list(self.hidden_sizes)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> DQNConfig:
+        """Build a config from :meth:`to_dict`'s output; unknown keys are an error, not ignored."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"unknown DQNConfig field(s): {', '.join(unknown)}")
+        values = dict(data)
+        if "hidden_sizes" in values:
+            values["hidden_sizes"] = tuple(values["hidden_sizes"])
+        return cls(**values)
+
+
+#: RL-Zoo's tuned DQN hyperparameters (rl-baselines3-zoo, hyperparams/dqn.yml) with their budgets.
+RL_ZOO: dict[str, tuple[DQNConfig, int]] = {
+    "CartPole-v1": (DQNConfig(), 50_000),
+    "Acrobot-v1": (
+        DQNConfig(
+            learning_rate=6.3e-4,
+            batch_size=128,
+            buffer_size=50_000,
+            learning_starts=0,
+            gamma=0.99,
+            target_update_interval=250,
+            train_freq=4,
+            gradient_steps=-1,
+            exploration_fraction=0.12,
+            exploration_final_eps=0.1,
+        ),
+        100_000,
+    ),
+    "MountainCar-v0": (
+        DQNConfig(
+            learning_rate=4e-3,
+            batch_size=128,
+            buffer_size=10_000,
+            learning_starts=1_000,
+            gamma=0.98,
+            target_update_interval=600,
+            train_freq=16,
+            gradient_steps=8,
+            exploration_fraction=0.2,
+            exploration_final_eps=0.07,
+        ),
+        120_000,
+    ),
+}

@@ -1,0 +1,224 @@
+"""DQN's pure pieces: the Bellman target and loss, a gradient step, the target update, acting.
+
+Each function takes and returns arrays or pytrees of arrays and is named after the math; the agent
+(:mod:`bellkit.deep.agent`) and the compiled trainer (:mod:`bellkit.deep.compiled`) are loops over
+them. ``DQNCore`` binds them to one configuration and one network shape.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any, NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optax
+
+from bellkit.deep import replay as rb
+from bellkit.deep.config import DQNConfig
+from bellkit.deep.networks import QNetwork, batched_q
+
+Params = Any  # the array leaves of a QNetwork (``eqx.filter(net, eqx.is_array)``)
+
+
+class TrainState(NamedTuple):
+    """Everything a DQN run carries from one step to the next; all leaves are arrays.
+
+    Attributes:
+        params: Online network weights.
+        target_params: Target network weights.
+        opt_state: Adam's moments and count.
+        replay: The replay buffer.
+        key: PRNG key for exploration and sampling.
+        env_steps: Environment steps so far, summed over the vector envs.
+        vec_steps: Calls of ``env.step`` so far.
+        updates: Gradient steps so far.
+    """
+
+    params: Params
+    target_params: Params
+    opt_state: optax.OptState
+    replay: rb.Replay
+    key: jax.Array
+    env_steps: jax.Array
+    vec_steps: jax.Array
+    updates: jax.Array
+
+
+def td_target(batch: rb.Batch, q_next_target: jax.Array, q_next_online: jax.Array | None = None) -> jax.Array:
+    """The (n-step) Bellman target ``y = R + discount * Q_target(s', a')``.
+
+    ``a' = argmax Q_target(s', .)`` (DQN), or ``argmax Q_online(s', .)`` when ``q_next_online`` is given
+    (Double DQN). ``batch.discount`` already holds ``gamma^m`` and the zero for terminal states.
+    """
+    chooser = q_next_target if q_next_online is None else q_next_online
+    a_next = jnp.argmax(chooser, axis=-1)
+    q_next = jnp.take_along_axis(q_next_target, a_next[:, None], axis=-1)[:, 0]
+    return batch.reward + batch.discount * q_next
+
+
+def bellman_error(kind: str, td: jax.Array) -> jax.Array:
+    """Per-sample loss of the TD error ``td = Q(s, a) - y``: optax's Huber (delta 1) or half squared."""
+    loss: jax.Array = optax.huber_loss(td, delta=1.0) if kind == "huber" else optax.l2_loss(td)
+    return loss
+
+
+@dataclass(frozen=True)
+class DQNCore:
+    """DQN's functions for one configuration and one environment shape (no state of its own).
+
+    Attributes:
+        config: The hyperparameters.
+        obs_shape: Shape of one observation.
+        obs_dtype: Dtype observations are stored with.
+        num_actions: Number of discrete actions.
+    """
+
+    config: DQNConfig
+    obs_shape: tuple[int, ...]
+    obs_dtype: Any
+    num_actions: int
+
+    # -- construction ---------------------------------------------------------------------------
+    @property
+    def optimizer(self) -> optax.GradientTransformation:
+        """Gradient clipping to ``max_grad_norm`` then Adam."""
+        return optax.chain(
+            optax.clip_by_global_norm(self.config.max_grad_norm), optax.adam(self.config.learning_rate)
+        )
+
+    def network(self, key: jax.Array) -> QNetwork:
+        """A freshly initialised Q-network."""
+        obs_dim = 1
+        for d in self.obs_shape:
+            obs_dim *= d
+        return QNetwork(obs_dim, self.num_actions, self.config, key=key)
+
+    @cached_property
+    def static(self) -> Any:
+        """The non-array part of the network (its structure), shared by every state."""
+        return eqx.partition(self.network(jax.random.key(0)), eqx.is_array)[1]
+
+    def model(self, params: Params) -> QNetwork:
+        """The network with the given weights."""
+        net: QNetwork = eqx.combine(params, self.static)
+        return net
+
+    def init(self, key: jax.Array) -> TrainState:
+        """A fresh run: new weights (target = online), empty buffer, zero counters."""
+        k_net, k_run = jax.random.split(key)
+        params = eqx.filter(self.network(k_net), eqx.is_array)
+        cfg = self.config
+        return TrainState(
+            params=params,
+            target_params=params,
+            opt_state=self.optimizer.init(params),
+            replay=rb.init_replay(cfg.capacity_per_env, cfg.num_envs, self.obs_shape, self.obs_dtype),
+            key=k_run,
+            env_steps=jnp.zeros((), jnp.int32),
+            vec_steps=jnp.zeros((), jnp.int32),
+            updates=jnp.zeros((), jnp.int32),
+        )
+
+    # -- learning -------------------------------------------------------------------------------
+    def loss(self, params: Params, target_params: Params, batch: rb.Batch) -> tuple[jax.Array, jax.Array]:
+        """Mean Bellman loss over the batch, and the mean ``Q(s, a)`` (for logging)."""
+        online = self.model(params)
+        q = batched_q(online, batch.obs)
+        q_sa = jnp.take_along_axis(q, batch.action[:, None], axis=-1)[:, 0]
+        q_next_target = batched_q(self.model(target_params), batch.next_obs)
+        q_next_online = batched_q(online, batch.next_obs) if self.config.double_dqn else None
+        y = jax.lax.stop_gradient(td_target(batch, q_next_target, q_next_online))
+        return jnp.mean(bellman_error(self.config.loss, q_sa - y)), jnp.mean(q_sa)
+
+    def gradient_step(self, state: TrainState) -> tuple[TrainState, jax.Array]:
+        """Sample a batch, take one clipped Adam step on the Bellman loss; returns the loss."""
+        cfg = self.config
+        key, k_sample = jax.random.split(state.key)
+        batch = rb.sample(state.replay, k_sample, cfg.batch_size, cfg.n_step, cfg.gamma)
+        (loss, _), grads = jax.value_and_grad(self.loss, has_aux=True)(
+            state.params, state.target_params, batch
+        )
+        updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
+        params = optax.apply_updates(state.params, updates)
+        return state._replace(params=params, opt_state=opt_state, key=key, updates=state.updates + 1), loss
+
+    def train_phase(self, state: TrainState) -> tuple[TrainState, jax.Array]:
+        """``updates_per_phase`` gradient steps in a row; returns the mean loss."""
+
+        def body(s: TrainState, _: None) -> tuple[TrainState, jax.Array]:
+            return self.gradient_step(s)
+
+        state, losses = jax.lax.scan(body, state, None, length=self.config.updates_per_phase)
+        return state, jnp.mean(losses)
+
+    def update_target(self, state: TrainState) -> TrainState:
+        """``target <- tau online + (1 - tau) target`` (a copy when tau = 1)."""
+        if self.config.tau == 1.0:
+            return state._replace(target_params=state.params)
+        target = optax.incremental_update(state.params, state.target_params, self.config.tau)
+        return state._replace(target_params=target)
+
+    # -- acting ---------------------------------------------------------------------------------
+    def epsilon(self, env_steps: jax.Array, total_steps: int) -> jax.Array:
+        """Exploration rate after ``env_steps`` of a ``total_steps`` run (optax's linear schedule)."""
+        cfg = self.config
+        horizon = max(int(cfg.exploration_fraction * total_steps), 1)
+        schedule = optax.linear_schedule(cfg.exploration_initial_eps, cfg.exploration_final_eps, horizon)
+        return jnp.asarray(schedule(env_steps), jnp.float32)
+
+    def greedy(self, params: Params, obs: jax.Array) -> jax.Array:
+        """``argmax_a Q(s, a)`` for a batch of observations (lowest index on ties)."""
+        return jnp.argmax(batched_q(self.model(params), obs), axis=-1).astype(jnp.int32)
+
+    def epsilon_greedy(self, params: Params, obs: jax.Array, epsilon: jax.Array, key: jax.Array) -> jax.Array:
+        """Uniform random action with probability epsilon, else greedy, for each observation."""
+        k_explore, k_action = jax.random.split(key)
+        n = obs.shape[0]
+        explore = jax.random.uniform(k_explore, (n,)) < epsilon
+        random_actions = jax.random.randint(k_action, (n,), 0, self.num_actions)
+        return jnp.where(explore, random_actions, self.greedy(params, obs)).astype(jnp.int32)
+
+    def behaviour_epsilon(self, state: TrainState, total_steps: int) -> jax.Array:
+        """Epsilon used to act now: 1 (uniform actions) before ``learning_starts``, as in SB3."""
+        eps = self.epsilon(state.env_steps, total_steps)
+        return jnp.where(state.env_steps < self.config.learning_starts, 1.0, eps)
+
+    def act(self, state: TrainState, obs: jax.Array, total_steps: int) -> tuple[TrainState, jax.Array]:
+        """Behaviour actions for a batch of observations; advances the key."""
+        key, k_act = jax.random.split(state.key)
+        actions = self.epsilon_greedy(state.params, obs, self.behaviour_epsilon(state, total_steps), k_act)
+        return state._replace(key=key), actions
+
+    # -- one environment step, fused --------------------------------------------------------------
+    def observe(
+        self,
+        state: TrainState,
+        obs: jax.Array,
+        action: jax.Array,
+        reward: jax.Array,
+        next_obs: jax.Array,
+        terminated: jax.Array,
+        done: jax.Array,
+        total_steps: int,
+    ) -> tuple[TrainState, jax.Array]:
+        """Store one vector step, update the target and train when due; returns the phase's loss.
+
+        The loss is NaN on steps without a training phase.
+        """
+        cfg = self.config
+        state = state._replace(
+            replay=rb.add(state.replay, obs, action, reward, next_obs, terminated, done),
+            env_steps=state.env_steps + cfg.num_envs,
+            vec_steps=state.vec_steps + 1,
+        )
+        target_every = max(cfg.target_update_interval // cfg.num_envs, 1)
+        state = jax.lax.cond(state.vec_steps % target_every == 0, self.update_target, lambda s: s, state)
+        due = (state.vec_steps % cfg.train_freq == 0) & (state.env_steps > cfg.learning_starts)
+        due = due & (state.replay.size >= cfg.n_step)
+        out: tuple[TrainState, jax.Array] = jax.lax.cond(
+            due, self.train_phase, lambda s: (s, jnp.float32(jnp.nan)), state
+        )
+        return out

@@ -1,0 +1,3 @@
+import pytest
+
+pytest.importorskip("jax", reason="the deep tests need JAX: pip install 'bellkit[deep]'")

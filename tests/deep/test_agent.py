@@ -1,0 +1,270 @@
+"""The Gymnasium agent: learning, determinism, files, checkpoints, bad input."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import jax
+import numpy as np
+import pytest
+
+from bellkit.deep import DQN, DQNConfig
+
+FAST = DQNConfig(
+    hidden_sizes=(32,),
+    batch_size=32,
+    buffer_size=2_000,
+    learning_starts=200,
+    train_freq=4,
+    gradient_steps=1,
+    target_update_interval=100,
+    exploration_fraction=0.3,
+)
+
+
+def as_numpy(x):
+    if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
+        x = jax.random.key_data(x)
+    return np.asarray(x)
+
+
+def same_tree(a, b):
+    la, lb = [as_numpy(x) for x in jax.tree.leaves(a)], [as_numpy(x) for x in jax.tree.leaves(b)]
+    return len(la) == len(lb) and all(np.array_equal(x, y) for x, y in zip(la, lb, strict=True))
+
+
+def test_learns_cartpole_within_seconds():
+    config = DQNConfig(
+        hidden_sizes=(64, 64),
+        learning_rate=1e-3,
+        buffer_size=10_000,
+        learning_starts=500,
+        train_freq=4,
+        gradient_steps=1,
+        target_update_interval=500,
+        exploration_fraction=0.2,
+    )
+    start = time.perf_counter()
+    agent = DQN("CartPole-v1", config, seed=0).learn(10_000)
+    elapsed = time.perf_counter() - start
+    returns = agent.evaluate(episodes=10)
+    assert returns.mean() >= 100, returns  # a uniform random policy averages about 22
+    assert elapsed < 60
+
+
+def test_same_seed_same_numbers_and_different_seed_different():
+    a = DQN("CartPole-v1", FAST, seed=3).learn(1_500)
+    b = DQN("CartPole-v1", FAST, seed=3).learn(1_500)
+    c = DQN("CartPole-v1", FAST, seed=4).learn(1_500)
+    assert a.episode_returns == b.episode_returns
+    assert same_tree(a.params, b.params)
+    assert a.episode_returns != c.episode_returns
+
+
+def test_save_and_load_give_identical_predictions(tmp_path):
+    agent = DQN("CartPole-v1", FAST, seed=1).learn(1_000)
+    path = agent.save(tmp_path / "cartpole.safetensors")
+    loaded = DQN.load(path)
+    obs = np.random.default_rng(0).normal(size=(64, 4)).astype(np.float32)
+    np.testing.assert_array_equal(agent.predict(obs), loaded.predict(obs))
+    np.testing.assert_array_equal(agent.q_values(obs), loaded.q_values(obs))
+    assert loaded.config == agent.config
+    assert b"pickle" not in path.read_bytes()[:200]
+
+
+def test_load_rejects_wrong_files(tmp_path):
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(b"not a model")
+    with pytest.raises(ValueError, match="not a safetensors file"):
+        DQN.load(bad)
+    agent = DQN("CartPole-v1", FAST, seed=0)
+    ckpt = agent.save_checkpoint(tmp_path / "run.ckpt")
+    with pytest.raises(ValueError, match="bellkit-dqn-model"):
+        DQN.load(ckpt)
+    with pytest.raises(FileNotFoundError, match="missing.safetensors"):
+        DQN.load(tmp_path / "missing.safetensors")
+    model = agent.save(tmp_path / "m.safetensors")
+    with pytest.raises(ValueError, match="saved for observations"):
+        DQN.load(model, env="Acrobot-v1")
+
+
+def test_resume_equals_uninterrupted(tmp_path):
+    total = 2_000
+    whole = DQN("CartPole-v1", FAST, seed=5).learn(total)
+    ckpt = tmp_path / "run.ckpt"
+    # stop at 1,337 steps (learn writes a last checkpoint as it returns); the SIGKILL test below
+    # covers resuming from a periodic checkpoint
+    DQN("CartPole-v1", FAST, seed=5).learn(
+        total, checkpoint=ckpt, checkpoint_every=500, callback=lambda agent, info: info.env_steps < 1_337
+    )
+    resumed = DQN.resume(ckpt)
+    assert resumed._env_steps == 1_337
+    resumed.learn(total)
+    assert same_tree(resumed.state, whole.state)
+    assert resumed.episode_returns == whole.episode_returns
+
+
+SCRIPT = textwrap.dedent(
+    """
+    import sys
+    from bellkit.deep import DQN, DQNConfig
+    cfg = DQNConfig(hidden_sizes=(32,), batch_size=32, buffer_size=2000, learning_starts=200, train_freq=4,
+                    gradient_steps=1, target_update_interval=100, exploration_fraction=0.3)
+    DQN("CartPole-v1", cfg, seed=7).learn(int(sys.argv[2]), checkpoint=sys.argv[1], checkpoint_every=250)
+    """
+)
+
+
+def test_sigkill_and_resume_equals_uninterrupted(tmp_path):
+    total = 200_000  # the child would take minutes; it is killed after its second checkpoint
+    ckpt = tmp_path / "killed.ckpt"
+    script = tmp_path / "child.py"
+    script.write_text(SCRIPT)
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    child = subprocess.Popen([sys.executable, str(script), str(ckpt), str(total)], env=env)
+    try:
+        deadline = time.time() + 120
+        first = None
+        while time.time() < deadline:
+            if ckpt.exists():
+                stamp = ckpt.stat().st_mtime_ns
+                if first is None:
+                    first = stamp
+                elif stamp != first:
+                    break
+            time.sleep(0.05)
+        else:
+            pytest.fail("the child wrote no second checkpoint within 120 s")
+        child.send_signal(signal.SIGKILL)
+    finally:
+        child.wait(timeout=30)
+    assert child.returncode == -signal.SIGKILL
+    resumed = DQN.resume(ckpt)
+    stopped_at = resumed._env_steps
+    assert stopped_at >= 500 and stopped_at % 250 == 0
+    # continue both the resumed run and a fresh one to the same point and compare everything
+    horizon = stopped_at + 750
+    cut = lambda agent, info: info.env_steps < horizon  # noqa: E731
+    resumed.learn(total, callback=cut)
+    fresh = DQN("CartPole-v1", FAST, seed=7).learn(total, callback=cut)
+    assert resumed._env_steps == fresh._env_steps == horizon
+    assert same_tree(resumed.state, fresh.state)
+    assert resumed.episode_returns == fresh.episode_returns
+
+
+def test_terminated_and_truncated_are_stored_apart():
+    env = gym.make("CartPole-v1", max_episode_steps=20)
+    agent = DQN(env, FAST, seed=0).learn(1_500)
+    r = agent.state.replay
+    n = int(r.size)
+    obs, nxt = np.asarray(r.obs[:n, 0]), np.asarray(r.next_obs[:n, 0])
+    term, done = np.asarray(r.terminated[:n, 0]), np.asarray(r.done[:n, 0])
+    truncated = done & ~term
+    assert truncated.sum() > 5 and term.sum() > 5
+    # between steps of one episode the next observation is the next step's observation ...
+    np.testing.assert_array_equal(nxt[:-1][~done[:-1]], obs[1:][~done[:-1]])
+    # ... and at an episode's end it is the final observation, not the reset one
+    assert not np.any(np.all(nxt[:-1][done[:-1]] == obs[1:][done[:-1]], axis=1))
+    fell = (np.abs(nxt[:, 0]) > 2.4) | (np.abs(nxt[:, 2]) > 12 * 2 * np.pi / 360)
+    np.testing.assert_array_equal(fell, term)
+
+
+def test_vector_envs_and_logging(tmp_path):
+    cfg = FAST.replace(num_envs=3, buffer_size=3_000)
+    agent = DQN("CartPole-v1", cfg, seed=2).learn(
+        1_500, log_dir=tmp_path, log_interval=300, eval_every=750, eval_episodes=2
+    )
+    assert agent._env_steps == 1_500 and int(agent.state.env_steps) == 1_500
+    assert int(agent.state.replay.size) == 500
+    rows = list(csv.DictReader((tmp_path / "progress.csv").open()))
+    assert [int(r["step"]) for r in rows] == [300, 600, 750, 900, 1200, 1500]
+    assert rows[2]["eval_return"] != "" and rows[0]["eval_return"] == ""
+    assert float(rows[-1]["epsilon"]) < float(rows[0]["epsilon"])
+    assert list(tmp_path.glob("events.out.tfevents.*"))
+
+
+def test_predict_shapes_and_stochastic_predict():
+    agent = DQN("CartPole-v1", FAST, seed=0)
+    assert isinstance(agent.predict(np.zeros(4)), int)
+    assert agent.predict(np.zeros((5, 4))).shape == (5,)
+    with pytest.raises(ValueError, match="observation shape"):
+        agent.predict(np.zeros((5, 3)))
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"batch_size": -1}, "batch_size must be a positive integer, got -1"),
+        ({"buffer_size": 16, "batch_size": 32}, r"buffer_size \(16\) is smaller than batch_size \(32\)"),
+        ({"gamma": 1.5}, "gamma must lie in"),
+        ({"learning_rate": 0.0}, "learning_rate must be > 0"),
+        ({"gradient_steps": 0}, "gradient_steps must be >= 1 or -1"),
+        ({"loss": "l1"}, "loss must be 'huber' or 'squared'"),
+        ({"tau": 0.0}, r"tau must lie in \(0, 1\]"),
+        ({"hidden_sizes": ()}, "hidden_sizes must be positive widths"),
+        ({"buffer_size": 64, "batch_size": 8, "num_envs": 16, "n_step": 5}, "too few for n_step = 5"),
+    ],
+)
+def test_bad_configs_are_named(changes, message):
+    with pytest.raises(ValueError, match=message):
+        DQNConfig(**changes)
+
+
+def test_unknown_config_keys_are_an_error():
+    with pytest.raises(ValueError, match="unknown DQNConfig field"):
+        DQNConfig.from_dict({"learning_rat": 1e-3})
+
+
+@pytest.mark.parametrize(
+    ("env_id", "message"),
+    [("FrozenLake-v1", "needs a Box observation space"), ("Pendulum-v1", "needs a Discrete action space")],
+)
+def test_unsupported_spaces_are_named(env_id, message):
+    with pytest.raises(ValueError, match=message):
+        DQN(env_id, FAST)
+
+
+def test_bad_env_and_arguments():
+    with pytest.raises(ValueError, match="num_envs is 2"):
+        DQN(gym.make("CartPole-v1"), FAST.replace(num_envs=2))
+    vec = gym.make_vec("CartPole-v1", num_envs=1)
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        DQN(vec, FAST)
+    with pytest.raises(ValueError, match="total_steps must be an integer"):
+        DQN("CartPole-v1", FAST).learn(0)
+    with pytest.raises(ValueError, match="seed must be a non-negative integer"):
+        DQN("CartPole-v1", FAST, seed=-1)
+    agent = DQN("CartPole-v1", FAST).learn(300)
+    with pytest.raises(ValueError, match="total_steps = 300"):
+        agent.learn(500)
+
+
+def test_checkpoint_of_an_unrecorded_env_refuses_to_resume(tmp_path):
+    from gymnasium.vector import AutoresetMode
+
+    def make():
+        return gym.make_vec(
+            "CartPole-v1",
+            num_envs=1,
+            vectorization_mode="sync",
+            vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
+        )
+
+    agent = DQN(make(), FAST, seed=0).learn(300)
+    path = agent.save_checkpoint(tmp_path / "c.ckpt")
+    with pytest.raises(ValueError, match="state was not recorded"):
+        DQN.resume(path, env=make())
+
+
+def test_files_are_not_pickles(tmp_path):
+    agent = DQN("CartPole-v1", FAST, seed=0).learn(300)
+    for path in (agent.save(tmp_path / "m.safetensors"), agent.save_checkpoint(tmp_path / "c.ckpt")):
+        head = path.read_bytes()[:2]
+        assert head != b"\x80\x04" and head != b"\x80\x05"  # pickle protocol markers
+        assert Path(str(path) + ".tmp").exists() is False
