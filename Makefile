@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck pytest bench bench-tabular bench-bandits clean
+.PHONY: demo test lint typecheck pytest bench bench-tabular bench-bandits bench-dqn clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -45,5 +45,17 @@ bench-bandits: $(BENCH)/.installed
 bench-tabular: $(STAMP)
 	$(BIN)/python benchmarks/tabular.py --json benchmarks/results/tabular.json
 
+# DQN: Stable-Baselines3 with torch 2.13 (CPU build) in its own environment.
+DEEP_BENCH := .bench-deep-venv
+$(DEEP_BENCH)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(DEEP_BENCH)
+	$(DEEP_BENCH)/bin/python -m pip install --quiet --upgrade pip
+	$(DEEP_BENCH)/bin/python -m pip install --quiet torch==2.13.0
+	$(DEEP_BENCH)/bin/python -m pip install --quiet -e ".[deep]" stable-baselines3
+	@touch $@
+
+bench-dqn: $(DEEP_BENCH)/.installed
+	$(DEEP_BENCH)/bin/python benchmarks/dqn.py --json benchmarks/results/dqn.json
+
 clean:
-	rm -rf $(VENV) .bench-venv .mypy_cache .ruff_cache .pytest_cache .hypothesis
+	rm -rf $(VENV) .bench-venv .bench-deep-venv .mypy_cache .ruff_cache .pytest_cache .hypothesis

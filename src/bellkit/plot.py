@@ -146,3 +146,47 @@ def plot_learning_curve(
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+def plot_curves(
+    steps: np.ndarray,
+    curves: dict[str, np.ndarray],
+    path: str | Path,
+    title: str,
+    ylabel: str,
+) -> Path:
+    """Several learning curves, each the mean across seeds with a 95% Student-t band.
+
+    Args:
+        steps: x values, shape ``(points,)``.
+        curves: Label -> ``(n_seeds, points)`` values (NaN where a seed has none yet).
+        path: Output file (PNG or SVG by extension).
+        title: Figure title.
+        ylabel: y-axis label.
+
+    Returns:
+        The path written.
+    """
+    from scipy.stats import t
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    for label, values in curves.items():
+        values = np.asarray(values, dtype=np.float64)
+        n = np.isfinite(values).sum(axis=0)
+        with np.errstate(invalid="ignore"):
+            mean = np.nanmean(np.where(n > 0, values, 0.0), axis=0)
+            sd = np.nanstd(values, axis=0, ddof=1) if values.shape[0] > 1 else np.zeros_like(mean)
+        sd = np.nan_to_num(sd)
+        half = np.where(n > 1, t.ppf(0.975, np.maximum(n - 1, 1)) * sd / np.sqrt(np.maximum(n, 1)), 0.0)
+        (line,) = ax.plot(steps, mean, label=f"{label} ({values.shape[0]} seeds)")
+        ax.fill_between(steps, mean - half, mean + half, color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(loc="upper left")
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out

@@ -24,11 +24,12 @@ TW1, TB1, TW2, TB2 = W1 * 0.5, B1 + 0.1, W2[::-1].copy(), B2 * 2
 
 
 def set_params(core, w1, b1, w2, b2):
-    params = eqx.filter(core.network(jax.random.key(0)), eqx.is_array)
-    params = eqx.tree_at(lambda p: p.layers[0].weight, params, jnp.asarray(w1, jnp.float32))
-    params = eqx.tree_at(lambda p: p.layers[0].bias, params, jnp.asarray(b1, jnp.float32))
-    params = eqx.tree_at(lambda p: p.advantage_head.weight, params, jnp.asarray(w2, jnp.float32))
-    return eqx.tree_at(lambda p: p.advantage_head.bias, params, jnp.asarray(b2, jnp.float32))
+    net = core.network(jax.random.key(0))
+    net = eqx.tree_at(lambda p: p.layers[0].weight, net, jnp.asarray(w1, jnp.float32))
+    net = eqx.tree_at(lambda p: p.layers[0].bias, net, jnp.asarray(b1, jnp.float32))
+    net = eqx.tree_at(lambda p: p.advantage_head.weight, net, jnp.asarray(w2, jnp.float32))
+    net = eqx.tree_at(lambda p: p.advantage_head.bias, net, jnp.asarray(b2, jnp.float32))
+    return core.params_of(net)
 
 
 OBS = np.array([[1.0, 2.0], [-1.0, 0.5], [0.3, -2.0]])
@@ -78,7 +79,8 @@ def test_loss_and_gradient_match_a_hand_computation(kind):
         next_obs=jnp.asarray(NEXT, jnp.float32),
         discount=jnp.asarray(DISCOUNT, jnp.float32),
     )
-    (loss, _), grads = jax.value_and_grad(core.loss, has_aux=True)(params, target, batch)
+    (loss, _), flat_grads = jax.value_and_grad(core.loss, has_aux=True)(params, target, batch)
+    grads = core.model(flat_grads)  # the gradient as a network-shaped pytree
     want_loss, (gw1, gb1, gw2, gb2), td = hand_loss_and_grads(kind)
     assert np.abs(td).max() > 1 and np.abs(td).min() < 1  # both branches of the Huber loss are used
     np.testing.assert_allclose(float(loss), want_loss, rtol=1e-5)
@@ -125,7 +127,7 @@ def test_gradient_step_moves_toward_the_target_and_counts():
 def test_hard_and_polyak_target_updates():
     hard = tiny_core()
     s = hard.init(jax.random.key(1))
-    s = s._replace(params=jax.tree.map(lambda x: x + 1.0, s.params))
+    s = s._replace(params=s.params + 1.0)
     s2 = hard.update_target(s)
     assert all(
         jnp.array_equal(a, b)
@@ -144,7 +146,9 @@ def test_hard_and_polyak_target_updates():
 
 def test_epsilon_schedule_is_linear_then_flat():
     core = tiny_core(exploration_fraction=0.5, exploration_initial_eps=1.0, exploration_final_eps=0.1)
-    eps = [float(core.epsilon(jnp.int32(t), 1000)) for t in (0, 250, 500, 900)]
+    horizon = core.exploration_horizon(1000)
+    assert horizon == 500
+    eps = [float(core.epsilon(jnp.int32(t), horizon)) for t in (0, 250, 500, 900)]
     np.testing.assert_allclose(eps, [1.0, 0.55, 0.1, 0.1], rtol=1e-6)
 
 

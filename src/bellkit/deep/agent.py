@@ -10,6 +10,7 @@ resumed run continues bit for bit where the checkpoint stopped.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import equinox as eqx
 import gymnasium as gym
 import jax
 import jax.numpy as jnp
@@ -195,6 +197,40 @@ def _write(path: Path, arrays: dict[str, np.ndarray], fmt: str, meta: dict[str, 
     os.replace(tmp, path)
 
 
+# Jitted once per DQNCore (a frozen, hashable dataclass): agents with equal configurations and
+# spaces share the compiled code. The training state is donated, so the buffer is updated in place.
+@functools.partial(jax.jit, static_argnames=("core",), donate_argnames=("state",))
+def _fused_step(
+    core: DQNCore,
+    state: TrainState,
+    obs: jax.Array,
+    action: jax.Array,
+    reward: jax.Array,
+    next_obs: jax.Array,
+    terminated: jax.Array,
+    done: jax.Array,
+    new_obs: jax.Array,
+    horizon: jax.Array,
+) -> tuple[TrainState, jax.Array, jax.Array, jax.Array]:
+    """Store the step, update the target / train when due, and pick the next actions: one dispatch."""
+    state, loss = core.observe(state, obs, action, reward, next_obs, terminated, done)
+    eps = core.behaviour_epsilon(state, horizon)
+    state, new_action = core.act(state, new_obs, horizon)
+    return state, new_action, loss, eps
+
+
+@functools.partial(jax.jit, static_argnames=("core",))
+def _act(
+    core: DQNCore, state: TrainState, obs: jax.Array, horizon: jax.Array
+) -> tuple[TrainState, jax.Array]:
+    return core.act(state, obs, horizon)
+
+
+@functools.partial(jax.jit, static_argnames=("core",))
+def _greedy(core: DQNCore, params: Params, obs: jax.Array) -> jax.Array:
+    return core.greedy(params, obs)
+
+
 class DQN:
     """Deep Q-learning (Mnih et al. 2015) on a Gymnasium env: ``DQN(env, config, seed).learn(steps)``.
 
@@ -225,28 +261,8 @@ class DQN:
         self._env_steps = 0
         self._vec_steps = 0
         self._predict_rng = np.random.default_rng(self.seed)
-        self._greedy = jax.jit(self.core.greedy)
-        self._act = jax.jit(self.core.act, static_argnames="total_steps")
-        self._step = jax.jit(self._fused_step, static_argnames="total_steps", donate_argnums=0)
 
     # -- the loop -----------------------------------------------------------------------------------
-    def _fused_step(
-        self,
-        state: TrainState,
-        obs: jax.Array,
-        action: jax.Array,
-        reward: jax.Array,
-        next_obs: jax.Array,
-        terminated: jax.Array,
-        done: jax.Array,
-        new_obs: jax.Array,
-        total_steps: int,
-    ) -> tuple[TrainState, jax.Array, jax.Array, jax.Array]:
-        state, loss = self.core.observe(state, obs, action, reward, next_obs, terminated, done, total_steps)
-        eps = self.core.behaviour_epsilon(state, total_steps)
-        state, new_action = self.core.act(state, new_obs, total_steps)
-        return state, new_action, loss, eps
-
     def _trains_now(self) -> bool:
         cfg = self.config
         return (
@@ -307,10 +323,11 @@ class DQN:
             if value < 0:
                 raise ValueError(f"{name} must be >= 0, got {value}")
         self.total_steps = total_steps
+        horizon = jnp.int32(self.core.exploration_horizon(total_steps))
         if self._obs is None:
             obs, _ = self.env.reset(seed=self.seed)
             self._obs = np.asarray(obs, np.float32)
-            self.state, action = self._act(self.state, self._obs, total_steps=total_steps)
+            self.state, action = _act(self.core, self.state, self._obs, horizon)
             self._action = np.asarray(action)
         monitor = Monitor(log_dir, tensorboard=tensorboard, append=self._env_steps > 0) if log_dir else None
         evaluator = eval_env if eval_env is not None else self.env_id
@@ -332,7 +349,8 @@ class DQN:
                     stored = next_obs.copy()
                     for i in np.flatnonzero(done):
                         stored[i] = info["final_obs"][i]
-                self.state, new_action, loss, eps_arr = self._step(
+                self.state, new_action, loss, eps_arr = _fused_step(
+                    self.core,
                     self.state,
                     obs,
                     action,
@@ -341,7 +359,7 @@ class DQN:
                     terminated,
                     done,
                     next_obs,
-                    total_steps=total_steps,
+                    horizon,
                 )
                 self._vec_steps += 1
                 self._env_steps += cfg.num_envs
@@ -427,7 +445,7 @@ class DQN:
         if not single and arr.shape[1:] != self.obs_shape:
             raise ValueError(f"observation shape {arr.shape} does not match the env's {self.obs_shape}")
         batch = arr[None] if single else arr
-        actions = np.asarray(self._greedy(self.state.params, batch))
+        actions = np.asarray(_greedy(self.core, self.state.params, batch))
         if not deterministic:
             explore = self._predict_rng.random(len(batch)) < self.config.exploration_final_eps
             actions = np.where(
@@ -471,7 +489,8 @@ class DQN:
     def save(self, path: str | Path) -> Path:
         """Write the online weights and the configuration (safetensors + JSON header; no pickle)."""
         out = Path(path)
-        _write(out, _leaves_to_numpy(self.state.params, "params"), MODEL_FORMAT, self._meta())
+        layered = eqx.filter(self.core.model(self.state.params), eqx.is_array)
+        _write(out, _leaves_to_numpy(layered, "params"), MODEL_FORMAT, self._meta())
         return out
 
     @classmethod
@@ -485,8 +504,10 @@ class DQN:
         p = Path(path)
         arrays, meta = _read(p, MODEL_FORMAT)
         agent = cls._from_meta(meta, env, p)
-        params = _numpy_to_leaves(agent.state.params, arrays, "params", p)
-        agent.state = agent.state._replace(params=params, target_params=params)
+        template = eqx.filter(agent.core.model(agent.state.params), eqx.is_array)
+        params = agent.core.params_of(_numpy_to_leaves(template, arrays, "params", p))
+        target = jnp.copy(params)  # a separate buffer: the state is donated to jitted calls
+        agent.state = agent.state._replace(params=params, target_params=target)
         return agent
 
     @classmethod

@@ -68,10 +68,11 @@ def _run_fn(core: DQNCore, env: CartPole, total_steps: int, eval_episodes: int) 
     n_envs = cfg.num_envs
     phases, rest = divmod(total_steps // n_envs, cfg.train_freq)
     target_every = max(cfg.target_update_interval // n_envs, 1)
+    horizon = core.exploration_horizon(total_steps)
 
     def env_step(carry: tuple[TrainState, EnvState, jax.Array], _: None) -> tuple[Any, Any]:
         state, env_state, obs = carry
-        state, action = core.act(state, obs, total_steps)
+        state, action = core.act(state, obs, horizon)
         env_state, ts = jax.vmap(env.step)(env_state, action)
         done = ts.terminated | ts.truncated
         state = state._replace(
@@ -79,14 +80,13 @@ def _run_fn(core: DQNCore, env: CartPole, total_steps: int, eval_episodes: int) 
             env_steps=state.env_steps + n_envs,
             vec_steps=state.vec_steps + 1,
         )
-        state = jax.lax.cond(state.vec_steps % target_every == 0, core.update_target, lambda s: s, state)
+        state = core.maybe_update_target(state, state.vec_steps % target_every == 0)
         return (state, env_state, ts.obs), (done, ts.episode_return)
 
     def phase(carry: tuple[TrainState, EnvState, jax.Array], _: None) -> tuple[Any, Any]:
         carry, (done, ret) = jax.lax.scan(env_step, carry, None, length=cfg.train_freq)
         state, env_state, obs = carry
-        due = state.env_steps > cfg.learning_starts
-        state, loss = jax.lax.cond(due, core.train_phase, lambda s: (s, jnp.float32(jnp.nan)), state)
+        state, loss = core.maybe_train(state, state.env_steps > cfg.learning_starts)
         return (state, env_state, obs), (done, ret, loss)
 
     def run(key: jax.Array) -> Any:

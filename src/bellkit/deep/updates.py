@@ -15,12 +15,13 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import optax
+from jax.flatten_util import ravel_pytree
 
 from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.networks import QNetwork, batched_q
 
-Params = Any  # the array leaves of a QNetwork (``eqx.filter(net, eqx.is_array)``)
+Params = jax.Array  # a QNetwork's weights raveled into one float32 vector (``ravel_pytree`` order)
 
 
 class TrainState(NamedTuple):
@@ -97,23 +98,34 @@ class DQNCore:
         return QNetwork(obs_dim, self.num_actions, self.config, key=key)
 
     @cached_property
-    def static(self) -> Any:
-        """The non-array part of the network (its structure), shared by every state."""
-        return eqx.partition(self.network(jax.random.key(0)), eqx.is_array)[1]
+    def _structure(self) -> tuple[Any, Any]:
+        arrays, static = eqx.partition(self.network(jax.random.key(0)), eqx.is_array)
+        return ravel_pytree(arrays)[1], static
+
+    def params_of(self, network: QNetwork) -> Params:
+        """A network's weights as one flat vector.
+
+        The training state carries weights (and Adam's moments) this way: a jitted call costs about a
+        microsecond per array passed, and Adam and gradient clipping are elementwise or global, so
+        the update is the same as on the layered weights.
+        """
+        flat: Params = ravel_pytree(eqx.filter(network, eqx.is_array))[0]
+        return flat
 
     def model(self, params: Params) -> QNetwork:
         """The network with the given weights."""
-        net: QNetwork = eqx.combine(params, self.static)
+        unravel, static = self._structure
+        net: QNetwork = eqx.combine(unravel(params), static)
         return net
 
     def init(self, key: jax.Array) -> TrainState:
         """A fresh run: new weights (target = online), empty buffer, zero counters."""
         k_net, k_run = jax.random.split(key)
-        params = eqx.filter(self.network(k_net), eqx.is_array)
+        params = self.params_of(self.network(k_net))
         cfg = self.config
         return TrainState(
             params=params,
-            target_params=params,
+            target_params=jnp.copy(params),  # a separate buffer: the state is donated to jitted calls
             opt_state=self.optimizer.init(params),
             replay=rb.init_replay(cfg.capacity_per_env, cfg.num_envs, self.obs_shape, self.obs_dtype),
             key=k_run,
@@ -162,12 +174,20 @@ class DQNCore:
         return state._replace(target_params=target)
 
     # -- acting ---------------------------------------------------------------------------------
-    def epsilon(self, env_steps: jax.Array, total_steps: int) -> jax.Array:
-        """Exploration rate after ``env_steps`` of a ``total_steps`` run (optax's linear schedule)."""
+    def exploration_horizon(self, total_steps: int) -> int:
+        """Environment steps over which epsilon falls: ``exploration_fraction`` of the run (at least 1)."""
+        return max(int(self.config.exploration_fraction * total_steps), 1)
+
+    def epsilon(self, env_steps: jax.Array, horizon: jax.Array | int) -> jax.Array:
+        """Exploration rate after ``env_steps``: linear from the initial to the final value over ``horizon``.
+
+        ``horizon`` is an argument (not a compile-time constant) so that runs of different lengths
+        share the compiled code.
+        """
         cfg = self.config
-        horizon = max(int(cfg.exploration_fraction * total_steps), 1)
-        schedule = optax.linear_schedule(cfg.exploration_initial_eps, cfg.exploration_final_eps, horizon)
-        return jnp.asarray(schedule(env_steps), jnp.float32)
+        frac = jnp.minimum(env_steps.astype(jnp.float32) / jnp.asarray(horizon, jnp.float32), 1.0)
+        eps = cfg.exploration_initial_eps + frac * (cfg.exploration_final_eps - cfg.exploration_initial_eps)
+        return jnp.asarray(eps, jnp.float32)
 
     def greedy(self, params: Params, obs: jax.Array) -> jax.Array:
         """``argmax_a Q(s, a)`` for a batch of observations (lowest index on ties)."""
@@ -181,16 +201,41 @@ class DQNCore:
         random_actions = jax.random.randint(k_action, (n,), 0, self.num_actions)
         return jnp.where(explore, random_actions, self.greedy(params, obs)).astype(jnp.int32)
 
-    def behaviour_epsilon(self, state: TrainState, total_steps: int) -> jax.Array:
+    def behaviour_epsilon(self, state: TrainState, horizon: jax.Array | int) -> jax.Array:
         """Epsilon used to act now: 1 (uniform actions) before ``learning_starts``, as in SB3."""
-        eps = self.epsilon(state.env_steps, total_steps)
+        eps = self.epsilon(state.env_steps, horizon)
         return jnp.where(state.env_steps < self.config.learning_starts, 1.0, eps)
 
-    def act(self, state: TrainState, obs: jax.Array, total_steps: int) -> tuple[TrainState, jax.Array]:
+    def act(
+        self, state: TrainState, obs: jax.Array, horizon: jax.Array | int
+    ) -> tuple[TrainState, jax.Array]:
         """Behaviour actions for a batch of observations; advances the key."""
         key, k_act = jax.random.split(state.key)
-        actions = self.epsilon_greedy(state.params, obs, self.behaviour_epsilon(state, total_steps), k_act)
+        actions = self.epsilon_greedy(state.params, obs, self.behaviour_epsilon(state, horizon), k_act)
         return state._replace(key=key), actions
+
+    def maybe_update_target(self, state: TrainState, due: jax.Array) -> TrainState:
+        """``update_target`` when ``due``.
+
+        Only the target weights pass through the branch, so the replay buffer is never copied.
+        """
+        target: Params = jax.lax.cond(
+            due, lambda s: self.update_target(s).target_params, lambda s: s.target_params, state
+        )
+        return state._replace(target_params=target)
+
+    def maybe_train(self, state: TrainState, due: jax.Array) -> tuple[TrainState, jax.Array]:
+        """``train_phase`` when ``due`` (loss NaN otherwise), passing only what training changes."""
+
+        def train(s: TrainState) -> tuple[Any, jax.Array]:
+            new, loss = self.train_phase(s)
+            return (new.params, new.opt_state, new.key, new.updates), loss
+
+        def skip(s: TrainState) -> tuple[Any, jax.Array]:
+            return (s.params, s.opt_state, s.key, s.updates), jnp.float32(jnp.nan)
+
+        (params, opt_state, key, updates), loss = jax.lax.cond(due, train, skip, state)
+        return state._replace(params=params, opt_state=opt_state, key=key, updates=updates), loss
 
     # -- one environment step, fused --------------------------------------------------------------
     def observe(
@@ -202,7 +247,6 @@ class DQNCore:
         next_obs: jax.Array,
         terminated: jax.Array,
         done: jax.Array,
-        total_steps: int,
     ) -> tuple[TrainState, jax.Array]:
         """Store one vector step, update the target and train when due; returns the phase's loss.
 
@@ -215,10 +259,6 @@ class DQNCore:
             vec_steps=state.vec_steps + 1,
         )
         target_every = max(cfg.target_update_interval // cfg.num_envs, 1)
-        state = jax.lax.cond(state.vec_steps % target_every == 0, self.update_target, lambda s: s, state)
+        state = self.maybe_update_target(state, state.vec_steps % target_every == 0)
         due = (state.vec_steps % cfg.train_freq == 0) & (state.env_steps > cfg.learning_starts)
-        due = due & (state.replay.size >= cfg.n_step)
-        out: tuple[TrainState, jax.Array] = jax.lax.cond(
-            due, self.train_phase, lambda s: (s, jnp.float32(jnp.nan)), state
-        )
-        return out
+        return self.maybe_train(state, due & (state.replay.size >= cfg.n_step))
