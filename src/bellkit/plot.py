@@ -190,3 +190,34 @@ def plot_curves(
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+def plot_interval_bars(
+    labels: list[str],
+    values: list[float],
+    lows: list[float],
+    highs: list[float],
+    path: str | Path,
+    title: str,
+    xlabel: str,
+) -> Path:
+    """Horizontal bars (e.g. IQM per configuration) with their confidence intervals as error bars.
+
+    Returns:
+        The path written.
+    """
+    plt = _pyplot()
+    n = len(labels)
+    fig, ax = plt.subplots(figsize=(6.5, 0.9 + 0.45 * n))
+    y = np.arange(n)
+    err = np.array([np.subtract(values, lows), np.subtract(highs, values)])
+    ax.barh(y, values, xerr=err, color="tab:blue", alpha=0.7, capsize=4)
+    ax.set_yticks(y, labels)
+    ax.invert_yaxis()
+    ax.set_xlabel(xlabel)
+    ax.set_title(title)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out

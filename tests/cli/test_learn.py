@@ -81,7 +81,7 @@ def test_learn_errors_name_the_bad_value(cli):
     code, _, err = cli("learn", "q", "robot-line", "--epsilon", "fast")
     assert code == 2 and "cannot parse schedule 'fast'" in err
     code, _, err = cli("learn", "q", "robot-line", "--alpha", "big")
-    assert code == 2 and "cannot parse --alpha 'big'" in err
+    assert code == 2 and "cannot parse alpha 'big'" in err
 
 
 def test_load_q_table_rejects_other_files(tmp_path):

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from bellkit.cli.output import console, parse_kwargs
+from bellkit.tabular.parsing import parse_alpha, parse_exploration
 
 ALGOS = {
     "q_learning": "Q-learning",
@@ -63,37 +64,6 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--plot", metavar="FILE", default=None, help="learning curve (mean and 95%% interval)")
     p.add_argument("--save", metavar="FILE.npz", default=None, help="save the Q-tables (.npz, no pickle)")
     p.set_defaults(run=run)
-
-
-def parse_exploration(text: str) -> Any:
-    """``0.1`` / ``linear:..`` / ``exp:..`` (epsilon-greedy), ``softmax:TEMP`` or ``ucb:C``."""
-    from bellkit.tabular import UCB, Softmax, parse_schedule
-
-    head, _, rest = text.partition(":")
-    if head == "softmax":
-        return Softmax(parse_schedule(rest))
-    if head == "ucb":
-        try:
-            return UCB(float(rest))
-        except ValueError:
-            raise ValueError(f"cannot parse {text!r}; use ucb:C with a number C") from None
-    return parse_schedule(text)
-
-
-def parse_alpha(text: str) -> Any:
-    """A number, or ``count:OMEGA``."""
-    from bellkit.tabular import CountStep
-
-    if text.startswith("count"):
-        _, _, omega = text.partition(":")
-        try:
-            return CountStep(float(omega) if omega else 1.0)
-        except ValueError as exc:
-            raise ValueError(f"cannot parse --alpha {text!r}: {exc}") from None
-    try:
-        return float(text)
-    except ValueError:
-        raise ValueError(f"cannot parse --alpha {text!r}; use a number or count:OMEGA") from None
 
 
 def interval(x: np.ndarray) -> tuple[float, float, float]:

@@ -11,7 +11,7 @@ from bellkit import __version__
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser for every subcommand."""
-    from bellkit.cli import bandit, dqn, estimate, learn, solve
+    from bellkit.cli import bandit, dqn, estimate, learn, solve, sweep
 
     parser = argparse.ArgumentParser(
         prog="bellkit",
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     estimate.add_parsers(sub)
     bandit.add_parser(sub)
     dqn.add_parser(sub)
+    sweep.add_parser(sub)
     return parser
 
 

@@ -1,4 +1,4 @@
-"""Many seeds and configurations: statistics across seeds (sweeps and the results store come next)."""
+"""Many seeds and configurations: sweeps on a process pool or Ray, a results store, statistics."""
 
 from bellkit.experiments.stats import (
     Interval,
@@ -7,5 +7,19 @@ from bellkit.experiments.stats import (
     performance_profile,
     probability_of_improvement,
 )
+from bellkit.experiments.store import ResultStore, RunRecord
+from bellkit.experiments.sweep import SweepResult, expand_grid, spawn_seeds, sweep
 
-__all__ = ["Interval", "aggregate", "iqm", "performance_profile", "probability_of_improvement"]
+__all__ = [
+    "Interval",
+    "ResultStore",
+    "RunRecord",
+    "SweepResult",
+    "aggregate",
+    "expand_grid",
+    "iqm",
+    "performance_profile",
+    "probability_of_improvement",
+    "spawn_seeds",
+    "sweep",
+]

@@ -173,6 +173,7 @@ def learn(
     n_seeds: int = 1,
     backend: Literal["auto", "python", "numba"] = "auto",
     evaluate: bool = True,
+    run_seeds: Sequence[int] | None = None,
 ) -> TabularResult:
     """Run a tabular learner on a Gymnasium env with Discrete spaces or on a FiniteMDP.
 
@@ -186,6 +187,8 @@ def learn(
             env that wraps one), ``"python"`` drives ``env.step``; ``"auto"`` picks numba when a
             model is available.
         evaluate: When the model is known, compute ``q_error`` and ``greedy_value`` curves.
+        run_seeds: Explicit integer seeds, one per run (instead of ``seed`` and ``n_seeds``); run
+            ``i`` then gives the same numbers whatever other seeds run beside it (sweeps use this).
 
     Returns:
         A :class:`TabularResult`.
@@ -204,7 +207,12 @@ def learn(
     use_numba = backend == "numba" or (backend == "auto" and mdp is not None)
     if use_numba and mdp is None:
         raise ValueError("backend='numba' needs a FiniteMDP (or an env made by FiniteMDP.to_env())")
-    seeds = _spawn(seed, n_seeds)
+    if run_seeds is not None:
+        seeds = [int(x) for x in run_seeds]
+        if not seeds or min(seeds) < 0:
+            raise ValueError(f"run_seeds must be a non-empty list of non-negative ints, got {run_seeds!r}")
+    else:
+        seeds = _spawn(seed, n_seeds)
     checkpoints = np.unique(np.linspace(0, config.steps, config.n_checkpoints + 1).round().astype(np.int64))[
         1:
     ]

@@ -1,0 +1,511 @@
+"""Sweeps: every configuration of a grid times every seed, on a local process pool or a Ray cluster.
+
+``sweep(fn, grid, seeds)`` runs ``fn(config, seed) -> metrics`` for each pair and commits each
+finished run at once to a :class:`~bellkit.experiments.store.ResultStore`. Seeds come from
+``SeedSequence(root_seed).spawn(n)``: seed ``i`` is the same for every configuration (common random
+numbers, which sharpen comparisons) and recorded with the run.
+
+A run function may return a mapping of scalar metrics, optionally with a ``"curves"`` entry mapping
+names to sequences. A function object that also has ``run_seeds(config, seeds) -> list[mapping]``
+(bellkit's built-in tasks do, for the compiled tabular learners and compiled DQN) is called once per
+configuration with all its seeds instead of once per seed: see ``docs/sweeps.md`` for how the choice
+is made.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import platform
+import shutil
+import socket
+import tempfile
+import time
+import traceback
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from bellkit.experiments.store import ResultStore, RunRecord
+
+RunFn = Callable[[dict[str, Any], int], Mapping[str, Any]]
+Backend = Literal["local", "ray"]
+
+
+def expand_grid(grid: Mapping[str, Sequence[Any]] | Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """The configurations of a grid: the product of a ``{name: values}`` mapping, or a list as given.
+
+    Raises:
+        ValueError: For an empty grid or a value list that is empty or a bare string.
+    """
+    if isinstance(grid, Mapping):
+        for name, values in grid.items():
+            if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or len(values) == 0:
+                raise ValueError(f"grid[{name!r}] must be a non-empty list of values, got {values!r}")
+        names = list(grid)
+        configs = [dict(zip(names, combo, strict=True)) for combo in itertools.product(*grid.values())]
+    else:
+        configs = [dict(c) for c in grid]
+    if not configs:
+        raise ValueError("the grid has no configurations")
+    return configs
+
+
+def spawn_seeds(n: int, root_seed: int = 0) -> list[int]:
+    """``n`` integer seeds from ``SeedSequence(root_seed).spawn(n)`` (63-bit, so SQLite stores them)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"seeds must be a positive integer or a list of ints, got {n!r}")
+    children = np.random.SeedSequence(root_seed).spawn(int(n))
+    return [int(c.generate_state(1, np.uint64)[0] >> np.uint64(1)) for c in children]
+
+
+def run_key(config: Mapping[str, Any], seed_index: int, seed: int) -> str:
+    """A stable identity for a run: a hash of its config (canonical JSON), seed index and seed."""
+    text = json.dumps([dict(config), int(seed_index), int(seed)], sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def versions() -> dict[str, str]:
+    """Versions of the packages a result depends on."""
+    import bellkit
+
+    out = {"python": platform.python_version(), "numpy": np.__version__, "bellkit": bellkit.__version__}
+    for name in ("scipy", "numba", "gymnasium", "jax"):
+        mod = __import__("sys").modules.get(name)
+        if mod is not None:
+            out[name] = str(getattr(mod, "__version__", "?"))
+    return out
+
+
+@dataclass(frozen=True)
+class Job:
+    """One unit of work: one configuration and one or more of its seeds."""
+
+    config: dict[str, Any]
+    seeds: tuple[int, ...]
+    seed_indices: tuple[int, ...]
+    keys: tuple[str, ...]
+    vector: bool = False
+    attempts: int = 1
+
+    def again(self) -> Job:
+        """The same job, one attempt later."""
+        return Job(self.config, self.seeds, self.seed_indices, self.keys, self.vector, self.attempts + 1)
+
+
+def _clean_output(out: Any) -> tuple[dict[str, float], dict[str, list[float]]]:
+    if not isinstance(out, Mapping):
+        raise TypeError(f"a run function must return a mapping of metrics, got {type(out).__name__}")
+    metrics: dict[str, float] = {}
+    curves: dict[str, list[float]] = {}
+    for name, value in out.items():
+        if name == "curves":
+            if not isinstance(value, Mapping):
+                raise TypeError(f"'curves' must map names to sequences, got {type(value).__name__}")
+            curves = {
+                str(k): [float(x) for x in np.asarray(v, dtype=np.float64).ravel()] for k, v in value.items()
+            }
+        else:
+            try:
+                metrics[str(name)] = float(value)
+            except (TypeError, ValueError) as exc:
+                raise TypeError(f"metric {name!r} must be a number, got {value!r}") from exc
+    return metrics, curves
+
+
+def execute(fn: Any, job: Job, retries: int, marker: str | None = None) -> list[dict[str, Any]]:
+    """Run a job in the current process; exceptions are retried, then reported, never raised.
+
+    ``marker``, when given, is a file that exists while the job runs: if the worker dies, the file
+    stays, which tells the sweep which jobs were interrupted (and so get an attempt counted).
+
+    Returns one plain dict per seed (``status``, ``metrics``, ``curves``, ``error``, timings).
+    """
+    if marker is None:
+        return _execute(fn, job, retries)
+    Path(marker).touch()
+    out = _execute(fn, job, retries)
+    Path(marker).unlink(missing_ok=True)
+    return out
+
+
+def _execute(fn: Any, job: Job, retries: int) -> list[dict[str, Any]]:
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    attempt = 0
+    while True:
+        attempt += 1
+        started = time.time()
+        try:
+            if job.vector:
+                outs = list(fn.run_seeds(dict(job.config), list(job.seeds)))
+                if len(outs) != len(job.seeds):
+                    raise ValueError(f"run_seeds returned {len(outs)} results for {len(job.seeds)} seeds")
+            else:
+                outs = [fn(dict(job.config), job.seeds[0])]
+            cleaned = [_clean_output(o) for o in outs]
+            finished = time.time()
+            per = (finished - started) / len(job.seeds)
+            return [
+                {
+                    "status": "ok",
+                    "metrics": m,
+                    "curves": c,
+                    "error": "",
+                    "started": started,
+                    "finished": finished,
+                    "duration_s": per,
+                    "attempts": job.attempts + attempt - 1,
+                    "worker": worker,
+                }
+                for m, c in cleaned
+            ]
+        except Exception:
+            if attempt <= retries:
+                continue
+            finished = time.time()
+            return [
+                {
+                    "status": "failed",
+                    "metrics": {},
+                    "curves": {},
+                    "error": traceback.format_exc(),
+                    "started": started,
+                    "finished": finished,
+                    "duration_s": finished - started,
+                    "attempts": job.attempts + attempt - 1,
+                    "worker": worker,
+                }
+                for _ in job.seeds
+            ]
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The runs of a sweep as stored (including runs committed by earlier, resumed invocations).
+
+    Attributes:
+        name: The sweep's name in the store.
+        store: Path of the results file.
+        records: Every run of the sweep.
+        ran: Runs executed by this call (the rest were already committed).
+        seconds: Wall time of this call.
+    """
+
+    name: str
+    store: Path
+    records: tuple[RunRecord, ...]
+    ran: int
+    seconds: float
+    configs: tuple[dict[str, Any], ...] = field(default=())
+
+    @property
+    def failed(self) -> list[RunRecord]:
+        """Runs whose every attempt failed."""
+        return [r for r in self.records if r.status != "ok"]
+
+    def scores(self, metric: str) -> dict[str, np.ndarray]:
+        """``{config label: metric over that config's successful seeds}``, in grid order."""
+        out: dict[str, list[float]] = {}
+        for cfg in self.configs or tuple(
+            {json.dumps(r.config, sort_keys=True): r.config for r in self.records}.values()
+        ):
+            label = config_label(cfg)
+            out[label] = [
+                r.metrics[metric]
+                for r in sorted(self.records, key=lambda r: r.seed_index)
+                if r.config == cfg and r.status == "ok" and metric in r.metrics
+            ]
+        return {k: np.asarray(v, dtype=np.float64) for k, v in out.items()}
+
+    def curves(self, name: str) -> dict[str, np.ndarray]:
+        """``{config label: (seeds, points) curve}`` for configs whose runs recorded curve ``name``."""
+        out: dict[str, np.ndarray] = {}
+        for cfg in self.configs:
+            rows = [r.curves[name] for r in self.records if r.config == cfg and name in r.curves]
+            if rows:
+                width = min(len(x) for x in rows)
+                out[config_label(cfg)] = np.asarray([x[:width] for x in rows], dtype=np.float64)
+        return out
+
+
+def config_label(config: Mapping[str, Any]) -> str:
+    """A short readable label: ``alpha=0.1, epsilon=0.3``."""
+    return ", ".join(f"{k}={v}" for k, v in config.items()) or "(default)"
+
+
+def sweep(
+    fn: RunFn | Any,
+    grid: Mapping[str, Sequence[Any]] | Sequence[Mapping[str, Any]],
+    seeds: int | Sequence[int] = 5,
+    *,
+    backend: Backend = "local",
+    store: str | Path | ResultStore = "bellkit-results.sqlite",
+    name: str | None = None,
+    resume: bool = False,
+    retry_failed: bool = False,
+    workers: int | None = None,
+    executor: Executor | None = None,
+    address: str | None = None,
+    max_retries: int = 1,
+    root_seed: int = 0,
+    vectorize: bool | None = None,
+    progress: bool = False,
+) -> SweepResult:
+    """Run ``fn(config, seed)`` for every configuration of ``grid`` and every seed; store every run.
+
+    Args:
+        fn: The run function (module-level, so worker processes can import it), or a task object with
+            ``__call__`` and optionally ``run_seeds`` (one call for many seeds).
+        grid: ``{name: [values]}`` (the product is taken) or a list of configuration dicts.
+        seeds: Number of seeds (spawned from ``root_seed``) or an explicit list of ints.
+        backend: ``"local"`` (a process pool, or ``executor``) or ``"ray"`` (Ray core tasks).
+        store: Results file (or an open :class:`ResultStore`); every finished run is committed at once.
+        name: The sweep's name in the store (default: ``fn``'s name).
+        resume: Skip the runs of this sweep already in the store (a killed sweep continues).
+        retry_failed: With ``resume``, run again the runs stored as failed.
+        workers: Processes for the local pool (default: the CPU count).
+        executor: Any ``concurrent.futures.Executor`` to use instead of the default process pool.
+        address: Ray only: ``None`` starts a local cluster, ``"auto"`` or ``"ray://host:10001"`` joins one.
+        max_retries: Further attempts for a run that raised or whose worker died.
+        root_seed: Root of the seed sequence.
+        vectorize: Use ``fn.run_seeds`` (one call for all seeds of a configuration); default: when present.
+        progress: Show a progress bar.
+
+    Returns:
+        A :class:`SweepResult` with every run of the sweep.
+
+    Raises:
+        ValueError: For a bad grid or seeds, an unknown backend, or a sweep name already used in the
+            store without ``resume``.
+    """
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if max_retries < 0:
+        raise ValueError(f"max_retries must be >= 0, got {max_retries}")
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    configs = expand_grid(grid)
+    seed_list = (
+        spawn_seeds(seeds, root_seed) if isinstance(seeds, (int, np.integer)) else [int(s) for s in seeds]
+    )
+    if not seed_list:
+        raise ValueError("seeds is empty")
+    sweep_name = name or getattr(fn, "name", None) or getattr(fn, "__name__", None) or type(fn).__name__
+    own_store = not isinstance(store, ResultStore)
+    db = ResultStore(store) if not isinstance(store, ResultStore) else store
+    start = time.perf_counter()
+    try:
+        existing = db.done_keys(sweep_name)
+        if existing and not resume:
+            raise ValueError(
+                f"sweep {sweep_name!r} already has {len(existing)} runs in {db.path}; pass resume=True "
+                "(--resume) to continue it, or another name"
+            )
+        skip = db.done_keys(sweep_name, ("ok",) if retry_failed else ("ok", "failed"))
+        use_vector = hasattr(fn, "run_seeds") if vectorize is None else bool(vectorize)
+        if use_vector and not hasattr(fn, "run_seeds"):
+            raise ValueError(f"vectorize=True needs fn.run_seeds; {sweep_name!r} has none")
+        jobs = _jobs(configs, seed_list, skip, use_vector)
+        ran = sum(len(j.seeds) for j in jobs)
+        if jobs:
+            runner = _run_ray if backend == "ray" else _run_local
+            runner(fn, jobs, db, sweep_name, max_retries, workers, executor, address, progress, use_vector)
+        records = tuple(db.records(sweep_name))
+    finally:
+        if own_store:
+            db.close()
+    return SweepResult(
+        name=sweep_name,
+        store=Path(db.path),
+        records=records,
+        ran=ran,
+        seconds=time.perf_counter() - start,
+        configs=tuple(configs),
+    )
+
+
+def _jobs(configs: list[dict[str, Any]], seeds: list[int], skip: set[str], vector: bool) -> list[Job]:
+    jobs = []
+    for cfg in configs:
+        pending = [(i, s, run_key(cfg, i, s)) for i, s in enumerate(seeds)]
+        pending = [p for p in pending if p[2] not in skip]
+        if not pending:
+            continue
+        if vector:
+            indices = tuple(p[0] for p in pending)
+            seeds_ = tuple(p[1] for p in pending)
+            keys = tuple(p[2] for p in pending)
+            jobs.append(Job(cfg, seeds_, indices, keys, vector=True))
+        else:
+            jobs.extend(Job(cfg, (s,), (i,), (k,)) for i, s, k in pending)
+    return jobs
+
+
+def _commit(
+    db: ResultStore, name: str, job: Job, outcomes: list[dict[str, Any]], vers: dict[str, str]
+) -> None:
+    db.commit(
+        [
+            RunRecord(sweep=name, run_key=k, config=job.config, seed=s, seed_index=i, versions=vers, **o)
+            for k, s, i, o in zip(job.keys, job.seeds, job.seed_indices, outcomes, strict=True)
+        ]
+    )
+
+
+def _crashed(job: Job, message: str) -> list[dict[str, Any]]:
+    now = time.time()
+    return [
+        {
+            "status": "failed",
+            "metrics": {},
+            "curves": {},
+            "error": message,
+            "started": now,
+            "finished": now,
+            "duration_s": 0.0,
+            "attempts": job.attempts,
+            "worker": "",
+        }
+        for _ in job.seeds
+    ]
+
+
+class _Progress:
+    def __init__(self, show: bool, total: int, label: str) -> None:
+        self._bar: Any = None
+        if show:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self._bar = Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+            self._task = self._bar.add_task(label, total=total)
+            self._bar.start()
+
+    def advance(self, n: int) -> None:
+        if self._bar is not None:
+            self._bar.advance(self._task, n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+
+
+def _run_local(
+    fn: Any,
+    jobs: list[Job],
+    db: ResultStore,
+    name: str,
+    max_retries: int,
+    workers: int | None,
+    executor: Executor | None,
+    address: str | None,
+    progress: bool,
+    vector: bool,
+) -> None:
+    vers = versions()
+    bar = _Progress(progress, sum(len(j.seeds) for j in jobs), f"sweep {name}")
+    pending = list(jobs)
+    markers = Path(tempfile.mkdtemp(prefix="bellkit-sweep-"))
+    try:
+        while pending:
+            own = executor is None
+            pool = executor if executor is not None else _process_pool(workers)
+            futures: dict[Future[list[dict[str, Any]]], Job] = {
+                pool.submit(execute, fn, job, max_retries, str(markers / job.keys[0])): job for job in pending
+            }
+            pending = []
+            try:
+                for fut in as_completed(futures):
+                    job = futures[fut]
+                    try:
+                        outcomes = fut.result()
+                    except BrokenProcessPool:
+                        # A worker died (killed, out of memory) and took the pool down. Jobs that were
+                        # running (their marker is left) count an attempt; the others simply go again.
+                        marker = markers / job.keys[0]
+                        if not marker.exists():
+                            pending.append(job)
+                            continue
+                        marker.unlink()
+                        if job.attempts <= max_retries:
+                            pending.append(job.again())
+                            continue
+                        outcomes = _crashed(
+                            job, "the worker process died (BrokenProcessPool) on every attempt"
+                        )
+                    _commit(db, name, job, outcomes, vers)
+                    bar.advance(len(job.seeds))
+            finally:
+                if own:
+                    pool.shutdown(wait=True, cancel_futures=True)
+    finally:
+        bar.close()
+        shutil.rmtree(markers, ignore_errors=True)
+
+
+def _process_pool(workers: int | None) -> ProcessPoolExecutor:
+    import multiprocessing
+
+    # spawn: fresh interpreters (no inherited JAX or numba threads, no forked locks)
+    return ProcessPoolExecutor(
+        max_workers=workers or os.cpu_count() or 1, mp_context=multiprocessing.get_context("spawn")
+    )
+
+
+def _run_ray(
+    fn: Any,
+    jobs: list[Job],
+    db: ResultStore,
+    name: str,
+    max_retries: int,
+    workers: int | None,
+    executor: Executor | None,
+    address: str | None,
+    progress: bool,
+    vector: bool,
+) -> None:
+    try:
+        import ray
+    except ImportError as exc:
+        raise ImportError("backend='ray' needs Ray: pip install 'bellkit[ray]'") from exc
+    started_here = not ray.is_initialized()
+    if started_here:
+        kwargs: dict[str, Any] = {"address": address, "include_dashboard": False, "log_to_driver": False}
+        if address is None and workers is not None:
+            kwargs["num_cpus"] = workers
+        ray.init(**kwargs)
+    vers = versions()
+    bar = _Progress(progress, sum(len(j.seeds) for j in jobs), f"sweep {name} (ray)")
+    try:
+        remote = ray.remote(max_retries=max_retries, retry_exceptions=False)(_ray_task)
+        refs = {remote.remote(fn, job, max_retries): job for job in jobs}
+        waiting = list(refs)
+        while waiting:
+            done, waiting = ray.wait(waiting, num_returns=1)
+            job = refs[done[0]]
+            try:
+                outcomes = ray.get(done[0])
+            except Exception as exc:  # the worker died on every attempt: record it, never drop it
+                last = Job(job.config, job.seeds, job.seed_indices, job.keys, job.vector, max_retries + 1)
+                outcomes = _crashed(last, f"{type(exc).__name__}: {exc}")
+            _commit(db, name, job, outcomes, vers)
+            bar.advance(len(job.seeds))
+    finally:
+        bar.close()
+        if started_here:
+            ray.shutdown()
+
+
+def _ray_task(fn: Any, job: Job, retries: int) -> list[dict[str, Any]]:
+    """Run a job in a Ray worker.
+
+    Exceptions are retried here (and counted in ``attempts``); Ray's own retries cover a worker that
+    dies, which the record cannot count.
+    """
+    return execute(fn, job, retries)
