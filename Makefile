@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck pytest bench bench-tabular bench-bandits bench-dqn clean
+.PHONY: demo test lint typecheck pytest bench bench-tabular bench-bandits bench-dqn bench-sweep clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -56,6 +56,9 @@ $(DEEP_BENCH)/.installed: pyproject.toml
 
 bench-dqn: $(DEEP_BENCH)/.installed
 	$(DEEP_BENCH)/bin/python benchmarks/dqn.py --json benchmarks/results/dqn.json
+
+bench-sweep: $(STAMP)
+	$(BIN)/python benchmarks/sweep.py --json benchmarks/results/sweep.json
 
 clean:
 	rm -rf $(VENV) .bench-venv .bench-deep-venv .mypy_cache .ruff_cache .pytest_cache .hypothesis
