@@ -3,7 +3,8 @@
 Run with ``make bench-sweep``. In one run:
 
 1. Overhead per run for trivial runs (return at once) and 0.5 s runs (sleep), 2 workers, on the
-   local process pool and on a local Ray cluster: ``(wall * workers - work) / runs``.
+   local process pool (its start-up included) and on a local Ray cluster started beforehand (its
+   start-up reported apart): ``(wall * workers - work) / runs``.
 2. CPU-bound runs (about 1 s of pure-Python arithmetic each): wall time with 1 and 2 workers, and
    the speed-up.
 3. 64 seeds of tabular Q-learning on FrozenLake 8x8 (200k steps each): the vectorised path (one job,
@@ -60,7 +61,14 @@ def main() -> None:
     }
     if "overhead" not in skip:
         report["overhead"] = {}
+        import ray
+
         for backend in ("local", "ray"):
+            if backend == "ray":  # start the local cluster once; its start-up is reported apart
+                t0 = time.perf_counter()
+                ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+                report["ray_startup_s"] = time.perf_counter() - t0
+                print(f"ray: local cluster started in {report['ray_startup_s']:.2f} s", flush=True)
             for label, fn, n, work in (("trivial", trivial, 200, 0.0), ("0.5 s", sleepy, 16, 0.5)):
                 walls = [timed(fn, {"c": [0]}, seeds=n, backend=backend, workers=2) for _ in range(3)]
                 wall = sorted(walls)[1]
@@ -75,6 +83,8 @@ def main() -> None:
                     f"{per_run * 1e3:.1f} ms per run of overhead",
                     flush=True,
                 )
+            if backend == "ray":
+                ray.shutdown()
     if "scaling" not in skip:
         n_iter = 4_000_000
         t1 = timed(busy, {"n": [n_iter]}, seeds=8, workers=1)

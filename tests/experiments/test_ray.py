@@ -10,7 +10,7 @@ ray = pytest.importorskip("ray", reason="the Ray backend needs Ray: pip install 
 from bellkit.experiments import ResultStore, sweep  # noqa: E402
 from tests.experiments import runfns  # noqa: E402
 
-pytestmark = pytest.mark.ray
+pytestmark = [pytest.mark.ray, pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")]  # pgrep
 
 
 def ray_processes():
