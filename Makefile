@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/bellkit solve robot-line
+	$(BIN)/bellkit tour
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks examples

@@ -11,7 +11,7 @@ from bellkit import __version__
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser for every subcommand."""
-    from bellkit.cli import bandit, dqn, estimate, learn, solve, sweep
+    from bellkit.cli import bandit, dqn, estimate, learn, solve, sweep, tour
 
     parser = argparse.ArgumentParser(
         prog="bellkit",
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     bandit.add_parser(sub)
     dqn.add_parser(sub)
     sweep.add_parser(sub)
+    tour.add_parser(sub)
     return parser
 
 

@@ -1,0 +1,59 @@
+"""``bellkit tour``: walk the lecture section by section and write a report (Markdown + HTML)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from bellkit.cli.output import console
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``tour``."""
+    p = sub.add_parser(
+        "tour", help="the lecture end to end: bandits to DQN, written up as a report", description=__doc__
+    )
+    p.add_argument("--out", default="bellkit-tour", help="report folder (default: bellkit-tour)")
+    p.add_argument(
+        "--section",
+        type=int,
+        action="append",
+        default=None,
+        metavar="N",
+        help="run only section N (1-6); repeatable",
+    )
+    p.add_argument("--quick", action="store_true", help="small budgets (seconds), as the tests use")
+    p.add_argument(
+        "--seed", type=int, default=0, help="accepted for symmetry; every section is seeded with 0"
+    )
+    p.add_argument("--format", choices=["table", "json"], default="table")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the tour and print a short summary."""
+    from bellkit.tour import run_tour
+
+    res = run_tour(args.out, sections=args.section, quick=args.quick, progress=not args.no_progress)
+    if args.format == "json":
+        print(
+            json.dumps(
+                {
+                    "sections": [
+                        {"number": s.number, "title": s.title, "summary": s.summary, "seconds": s.seconds}
+                        for s in res.sections
+                    ],
+                    "markdown": str(res.markdown),
+                    "html": str(res.html),
+                    "seconds": res.seconds,
+                }
+            )
+        )
+        return 0
+    out = console()
+    for s in res.sections:
+        out.print(f"[bold]{s.number}. {s.title}[/bold] ({s.seconds:.1f} s): {s.summary}")
+    out.print(f"report: {res.html} (self-contained) and {res.markdown}; {res.seconds:.1f} s in all")
+    return 0
