@@ -1,11 +1,12 @@
-# bellkit: `make demo` runs the main job, `make test` runs lint, types and the test suite.
+# bellkit: `make demo` runs the main job (bellkit tour), `make test` runs lint, types, the docs build
+# and the test suite.
 # Each target creates the virtual environment it needs (.venv) on first use.
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck pytest bench bench-tabular bench-bandits bench-dqn bench-sweep clean
+.PHONY: demo test lint typecheck docs serve-docs browser-deps pytest bench bench-tabular bench-bandits bench-dqn bench-sweep clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,7 +27,24 @@ typecheck: $(STAMP)
 pytest: $(STAMP)
 	$(BIN)/pytest -n 2
 
-test: lint typecheck pytest
+# The documentation site (mkdocs + Material + mkdocstrings), built with --strict: a warning fails it.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
+
+serve-docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs serve --dev-addr 127.0.0.1:8000
+
+# The browser test needs Debian's chromium and chromium-driver; install them when missing (as root,
+# with apt-get). Where that is impossible the browser test is skipped and says why.
+browser-deps:
+	@if command -v chromium >/dev/null && command -v chromedriver >/dev/null; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		apt-get install -y -q chromium chromium-driver >/dev/null 2>&1 || \
+		{ apt-get update -q >/dev/null && apt-get install -y -q chromium chromium-driver >/dev/null; } || \
+		echo "browser-deps: could not install chromium; the browser test will be skipped"; \
+	else echo "browser-deps: chromium missing and no root apt-get; the browser test will be skipped"; fi
+
+test: lint typecheck docs browser-deps pytest
 
 # Benchmarks install their peers (pymdptoolbox, ...) into their own environment, .bench-venv.
 BENCH := .bench-venv

@@ -36,6 +36,14 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--retry-failed", action="store_true", help="with --resume, run failed runs again")
     p.add_argument("--max-retries", type=int, default=1, help="further attempts for a failed run (default 1)")
     p.add_argument("--seed", type=int, default=None, help="root seed (overrides the file's root_seed)")
+    p.add_argument("--seeds", type=int, default=None, help="number of seeds (overrides the file's seeds)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a [fixed] option, e.g. --set steps=2000 (repeatable; for a quick try of a file)",
+    )
     p.add_argument("--plot", metavar="DIR", default=None, help="write IQM bars and learning curves there")
     p.add_argument("--export", metavar="FILE", default=None, help="also write the runs to .csv or .parquet")
     p.add_argument("--format", choices=["table", "json"], default="table")
@@ -92,7 +100,9 @@ def run(args: argparse.Namespace) -> int:
         env_kwargs=spec.get("env_kwargs", {}),
         policy=spec.get("policy", "eps:0.1"),
     )
-    fixed = dict(spec["fixed"])
+    fixed = {**spec["fixed"], **_overrides(args.set)}
+    if args.seeds is not None:
+        spec["seeds"] = args.seeds
     grid = [{**fixed, **cfg} for cfg in _product(spec["grid"])]
     db = args.db or str(Path(args.file).with_suffix(".sqlite"))
     res = sweep(
@@ -151,6 +161,19 @@ def run(args: argparse.Namespace) -> int:
         return 0 if not failures else 1
     _print(res, rows, metric, db, spec)
     return 0 if not failures else 1
+
+
+def _overrides(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key.strip()] = value.strip()  # a bare word: a string
+    return out
 
 
 def _product(grid: dict[str, Any]) -> list[dict[str, Any]]:
