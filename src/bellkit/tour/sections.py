@@ -185,6 +185,10 @@ def robot_line(quick: bool, tick: Tick) -> Section:
             ),
         ]
 
+    sec.text(
+        "Algorithm 1 from `Q^1 = 0`: each sweep applies `Q(s, a) <- R(s, a) + gamma sum_s' T(s, a, s') "
+        "max_a' Q(s', a')`. Computed iterates beside the notes' printed ones:"
+    )
     mismatches = []
     for label, Q, printed, digits in (
         ("Q^2 (the notes' t = 1)", H[1], NOTES_Q2, 3),
