@@ -46,3 +46,14 @@ def test_one_section_from_the_command_line(cli, tmp_path):
     assert "3. The robot on a line" in out and (tmp_path / "report.html").exists()
     code, _, err = cli("tour", "--section", "9", "--out", str(tmp_path), "--no-progress")
     assert code == 2 and "section 9 does not exist" in err
+
+
+def test_dqn_section_without_the_deep_extra_says_how_and_goes_on(monkeypatch):
+    import sys
+
+    from bellkit.tour.sections import dqn
+
+    monkeypatch.setitem(sys.modules, "bellkit.deep", None)  # as if JAX were not installed
+    sec = dqn(True, lambda step: None)
+    assert "pip install 'bellkit[deep]'" in sec.summary
+    assert any("pip install 'bellkit[deep]'" in b for b in sec.blocks if isinstance(b, str))
