@@ -235,3 +235,11 @@ def test_bad_arguments(tmp_path):
         sweep(runfns.quadratic, {"x": [1]}, store=db, vectorize=True)
     with pytest.raises(ValueError, match="max_retries must be >= 0"):
         sweep(runfns.quadratic, {"x": [1]}, store=db, max_retries=-1)
+
+
+def test_tuple_values_in_a_grid_survive_the_store(tmp_path):
+    res = sweep(
+        runfns.quadratic, [{"x": 1.0, "shape": (2, 3)}], seeds=2, store=tmp_path / "r.sqlite", workers=1
+    )
+    assert res.records[0].config["shape"] == [2, 3]  # JSON keeps lists
+    assert len(res.scores("loss")["x=1.0, shape=(2, 3)"]) == 2

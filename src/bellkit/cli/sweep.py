@@ -91,6 +91,7 @@ def _metric(spec: dict[str, Any], records: Any) -> str:
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``bellkit sweep``."""
     from bellkit.experiments import aggregate, sweep
+    from bellkit.experiments.sweep import canonical_config
     from bellkit.experiments.tasks import make_task
 
     spec = load_spec(args.file)
@@ -124,7 +125,9 @@ def run(args: argparse.Namespace) -> int:
     rows = []
     for cfg, (label, scores) in zip(res.configs, res.scores(metric).items(), strict=True):
         shown = {k: v for k, v in cfg.items() if k in spec["grid"]}
-        n_failed = sum(1 for r in res.records if r.config == cfg and r.status != "ok")
+        n_failed = sum(
+            1 for r in res.records if canonical_config(r.config) == canonical_config(cfg) and r.status != "ok"
+        )
         row: dict[str, Any] = {"config": shown, "label": label, "ok": int(scores.size), "failed": n_failed}
         finite = scores[np.isfinite(scores)]
         if finite.size >= 2:

@@ -196,6 +196,7 @@ class SweepResult:
         records: Every run of the sweep.
         ran: Runs executed by this call (the rest were already committed).
         seconds: Wall time of this call.
+        configs: The grid's configurations, in order.
     """
 
     name: str
@@ -213,14 +214,13 @@ class SweepResult:
     def scores(self, metric: str) -> dict[str, np.ndarray]:
         """``{config label: metric over that config's successful seeds}``, in grid order."""
         out: dict[str, list[float]] = {}
-        for cfg in self.configs or tuple(
-            {json.dumps(r.config, sort_keys=True): r.config for r in self.records}.values()
-        ):
-            label = config_label(cfg)
-            out[label] = [
+        configs = self.configs or tuple({canonical_config(r.config): r.config for r in self.records}.values())
+        for cfg in configs:
+            key = canonical_config(cfg)
+            out[config_label(cfg)] = [
                 r.metrics[metric]
                 for r in sorted(self.records, key=lambda r: r.seed_index)
-                if r.config == cfg and r.status == "ok" and metric in r.metrics
+                if canonical_config(r.config) == key and r.status == "ok" and metric in r.metrics
             ]
         return {k: np.asarray(v, dtype=np.float64) for k, v in out.items()}
 
@@ -228,11 +228,19 @@ class SweepResult:
         """``{config label: (seeds, points) curve}`` for configs whose runs recorded curve ``name``."""
         out: dict[str, np.ndarray] = {}
         for cfg in self.configs:
-            rows = [r.curves[name] for r in self.records if r.config == cfg and name in r.curves]
+            key = canonical_config(cfg)
+            rows = [
+                r.curves[name] for r in self.records if canonical_config(r.config) == key and name in r.curves
+            ]
             if rows:
                 width = min(len(x) for x in rows)
                 out[config_label(cfg)] = np.asarray([x[:width] for x in rows], dtype=np.float64)
         return out
+
+
+def canonical_config(config: Mapping[str, Any]) -> str:
+    """A config as canonical JSON (tuples and lists alike), as the store keeps it."""
+    return json.dumps(dict(config), sort_keys=True, default=str)
 
 
 def config_label(config: Mapping[str, Any]) -> str:
