@@ -197,7 +197,8 @@ class DQNTask:
 
     Metrics: ``eval_return`` (greedy, 10 episodes), ``train_return`` (last 10 training episodes);
     curve: ``return`` (learning curve at 20 points). ``run_seeds`` trains all seeds in one compiled
-    call when the env has a JAX version (CartPole-v1).
+    call when the env has a JAX version (CartPole-v1). The sweep's 63-bit seed ``s`` is used as
+    ``s mod 2**31`` (JAX keys are made from 32-bit seeds), the same on both paths.
     """
 
     env: str
