@@ -111,6 +111,22 @@ def plot_solution(
     return out
 
 
+def _mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-point mean across seeds (NaNs ignored) and the half-width of its 95% Student-t interval.
+
+    A point where no seed has a value yet gets mean 0 and no band; one with a single seed, no band.
+    """
+    from scipy.stats import t
+
+    n = np.isfinite(values).sum(axis=0)
+    with np.errstate(invalid="ignore"):
+        mean = np.nanmean(np.where(n > 0, values, 0.0), axis=0)
+        sd = np.nanstd(values, axis=0, ddof=1) if values.shape[0] > 1 else np.zeros_like(mean)
+    sd = np.nan_to_num(sd)
+    half = np.where(n > 1, t.ppf(0.975, np.maximum(n - 1, 1)) * sd / np.sqrt(np.maximum(n, 1)), 0.0)
+    return mean, half
+
+
 def plot_learning_curve(
     steps: np.ndarray,
     values: np.ndarray,
@@ -124,14 +140,9 @@ def plot_learning_curve(
     Returns:
         The path written.
     """
-    from scipy.stats import t
-
     plt = _pyplot()
     values = np.asarray(values, dtype=np.float64)
-    n = np.isfinite(values).sum(axis=0)
-    mean = np.nanmean(values, axis=0)
-    sd = np.nanstd(values, axis=0, ddof=1) if values.shape[0] > 1 else np.zeros_like(mean)
-    half = np.where(n > 1, t.ppf(0.975, np.maximum(n - 1, 1)) * sd / np.sqrt(np.maximum(n, 1)), 0.0)
+    mean, half = _mean_band(values)
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
     ax.plot(steps, mean, color="tab:blue", label=f"mean of {values.shape[0]} seeds")
     ax.fill_between(steps, mean - half, mean + half, color="tab:blue", alpha=0.25, label="95% interval")
@@ -167,18 +178,11 @@ def plot_curves(
     Returns:
         The path written.
     """
-    from scipy.stats import t
-
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
     for label, values in curves.items():
         values = np.asarray(values, dtype=np.float64)
-        n = np.isfinite(values).sum(axis=0)
-        with np.errstate(invalid="ignore"):
-            mean = np.nanmean(np.where(n > 0, values, 0.0), axis=0)
-            sd = np.nanstd(values, axis=0, ddof=1) if values.shape[0] > 1 else np.zeros_like(mean)
-        sd = np.nan_to_num(sd)
-        half = np.where(n > 1, t.ppf(0.975, np.maximum(n - 1, 1)) * sd / np.sqrt(np.maximum(n, 1)), 0.0)
+        mean, half = _mean_band(values)
         (line,) = ax.plot(steps, mean, label=f"{label} ({values.shape[0]} seeds)")
         ax.fill_between(steps, mean - half, mean + half, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("environment steps")

@@ -197,12 +197,14 @@ def _fmt(iv: list[float] | None) -> str:
 def _print(res: Any, rows: list[dict[str, Any]], metric: str, db: str, spec: dict[str, Any]) -> None:
     from rich.table import Table
 
+    from bellkit.experiments.sweep import config_label
+
     out = console()
     table = Table(title=f"sweep {res.name}: {spec['algorithm']} on {spec['env']}, {metric} across seeds")
     for col in ("config", "runs ok", "failed", "mean [95% CI]", "IQM [95% CI]"):
         table.add_column(col, justify="right" if col != "config" else "left")
     for row in rows:
-        label = ", ".join(f"{k}={v}" for k, v in row["config"].items())
+        label = config_label(row["config"])
         table.add_row(label, str(row["ok"]), str(row["failed"]), _fmt(row.get("mean")), _fmt(row.get("iqm")))
     out.print(table)
     skipped = len(res.records) - res.ran
@@ -217,12 +219,13 @@ def _print(res: Any, rows: list[dict[str, Any]], metric: str, db: str, spec: dic
 
 
 def _plots(res: Any, rows: list[dict[str, Any]], metric: str, folder: Path, spec: dict[str, Any]) -> None:
+    from bellkit.experiments.sweep import config_label
     from bellkit.plot import plot_curves, plot_interval_bars
 
     folder.mkdir(parents=True, exist_ok=True)
     have = [r for r in rows if "iqm" in r]
     if have:
-        labels = [", ".join(f"{k}={v}" for k, v in r["config"].items()) for r in have]
+        labels = [config_label(r["config"]) for r in have]
         vals, lows, highs = ([r["iqm"][i] for r in have] for i in range(3))
         lows = [v if math.isnan(lo) else lo for v, lo in zip(vals, lows, strict=True)]
         highs = [v if math.isnan(hi) else hi for v, hi in zip(vals, highs, strict=True)]
@@ -236,7 +239,7 @@ def _plots(res: Any, rows: list[dict[str, Any]], metric: str, folder: Path, spec
             width = min(c.shape[1] for c in curves.values())
             x = np.arange(1, width + 1)
             shown = {
-                ", ".join(f"{k}={v}" for k, v in cfg.items() if k in spec["grid"]): c[:, :width]
+                config_label({k: v for k, v in cfg.items() if k in spec["grid"]}): c[:, :width]
                 for cfg, c in zip(res.configs, curves.values(), strict=False)
             }
             plot_curves(x, shown, folder / f"curve-{name}.png", f"{res.name}: {name}", name)

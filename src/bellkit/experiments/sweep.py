@@ -323,8 +323,10 @@ def sweep(
         jobs = _jobs(configs, seed_list, skip, use_vector)
         ran = sum(len(j.seeds) for j in jobs)
         if jobs:
-            runner = _run_ray if backend == "ray" else _run_local
-            runner(fn, jobs, db, sweep_name, max_retries, workers, executor, address, progress, use_vector)
+            if backend == "ray":
+                _run_ray(fn, jobs, db, sweep_name, max_retries, workers, address, progress)
+            else:
+                _run_local(fn, jobs, db, sweep_name, max_retries, workers, executor, progress)
         records = tuple(db.records(sweep_name))
     finally:
         if own_store:
@@ -412,9 +414,7 @@ def _run_local(
     max_retries: int,
     workers: int | None,
     executor: Executor | None,
-    address: str | None,
     progress: bool,
-    vector: bool,
 ) -> None:
     vers = versions()
     bar = _Progress(progress, sum(len(j.seeds) for j in jobs), f"sweep {name}")
@@ -473,10 +473,8 @@ def _run_ray(
     name: str,
     max_retries: int,
     workers: int | None,
-    executor: Executor | None,
     address: str | None,
     progress: bool,
-    vector: bool,
 ) -> None:
     try:
         import ray
