@@ -170,7 +170,7 @@ def test_exp3_and_parse_and_errors():
     assert last(res.optimal, 500) > 0.8
     assert isinstance(b.parse_policy("ucb:1.5"), b.UCB1) and b.parse_policy("ucb:1.5").c == 1.5
     assert b.parse_policy("optimistic:5").initial == 5.0 and b.parse_policy("ts:gaussian").prior == "gaussian"
-    with pytest.raises(ValueError, match="cannot parse policy 'softmax:1'"):
+    with pytest.raises(ValueError, match="unknown bandit policy 'softmax:1'"):
         b.parse_policy("softmax:1")
     with pytest.raises(ValueError, match="arm 1 has mean 1.5"):
         b.BernoulliBandit([0.1, 1.5])

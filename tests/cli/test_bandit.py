@@ -43,7 +43,7 @@ def test_bandit_errors(cli):
     code, _, err = cli("bandit", "bernoulli", "0.5,1.7")
     assert code == 2 and "arm 1 has mean 1.7" in err
     code, _, err = cli("bandit", "testbed", "--policies", "magic")
-    assert code == 2 and "cannot parse policy 'magic'" in err
+    assert code == 2 and "unknown bandit policy 'magic'" in err
 
 
 def test_digits_command(cli):
@@ -56,4 +56,4 @@ def test_digits_command(cli):
         > 0.8
     )
     code, _, err = cli("bandit", "digits", "--policy", "bogus")
-    assert code == 2 and "cannot parse contextual policy 'bogus'" in err
+    assert code == 2 and "unknown contextual policy 'bogus'" in err

@@ -79,9 +79,9 @@ def test_learn_errors_name_the_bad_value(cli):
     code, _, err = cli("learn", "td0", "robot-line")
     assert code == 2 and "unknown algorithm 'td0'" in err and "q_learning" in err
     code, _, err = cli("learn", "q", "robot-line", "--epsilon", "fast")
-    assert code == 2 and "cannot parse schedule 'fast'" in err
+    assert code == 2 and "unknown exploration 'fast'" in err
     code, _, err = cli("learn", "q", "robot-line", "--alpha", "big")
-    assert code == 2 and "cannot parse alpha 'big'" in err
+    assert code == 2 and "unknown step size 'big'" in err
 
 
 def test_load_q_table_rejects_other_files(tmp_path):

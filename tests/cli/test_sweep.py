@@ -64,7 +64,7 @@ def test_sweep_table_resume_export_and_plots(cli, tmp_path):
         ("this is = not toml [", "not valid TOML"),
         (
             "algorithm = 'q_learning'\nenv = 'robot-line'\n[grid]\nbogus=[1]\n",
-            "unknown tabular option(s): bogus",
+            "unknown tabular option(s) bogus",
         ),
     ],
 )

@@ -46,7 +46,7 @@ def test_schedules():
     assert parse_schedule("0.2").value(7) == 0.2
     assert parse_schedule("linear:1:0.1:100") == Linear(1.0, 0.1, 100)
     assert parse_schedule("exp:1:0.01:0.99") == Exponential(1.0, 0.01, 0.99)
-    with pytest.raises(ValueError, match="cannot parse schedule 'fast'"):
+    with pytest.raises(ValueError, match="unknown schedule 'fast'"):
         parse_schedule("fast")
     with pytest.raises(ValueError, match="decay in"):
         Exponential(1.0, 0.0, 1.5)

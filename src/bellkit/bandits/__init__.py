@@ -10,12 +10,14 @@ from bellkit.bandits.contextual import (
     SupervisedBandit,
     TabularContextual,
     digits_bandit,
+    parse_contextual_policy,
     run_contextual,
 )
 from bellkit.bandits.ope import LoggedBandit, doubly_robust, ips, snips
 from bellkit.bandits.policies import (
     EXP3,
     KLUCB,
+    POLICIES,
     UCB1,
     DiscountedUCB,
     EpsilonGreedy,
@@ -29,6 +31,7 @@ from bellkit.bandits.simulate import BanditResult, lai_robbins_constant, simulat
 __all__ = [
     "EXP3",
     "KLUCB",
+    "POLICIES",
     "UCB1",
     "BanditResult",
     "BernoulliBandit",
@@ -51,6 +54,7 @@ __all__ = [
     "doubly_robust",
     "ips",
     "lai_robbins_constant",
+    "parse_contextual_policy",
     "parse_policy",
     "run_contextual",
     "simulate",

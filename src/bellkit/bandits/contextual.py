@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray, Seed, make_rng
+from bellkit.specs import Form, Param, Registry, check_number
 
 __all__ = [
     "ContextualResult",
@@ -178,9 +179,13 @@ class LinUCB:
     """
 
     alpha: float = 1.0
-    """Width of the confidence bonus."""
+    """Width of the confidence bonus (>= 0)."""
     reg: float = 1.0
     """Ridge regularisation (``A_a = reg I + sum x x^T``)."""
+
+    def __post_init__(self) -> None:
+        check_number("LinUCB alpha", self.alpha, low=0.0, finite=True)
+        check_number("reg", self.reg, low=0.0, low_open=True, finite=True)
 
     def init(self, k: int, d: int) -> State:
         """Fresh state."""
@@ -206,9 +211,13 @@ class LinearThompson:
     """
 
     v: float = 0.25
-    """Posterior scale."""
+    """Posterior scale (> 0)."""
     reg: float = 1.0
     """Ridge regularisation."""
+
+    def __post_init__(self) -> None:
+        check_number("linear Thompson v", self.v, low=0.0, low_open=True, finite=True)
+        check_number("reg", self.reg, low=0.0, low_open=True, finite=True)
 
     def init(self, k: int, d: int) -> State:
         """Fresh state."""
@@ -230,9 +239,13 @@ class EpsilonGreedyRegressor:
     """Epsilon-greedy over per-arm ridge regressors (a baseline)."""
 
     epsilon: float = 0.05
-    """Exploration rate."""
+    """Exploration rate, in [0, 1]."""
     reg: float = 1.0
     """Ridge regularisation."""
+
+    def __post_init__(self) -> None:
+        check_number("epsilon", self.epsilon, low=0.0, high=1.0)
+        check_number("reg", self.reg, low=0.0, low_open=True, finite=True)
 
     def init(self, k: int, d: int) -> State:
         """Fresh state."""
@@ -358,3 +371,24 @@ def run_contextual(problem: Any, policy: Any, steps: int | None = None, seed: Se
         else:
             policy.update(state, x, a, R[t, a])
     return ContextualResult(actions, rewards, R.max(axis=1), time.perf_counter() - start)
+
+
+CONTEXTUAL_POLICIES = Registry(
+    "contextual policy",
+    (
+        Form("linucb", (Param("alpha", default=1.0),), LinUCB, note="A >= 0"),
+        Form("lints", (Param("v", default=0.25),), LinearThompson, note="V > 0"),
+        Form("egreedy", (Param("epsilon", default=0.05),), EpsilonGreedyRegressor, note="0 <= E <= 1"),
+        Form("full", (), FullInformationRidge, note="the full-information learner"),
+    ),
+)
+"""Text forms of the contextual policies: ``linucb:A``, ``lints:V``, ``egreedy:E``, ``full``."""
+
+
+def parse_contextual_policy(text: str) -> Any:
+    """A contextual policy from its text form (see :data:`CONTEXTUAL_POLICIES`).
+
+    Raises:
+        ValueError: Naming the spec and the allowed forms.
+    """
+    return CONTEXTUAL_POLICIES.parse(text)

@@ -14,6 +14,7 @@ from typing import Any, Literal
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray
+from bellkit.specs import Form, Param, Registry, check_number
 
 __all__ = [
     "EXP3",
@@ -69,10 +70,11 @@ class EpsilonGreedy:
     """``epsilon_t = epsilon / t**decay`` (0: constant)."""
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.epsilon <= 1.0:
-            raise ValueError(f"epsilon must be in [0, 1], got {self.epsilon}")
-        if self.step_size is not None and not 0.0 < self.step_size <= 1.0:
-            raise ValueError(f"step_size must be in (0, 1] or None, got {self.step_size}")
+        check_number("epsilon", self.epsilon, low=0.0, high=1.0)
+        if self.step_size is not None:
+            check_number("step_size", self.step_size, low=0.0, high=1.0, low_open=True)
+        check_number("initial", self.initial, finite=True)
+        check_number("decay", self.decay, low=0.0)
 
     def init(self, runs: int, k: int) -> State:
         """Fresh state for ``runs`` runs of ``k`` arms."""
@@ -105,7 +107,10 @@ class UCB1:
     """
 
     c: float = 2.0
-    """Exploration weight."""
+    """Exploration weight (>= 0)."""
+
+    def __post_init__(self) -> None:
+        check_number("UCB c", self.c, low=0.0, high=math.inf, high_open=True)
 
     def init(self, runs: int, k: int) -> State:
         """Fresh state."""
@@ -145,6 +150,9 @@ class KLUCB:
 
     c: float = 0.0
     """Weight of the ``ln ln t`` term (0 works best in practice; 3 for the paper's proof)."""
+
+    def __post_init__(self) -> None:
+        check_number("KL-UCB c", self.c, low=0.0, high=math.inf, high_open=True)
 
     def init(self, runs: int, k: int) -> State:
         """Fresh state."""
@@ -228,8 +236,7 @@ class EXP3:
     """Exploration mix in (0, 1]."""
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.gamma <= 1.0:
-            raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
+        check_number("EXP3 gamma", self.gamma, low=0.0, high=1.0, low_open=True)
 
     def init(self, runs: int, k: int) -> State:
         """Fresh state: log-weights."""
@@ -266,9 +273,12 @@ class GradientBandit:
     """
 
     alpha: float = 0.1
-    """Step size."""
+    """Step size (> 0)."""
     baseline: bool = True
     """Subtract the average reward so far."""
+
+    def __post_init__(self) -> None:
+        check_number("gradient alpha", self.alpha, low=0.0, low_open=True, finite=True)
 
     def init(self, runs: int, k: int) -> State:
         """Fresh state."""
@@ -309,6 +319,10 @@ class DiscountedUCB:
     c: float = 2.0
     """Exploration weight."""
 
+    def __post_init__(self) -> None:
+        check_number("discount", self.discount, low=0.0, high=1.0, low_open=True)
+        check_number("UCB c", self.c, low=0.0, high=math.inf, high_open=True)
+
     def init(self, runs: int, k: int) -> State:
         """Fresh state."""
         return {"S": np.zeros((runs, k)), "N": np.zeros((runs, k))}
@@ -330,35 +344,36 @@ class DiscountedUCB:
         state["S"][rows, arms] += rewards
 
 
+POLICIES = Registry(
+    "bandit policy",
+    (
+        Form("eps", (Param("epsilon", default=0.1),), EpsilonGreedy, note="0 <= E <= 1"),
+        Form("greedy", (), lambda: EpsilonGreedy(0.0)),
+        Form(
+            "optimistic",
+            (Param("q1", default=5.0),),
+            lambda q1: EpsilonGreedy(0.0, step_size=0.1, initial=q1),
+            note="Q1 = initial estimate, step 0.1",
+        ),
+        Form("ucb", (Param("c", default=2.0),), UCB1, note="C >= 0"),
+        Form("klucb", (Param("c", default=0.0),), KLUCB, note="C >= 0"),
+        Form("ts", (Param("prior", "str", default="beta", choices=("beta", "gaussian")),), ThompsonSampling),
+        Form("exp3", (Param("gamma", default=0.1),), EXP3, note="0 < G <= 1"),
+        Form("grad", (Param("alpha", default=0.1),), GradientBandit, note="A > 0"),
+        Form("grad-nobase", (Param("alpha", default=0.1),), lambda a: GradientBandit(a, baseline=False)),
+        Form("ducb", (Param("discount", default=0.99),), DiscountedUCB, note="0 < D <= 1"),
+    ),
+)
+"""The bandit policies' text forms, shared by ``bellkit bandit``, sweep files and :func:`parse_policy`."""
+
+
 def parse_policy(text: str) -> Any:
-    """A policy from its command-line name.
+    """A policy from its text form (see :data:`POLICIES`).
 
     ``eps:0.1``, ``greedy``, ``optimistic:5`` (Q1 = 5, epsilon 0, step 0.1), ``ucb:2``, ``klucb``,
     ``ts`` / ``ts:gaussian``, ``exp3:0.1``, ``grad:0.1`` / ``grad-nobase:0.1``, ``ducb:0.99``.
 
     Raises:
-        ValueError: Naming the text that could not be parsed.
+        ValueError: Naming the spec and the allowed form (unknown names, extra arguments, bad values).
     """
-    name, _, arg = text.strip().partition(":")
-    try:
-        value = float(arg) if arg and name not in ("ts",) else None
-        table: dict[str, Any] = {
-            "eps": lambda: EpsilonGreedy(0.1 if value is None else value),
-            "greedy": lambda: EpsilonGreedy(0.0),
-            "optimistic": lambda: EpsilonGreedy(0.0, step_size=0.1, initial=5.0 if value is None else value),
-            "ucb": lambda: UCB1(2.0 if value is None else value),
-            "klucb": lambda: KLUCB(0.0 if value is None else value),
-            "ts": lambda: ThompsonSampling("gaussian" if arg == "gaussian" else "beta"),
-            "exp3": lambda: EXP3(0.1 if value is None else value),
-            "grad": lambda: GradientBandit(0.1 if value is None else value, baseline=True),
-            "grad-nobase": lambda: GradientBandit(0.1 if value is None else value, baseline=False),
-            "ducb": lambda: DiscountedUCB(0.99 if value is None else value),
-        }
-        if name not in table:
-            raise KeyError(name)
-        return table[name]()
-    except (KeyError, ValueError) as exc:
-        raise ValueError(
-            f"cannot parse policy {text!r} ({exc}); use eps:E, greedy, optimistic:Q1, ucb:C, klucb, ts, "
-            "ts:gaussian, exp3:G, grad:A, grad-nobase:A or ducb:D"
-        ) from None
+    return POLICIES.parse(text)

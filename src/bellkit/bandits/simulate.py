@@ -7,6 +7,7 @@ numbers), so their differences are not sampling noise of the problems.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -46,7 +47,14 @@ class BanditResult:
         return np.asarray(x.mean(axis=0)), np.asarray(1.959963984540054 * sd / np.sqrt(n))
 
 
-def simulate(problem: Any, policy: Any, runs: int = 2000, steps: int = 1000, seed: Seed = 0) -> Any:
+def simulate(
+    problem: Any,
+    policy: Any,
+    runs: int = 2000,
+    steps: int = 1000,
+    seed: Seed = 0,
+    progress: Callable[[str], None] | None = None,
+) -> Any:
     """Simulate ``policy`` (or a ``{name: policy}`` dict, on common random numbers).
 
     Args:
@@ -56,6 +64,7 @@ def simulate(problem: Any, policy: Any, runs: int = 2000, steps: int = 1000, see
         steps: Pulls per run.
         seed: Seed; the problems and noise come from one child of ``SeedSequence(seed)``, each
             policy's own randomness from another.
+        progress: Called with each policy's name before it runs (for a dict of policies).
 
     Returns:
         A :class:`BanditResult`, or a dict of them with the same keys.
@@ -79,10 +88,12 @@ def simulate(problem: Any, policy: Any, runs: int = 2000, steps: int = 1000, see
     )
     problem_seed, *policy_seeds = root.spawn(1 + (len(policy) if isinstance(policy, dict) else 1))
     if isinstance(policy, dict):
-        return {
-            name: _simulate_one(problem, pol, runs, steps, problem_seed, pseed)
-            for (name, pol), pseed in zip(policy.items(), policy_seeds, strict=True)
-        }
+        out = {}
+        for (name, pol), pseed in zip(policy.items(), policy_seeds, strict=True):
+            if progress is not None:
+                progress(name)
+            out[name] = _simulate_one(problem, pol, runs, steps, problem_seed, pseed)
+        return out
     return _simulate_one(problem, policy, runs, steps, problem_seed, policy_seeds[0])
 
 

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bellkit.cli.output import console
+from bellkit.cli.output import atomic_output, check_output, console, emit_json, status
 
 
 def add_parser(sub: Any) -> None:
@@ -64,6 +64,10 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``bellkit bandit``."""
     from bellkit import bandits as b
 
+    check_output(args.plot, "--plot")
+    for name in ("runs", "steps"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name} must be >= 1, got {getattr(args, name)}")
     if args.problem == "digits":
         return _digits(args)
     problem = _problem(args)
@@ -72,8 +76,14 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--policies is empty")
     policies = {name: b.parse_policy(name) for name in names}
     start = time.perf_counter()
-    with console(stderr=True).status(f"{len(policies)} policies x {args.runs} runs x {args.steps} steps"):
-        results = b.simulate(problem, policies, args.runs, args.steps, seed=args.seed)
+    label = f"{len(policies)} policies x {args.runs} runs x {args.steps} steps"
+    with status(args.progress, label) as spinner:
+        order = list(policies)
+
+        def tick(name: str) -> None:
+            spinner.update(f"{label}: {name} ({order.index(name) + 1}/{len(order)})")
+
+        results = b.simulate(problem, policies, args.runs, args.steps, seed=args.seed, progress=tick)
     seconds = time.perf_counter() - start
     tail = max(1, args.steps // 10)
     summary = {}
@@ -89,19 +99,18 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(problem, b.BernoulliBandit):
         lai = b.lai_robbins_constant(problem.means)
     if args.plot:
-        _plot(results, args.plot, lai, f"{args.problem}: {args.runs} runs")
+        with atomic_output(args.plot) as tmp:
+            _plot(results, tmp, lai, f"{args.problem}: {args.runs} runs")
     if args.format == "json":
-        print(
-            json.dumps(
-                {
-                    "problem": args.problem,
-                    "runs": args.runs,
-                    "steps": args.steps,
-                    "seconds": seconds,
-                    "lai_robbins_constant": lai,
-                    "policies": summary,
-                }
-            )
+        emit_json(
+            {
+                "problem": args.problem,
+                "runs": args.runs,
+                "steps": args.steps,
+                "seconds": seconds,
+                "lai_robbins_constant": lai,
+                "policies": summary,
+            }
         )
         return 0
     from rich.table import Table
@@ -127,24 +136,9 @@ def run(args: argparse.Namespace) -> int:
 
 def parse_contextual(text: str) -> Any:
     """``linucb:ALPHA``, ``lints:V``, ``egreedy:EPS`` or ``full`` (the full-information learner)."""
-    from bellkit import bandits as b
+    from bellkit.bandits import parse_contextual_policy
 
-    name, _, arg = text.strip().partition(":")
-    makers = {
-        "linucb": (b.LinUCB, 1.0),
-        "lints": (b.LinearThompson, 0.25),
-        "egreedy": (b.EpsilonGreedyRegressor, 0.05),
-    }
-    problem = f"cannot parse contextual policy {text!r}; use linucb:A, lints:V, egreedy:E or full"
-    if name == "full" and not arg:
-        return b.FullInformationRidge()
-    if name not in makers:
-        raise ValueError(problem)
-    make, default = makers[name]
-    try:
-        return make(float(arg) if arg else default)
-    except ValueError:
-        raise ValueError(problem) from None
+    return parse_contextual_policy(text)
 
 
 def _digits(args: argparse.Namespace) -> int:
@@ -157,7 +151,11 @@ def _digits(args: argparse.Namespace) -> int:
         if x.strip()
     ]
     policies = {name: parse_contextual(name) for name in names}
-    results = {name: b.run_contextual(problem, pol, seed=args.seed) for name, pol in policies.items()}
+    results = {}
+    with status(args.progress, "digits") as spinner:
+        for i, (name, pol) in enumerate(policies.items()):
+            spinner.update(f"digits: {name} ({i + 1}/{len(policies)})")
+            results[name] = b.run_contextual(problem, pol, seed=args.seed)
     rows = {
         name: {
             "cumulative accuracy": r.cumulative_accuracy,
@@ -167,7 +165,7 @@ def _digits(args: argparse.Namespace) -> int:
         for name, r in results.items()
     }
     if args.format == "json":
-        print(json.dumps({"problem": "digits", "rounds": int(problem.y.size), "policies": rows}))
+        emit_json({"problem": "digits", "rounds": int(problem.y.size), "policies": rows})
         return 0
     from rich.table import Table
 
@@ -183,7 +181,7 @@ def _digits(args: argparse.Namespace) -> int:
     return 0
 
 
-def _plot(results: dict[str, Any], path: str, lai: float | None, title: str) -> None:
+def _plot(results: dict[str, Any], path: str | Path, lai: float | None, title: str) -> None:
     from bellkit.plot import _pyplot
 
     plt = _pyplot()

@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from typing import Any
 
 import numpy as np
 
-from bellkit.cli.output import console, fmt_number, parse_kwargs
+from bellkit.cli.output import (
+    atomic_output,
+    check_output,
+    console,
+    emit_json,
+    fmt_number,
+    parse_kwargs,
+    show_progress,
+    status,
+)
 
 
 def add_parser(sub: Any) -> None:
@@ -48,7 +56,6 @@ def add_parser(sub: Any) -> None:
     t.add_argument("--log-dir", metavar="DIR", default=None, help="progress.csv and TensorBoard scalars")
     t.add_argument("--eval-every", type=int, default=0, help="steps between evaluations in the log (0: none)")
     t.add_argument("--format", choices=["table", "json"], default="table")
-    t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(run=run_train)
 
     e = dsub.add_parser("eval", help="evaluate a saved agent greedily")
@@ -96,7 +103,17 @@ def _summary_row(returns: np.ndarray) -> dict[str, float]:
 def run_train(args: argparse.Namespace) -> int:
     """Train, evaluate, print; optionally save weights and checkpoints."""
     from bellkit.deep import DQN, train_many
+    from bellkit.gym_make import check_env_id
 
+    for name in ("save", "checkpoint"):
+        check_output(getattr(args, name), f"--{name}")
+    for name in ("steps", "seeds", "eval_episodes", "checkpoint_every"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {value}")
+    if args.eval_every < 0:
+        raise ValueError(f"--eval-every must be >= 0, got {args.eval_every}")
+    check_env_id(args.env)
     config, steps = _config(args)
     start = time.perf_counter()
     if args.compiled:
@@ -104,8 +121,8 @@ def run_train(args: argparse.Namespace) -> int:
             raise ValueError(
                 "--compiled trains in one call: --resume, --checkpoint and --save need the Gymnasium path"
             )
-        with console(stderr=True).status(
-            f"training {args.seeds} seed(s) on the JAX {args.env} (one compiled call)"
+        with status(
+            args.progress, f"training {args.seeds} seed(s) on the JAX {args.env} (one compiled call)"
         ):
             res = train_many(
                 config,
@@ -117,19 +134,22 @@ def run_train(args: argparse.Namespace) -> int:
         per_seed = {int(s): _summary_row(r) for s, r in zip(res.seeds, res.eval_returns, strict=True)}
     else:
         if args.resume:
-            agent = DQN.resume(args.resume, env=args.env)
+            asked = config if (args.config or args.rl_zoo) else None
+            agent = DQN.resume(args.resume, env=args.env, config=asked)
+            config = agent.config
         else:
             agent = DQN(args.env, config, seed=args.seed)
         agent.learn(
             steps,
-            progress=not args.no_progress,
+            progress=show_progress(args.progress),
             log_dir=args.log_dir,
             eval_every=args.eval_every,
             checkpoint=args.checkpoint,
             checkpoint_every=args.checkpoint_every if args.checkpoint else 0,
         )
         if args.save:
-            agent.save(args.save)
+            with atomic_output(args.save) as tmp:
+                agent.save(tmp)
         per_seed = {agent.seed: _summary_row(agent.evaluate(episodes=args.eval_episodes))}
     elapsed = time.perf_counter() - start
     report = {
@@ -140,7 +160,7 @@ def run_train(args: argparse.Namespace) -> int:
         "eval": per_seed,
     }
     if args.format == "json":
-        print(json.dumps(report, indent=2))
+        emit_json(report, indent=2)
         return 0
     from rich.table import Table
 
@@ -162,15 +182,13 @@ def run_eval(args: argparse.Namespace) -> int:
     """Evaluate a saved agent."""
     from bellkit.deep import DQN
 
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     agent = DQN.load(args.model, env=args.env)
     returns = agent.evaluate(episodes=args.episodes, seed=args.seed)
     row = _summary_row(returns)
     if args.format == "json":
-        print(
-            json.dumps(
-                {"model": args.model, "env": agent.env_id, "returns": returns.tolist(), **row}, indent=2
-            )
-        )
+        emit_json({"model": args.model, "env": agent.env_id, "returns": returns, **row}, indent=2)
         return 0
     console().print(
         f"{agent.env_id}: mean return {fmt_number(row['mean'], 2)} (std {fmt_number(row['std'], 2)}, "
@@ -184,8 +202,17 @@ def run_ablation(args: argparse.Namespace) -> int:
     from bellkit.deep.ablation import ablation
     from bellkit.experiments.stats import aggregate, probability_of_improvement
 
-    with console(stderr=True).status(f"training 3 variants x {args.seeds} seeds on {args.env}"):
-        res = ablation(args.env, seeds=args.seeds, total_steps=args.steps)
+    check_output(args.plot, "--plot")
+    for name in ("seeds", "steps"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name} must be >= 1, got {getattr(args, name)}")
+    label = f"training 3 variants x {args.seeds} seeds on {args.env}"
+    with status(args.progress, label) as spinner:
+
+        def tick(variant: str, done: int, total: int) -> None:
+            spinner.update(f"{label}: {variant} ({done}/{total})")
+
+        res = ablation(args.env, seeds=args.seeds, total_steps=args.steps, progress=tick)
     rows = {}
     for name, final in res.final.items():
         iqm = aggregate(final, "iqm")
@@ -204,14 +231,13 @@ def run_ablation(args: argparse.Namespace) -> int:
     if args.plot:
         from bellkit.plot import plot_curves
 
-        plot_curves(
-            res.steps, res.curves, args.plot, f"DQN ablation on {args.env}", "return (last 10 episodes)"
-        )
-    if args.format == "json":
-        print(
-            json.dumps(
-                {"env": args.env, "steps": args.steps, "variants": rows, "p_improvement": poi.value}, indent=2
+        with atomic_output(args.plot) as tmp:
+            plot_curves(
+                res.steps, res.curves, tmp, f"DQN ablation on {args.env}", "return (last 10 episodes)"
             )
+    if args.format == "json":
+        emit_json(
+            {"env": args.env, "steps": args.steps, "variants": rows, "p_improvement": poi.value}, indent=2
         )
         return 0
     from rich.table import Table

@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bellkit.cli.output import console, parse_kwargs
+from bellkit.cli.output import (
+    atomic_output,
+    check_output,
+    console,
+    emit_json,
+    parse_kwargs,
+    show_progress,
+    status,
+)
 
 
 def add_parsers(sub: Any) -> None:
@@ -44,7 +52,7 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--states", type=int, required=True, help="|S|")
     p.add_argument("--actions", type=int, required=True, help="|A|")
     p.add_argument("--laplace", type=float, default=1.0, help="pseudo-count L (default 1, the lecture's)")
-    p.add_argument("--gamma", type=float, default=0.9)
+    p.add_argument("--gamma", type=float, default=0.99, help="discount of the estimated model")
     p.add_argument("--solve", action="store_true", help="plan on the estimate: V*, pi*")
     p.add_argument("--true", metavar="MDP", default=None, help="compare with this model (name or .npz)")
     p.add_argument("--save", metavar="MODEL.npz", default=None, help="save the estimated model")
@@ -78,10 +86,16 @@ def run_collect(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     from bellkit.estimation import EpsilonGreedyPolicy, collect
+    from bellkit.gym_make import make_env
     from bellkit.mdp.registry import resolve
 
+    check_output(args.out, "--out")
+    if args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    if not 0.0 <= args.epsilon <= 1.0:
+        raise ValueError(f"--epsilon must be in [0, 1], got {args.epsilon}")
     kwargs = parse_kwargs(args.gym_kwargs)
-    env = gym.make(args.env, **kwargs) if args.env in gym.registry else resolve(args.env, seed=args.seed).mdp
+    env = make_env(args.env, **kwargs) if args.env in gym.registry else resolve(args.env, seed=args.seed).mdp
     policy: Any = "random"
     if args.policy != "random":
         policy = _load_policy(args.policy, args.epsilon)
@@ -90,8 +104,9 @@ def run_collect(args: argparse.Namespace) -> int:
             Q = np.zeros((policy.size, n_actions))
             Q[np.arange(policy.size), policy] = 1.0
             policy = EpsilonGreedyPolicy(Q, args.epsilon)
-    data = collect(env, policy, args.steps, seed=args.seed, progress=args.steps >= 200_000)
-    data.save(args.out)
+    data = collect(env, policy, args.steps, seed=args.seed, progress=show_progress(args.progress))
+    with atomic_output(args.out) as tmp:
+        data.save(tmp)
     episodes = int(data.episode.max()) + 1 if data.episode is not None and len(data) else 0
     console().print(
         f"{len(data):,} transitions, {episodes:,} episodes, return {data.r.sum():g} -> {args.out}"
@@ -103,8 +118,7 @@ def _load_policy(path: str, epsilon: float) -> Any:
     from bellkit.estimation import EpsilonGreedyPolicy
     from bellkit.mdp.io import read_npz
 
-    with np.load(path, allow_pickle=False) as f:
-        fmt = str(f["format"]) if "format" in f.files else None
+    fmt = str(read_npz(path, ("bellkit.QTable", "bellkit.Solution"), 1)["format"])
     if fmt == "bellkit.QTable":
         from bellkit.tabular import load_q_table
 
@@ -120,6 +134,7 @@ def run_estimate(args: argparse.Namespace) -> int:
     from bellkit.mdp.registry import resolve
     from bellkit.planning import evaluate_policy, policy_iteration, value_iteration
 
+    check_output(args.save, "--save")
     data = Transitions.load(args.data)
     est = estimate_mdp(data, args.states, args.actions, args.gamma, laplace=args.laplace)
     mdp = est.mdp
@@ -142,7 +157,8 @@ def run_estimate(args: argparse.Namespace) -> int:
         "terminal states inferred": np.flatnonzero(mdp.terminal).tolist(),
     }
     if args.save:
-        mdp.save(args.save)
+        with atomic_output(args.save) as tmp:
+            mdp.save(tmp)
     sol = value_iteration(mdp, tol=1e-8) if args.solve or args.true else None
     if sol is not None:
         report["pi* (estimated)"] = sol.policy.tolist()
@@ -164,7 +180,7 @@ def run_estimate(args: argparse.Namespace) -> int:
             opt.optimal_actions(1e-6)[np.arange(true.n_states), sol.policy].sum()
         )
     if args.format == "json":
-        print(json.dumps(report))
+        emit_json(report)
         return 0
     from rich.table import Table
 
@@ -184,12 +200,22 @@ def run_explore(args: argparse.Namespace) -> int:
     from bellkit.estimation.compare import compare_exploration
     from bellkit.mdp.registry import resolve
 
+    check_output(args.plot, "--plot")
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.steps is not None and args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    models = {name: resolve(name, seed=args.seed).mdp for name in args.envs}  # all named before any work
     results = {}
-    for name in args.envs:
-        mdp = resolve(name, seed=args.seed).mdp
-        steps = args.steps or (5_000 if name == "robot-line" else 50_000)
+    for name, mdp in models.items():
+        steps = args.steps if args.steps is not None else (5_000 if name == "robot-line" else 50_000)
         check = max(1, steps // 100)
-        with console(stderr=True).status(f"{name}: {args.seeds} seeds x 3 methods x {steps:,} steps"):
+        label = f"{name}: {args.seeds} seeds x 3 methods x {steps:,} steps"
+        with status(args.progress, label) as spinner:
+
+            def tick(done: int, total: int, label: str = label, spinner: Any = spinner) -> None:
+                spinner.update(f"{label} ({done}/{total})")
+
             results[name] = compare_exploration(
                 mdp,
                 steps,
@@ -199,23 +225,22 @@ def run_explore(args: argparse.Namespace) -> int:
                 m=args.m,
                 replan_every=50 if mdp.n_states <= 10 else 250,
                 seed=args.seed,
+                progress=tick,
             )
     if args.plot:
-        _plot(results, args.plot)
+        with atomic_output(args.plot) as tmp:
+            _plot(results, tmp)
     if args.format == "json":
-        print(
-            json.dumps(
-                {
-                    name: {
-                        "steps": r.steps,
-                        "check_every": r.check_every,
-                        "summary": r.summary(),
-                        "runs": {k: v.tolist() for k, v in r.steps_to_optimal.items()},
-                    }
-                    for name, r in results.items()
-                },
-                default=str,
-            )
+        emit_json(
+            {
+                name: {
+                    "steps": r.steps,
+                    "check_every": r.check_every,
+                    "summary": r.summary(),
+                    "runs": {k: v.tolist() for k, v in r.steps_to_optimal.items()},
+                }
+                for name, r in results.items()
+            }
         )
         return 0
     from rich.table import Table
@@ -237,7 +262,7 @@ def _steps(x: float) -> str:
     return "> budget" if math.isinf(x) else f"{x:,.0f}"
 
 
-def _plot(results: dict[str, Any], path: str) -> None:
+def _plot(results: dict[str, Any], path: str | Path) -> None:
     from matplotlib.ticker import NullFormatter
 
     from bellkit.plot import _pyplot

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bellkit.cli.output import console, parse_kwargs
+from bellkit.cli.output import atomic_output, check_output, console, emit_json, parse_kwargs, status
 from bellkit.tabular.parsing import parse_alpha, parse_exploration
 
 ALGOS = {
@@ -85,15 +85,18 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``bellkit learn``."""
     import gymnasium as gym
 
+    from bellkit.gym_make import make_env
     from bellkit.mdp.registry import resolve
     from bellkit.tabular import TabularConfig, learn
 
     algo = _ALIASES.get(args.algo, args.algo)
     if algo not in ALGOS:
         raise ValueError(f"unknown algorithm {args.algo!r}; known: {', '.join(ALGOS)}")
+    check_output(args.save, "--save")
+    check_output(args.plot, "--plot")
     gym_kwargs = parse_kwargs(args.gym_kwargs)
     if args.backend == "python" and args.env in gym.registry:
-        target: Any = gym.make(args.env, **gym_kwargs)
+        target: Any = make_env(args.env, **gym_kwargs)
         name, limit, mdp = args.env, None, None
         gamma = 0.99 if args.gamma is None else args.gamma
     else:
@@ -112,34 +115,41 @@ def run(args: argparse.Namespace) -> int:
         epsilon=parse_exploration(args.epsilon),
         gamma=gamma,
         q_init=args.q_init,
-        max_episode_steps=args.max_episode_steps or limit,
+        max_episode_steps=limit if args.max_episode_steps is None else args.max_episode_steps,
     )
-    with console(stderr=True).status(f"{ALGOS[algo]} on {name}: {args.seeds} seeds x {args.steps:,} steps"):
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    from bellkit.tabular.fast import kernels_loaded
+
+    message = f"{ALGOS[algo]} on {name}: {args.seeds} seeds x {args.steps:,} steps"
+    if mdp is not None and args.backend != "python" and not kernels_loaded():
+        message += " (compiling kernels, once per machine)"
+    with status(args.progress, message):
         res = learn(target, config, seed=args.seed, n_seeds=args.seeds, backend=args.backend)
     summary = _summary(res, mdp)
     if mdp is not None and name.startswith("FrozenLake"):
         # Reward 1 only on reaching the goal: the undiscounted value is the success probability.
         summary["greedy success probability (exact)"] = list(interval(_success(mdp, res.policy)))
     if args.save:
-        _save(args.save, res, name)
+        with atomic_output(args.save) as tmp:
+            _save(tmp, res, name)
     if args.plot:
-        _plot(res, args.plot, f"{ALGOS[algo]} on {name} ({args.seeds} seeds)")
+        with atomic_output(args.plot) as tmp:
+            _plot(res, tmp, f"{ALGOS[algo]} on {name} ({args.seeds} seeds)")
     if args.format == "json":
-        print(
-            json.dumps(
-                {
-                    "algorithm": algo,
-                    "env": name,
-                    "steps": args.steps,
-                    "seeds": args.seeds,
-                    "backend": res.backend,
-                    "seconds": res.seconds,
-                    "summary": summary,
-                    "checkpoints": res.checkpoints.tolist(),
-                    "greedy_value": None if res.greedy_value is None else res.greedy_value.tolist(),
-                    "q_error": None if res.q_error is None else res.q_error.tolist(),
-                }
-            )
+        emit_json(
+            {
+                "algorithm": algo,
+                "env": name,
+                "steps": args.steps,
+                "seeds": args.seeds,
+                "backend": res.backend,
+                "seconds": res.seconds,
+                "summary": summary,
+                "checkpoints": res.checkpoints.tolist(),
+                "greedy_value": None if res.greedy_value is None else res.greedy_value.tolist(),
+                "q_error": None if res.q_error is None else res.q_error.tolist(),
+            }
         )
     else:
         _print(summary, res, name, ALGOS[algo])
@@ -188,7 +198,7 @@ def _print(summary: dict[str, list[float]], res: Any, name: str, algo: str) -> N
     console().print(table)
 
 
-def _plot(res: Any, path: str, title: str) -> None:
+def _plot(res: Any, path: str | Path, title: str) -> None:
     from bellkit.plot import plot_learning_curve
 
     if res.greedy_value is not None:
@@ -213,7 +223,7 @@ def _plot(res: Any, path: str, title: str) -> None:
     plot_learning_curve(res.checkpoints, curves, path, title, "episode return")
 
 
-def _save(path: str, res: Any, name: str) -> None:
+def _save(path: str | Path, res: Any, name: str) -> None:
     from bellkit.tabular.io import save_q_table
 
     save_q_table(path, res, name)

@@ -1,12 +1,57 @@
-"""The ``bellkit`` command: parses arguments, calls the library, prints tables, writes files."""
+"""The ``bellkit`` command: parses arguments, calls the library, prints tables, writes files.
+
+This is the command line's one error boundary. A user error (bad input, a missing or unreadable
+file, an unknown env id, a directory where a file goes, an infeasible problem: ``ValueError`` and
+``OSError`` with their subclasses, and a missing optional extra) prints one line
+``bellkit <cmd>: error: ...`` on stderr and exits 2; Ctrl-C prints one line and exits 130; anything
+else is a bug and shows its traceback. See docs/errors-and-output.md.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
-from collections.abc import Sequence
+import zipfile
+from collections.abc import Iterator, Sequence
+from typing import Any
 
 from bellkit import __version__
+
+#: Exit status of a user error (as argparse's own).
+EXIT_USAGE = 2
+#: Exit status after Ctrl-C (128 + SIGINT).
+EXIT_INTERRUPTED = 130
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Shows every option's default and no reStructuredText markup (double backticks)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (
+            action.option_strings
+            and "default" not in text
+            and action.default is not None
+            and action.default is not argparse.SUPPRESS
+            and action.default is not False
+            and action.nargs != 0
+        ):
+            text += " (default: %(default)s)"
+        return text
+
+    def format_help(self) -> str:
+        """The help text without RST double backticks."""
+        return super().format_help().replace("``", "")
+
+
+def _parsers(parser: argparse.ArgumentParser) -> Iterator[tuple[argparse.ArgumentParser, bool]]:
+    """Every parser below ``parser`` (itself included) and whether it is a leaf (a command that runs)."""
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    yield parser, not subs
+    for action in subs:
+        for child in dict.fromkeys(action.choices.values()):
+            yield from _parsers(child)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -16,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="bellkit",
         description="Classic reinforcement learning: bandits, finite MDPs, planning, Q-learning.",
+        formatter_class=HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"bellkit {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -26,23 +72,79 @@ def build_parser() -> argparse.ArgumentParser:
     dqn.add_parser(sub)
     sweep.add_parser(sub)
     tour.add_parser(sub)
+    for p, leaf in _parsers(parser):
+        p.formatter_class = HelpFormatter
+        if leaf and p is not parser:
+            group = p.add_mutually_exclusive_group()
+            group.add_argument(
+                "--progress",
+                dest="progress",
+                action="store_const",
+                const=True,
+                default=None,
+                help="show progress on stderr even when it is not a terminal",
+            )
+            group.add_argument(
+                "--no-progress",
+                dest="progress",
+                action="store_const",
+                const=False,
+                help="no progress bars or spinners (default: shown when stderr is a terminal)",
+            )
     return parser
 
 
+def _command(args: argparse.Namespace) -> str:
+    sub = getattr(args, "dqn_command", None)
+    return f"{args.command} {sub}" if sub else str(args.command)
+
+
+def user_error_message(exc: BaseException) -> str | None:
+    """The one-line message for a user error, or ``None`` when ``exc`` is a bug."""
+    if isinstance(exc, ModuleNotFoundError):
+        extra = {"jax": "deep", "optax": "deep", "equinox": "deep", "safetensors": "deep", "ray": "ray"}
+        name = (exc.name or "").split(".")[0]
+        if name in extra:
+            return f"this needs the '{extra[name]}' extra: pip install 'bellkit[{extra[name]}]' ({exc})"
+        return None
+    if isinstance(exc, OSError) and not isinstance(exc, zipfile.BadZipFile):
+        if exc.filename is not None and exc.strerror:
+            return f"{exc.filename}: {exc.strerror}"
+        return str(exc)
+    if isinstance(exc, (ValueError, zipfile.BadZipFile)):
+        return str(exc)
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0 ok, 2 bad input)."""
+    """Run the command line; returns the exit status (0 ok, 1 finished with a warning, 2 bad input)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
-        return 2
+        return EXIT_USAGE
     try:
         return int(args.run(args))
-    except (ValueError, TypeError, KeyError, FileNotFoundError) as exc:
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"bellkit {args.command}: error: {message}", file=sys.stderr)
-        return 2
+    except KeyboardInterrupt:
+        print(f"bellkit {_command(args)}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # the reader (head, less) went away: stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+    except Exception as exc:
+        message = user_error_message(exc)
+        if message is None:
+            raise
+        line = " ".join(message.split())  # one line, whatever the exception held
+        print(f"bellkit {_command(args)}: error: {line}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def run() -> Any:  # pragma: no cover - the console script and python -m bellkit
+    """Exit with :func:`main`'s status."""
+    sys.exit(main())
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

@@ -1,18 +1,60 @@
-"""Shared output helpers of the command line: the rich console, number formatting, option parsing."""
+"""The command line's one output layer: strict JSON, untruncated tables, progress on stderr, safe files.
+
+- :func:`emit_json` writes exactly one RFC 8259 document to stdout: NaN and infinities become
+  ``null``, numpy values become plain numbers and lists.
+- :func:`console` prints tables and notes; when the stream is not a terminal it is wide enough that
+  nothing is cut (no ``…``).
+- :func:`show_progress` decides whether bars and spinners appear (on stderr, only when it is a
+  terminal, unless ``--progress`` asks), and :func:`status` is a spinner that obeys it.
+- :func:`check_output` checks a file argument before any long work starts; :func:`atomic_output`
+  writes it through a temporary file in the same folder, renamed into place only when complete.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import json
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Iterator, Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from bellkit.specs import parse_kwargs
+
+__all__ = [
+    "atomic_output",
+    "check_output",
+    "console",
+    "emit_json",
+    "fmt_number",
+    "jsonable",
+    "parse_kwargs",
+    "show_progress",
+    "status",
+]
+
+#: The width of a console that is not a terminal: wide enough that no table or line is truncated.
+_PIPE_WIDTH = 100_000
+
 
 def console(stderr: bool = False) -> Any:
-    """A rich console (imported lazily to keep start-up fast)."""
+    """A rich console on stdout (or stderr); not a terminal: no colour codes and no truncation."""
     from rich.console import Console
 
-    return Console(stderr=stderr, highlight=False)
+    stream = sys.stderr if stderr else sys.stdout
+    tty = stream.isatty()
+    return Console(
+        file=stream,
+        stderr=stderr,
+        highlight=False,
+        width=None if tty else _PIPE_WIDTH,
+        soft_wrap=not tty,
+    )
 
 
 def fmt_number(x: float, digits: int) -> str:
@@ -21,28 +63,94 @@ def fmt_number(x: float, digits: int) -> str:
     return "0" if text in ("-0", "0.") else text
 
 
-def parse_kwargs(text: str) -> dict[str, Any]:
-    """Parse ``"map_name=8x8,is_slippery=false"`` into keyword arguments (bools, ints, floats, str).
+def jsonable(value: Any) -> Any:
+    """``value`` as plain JSON data: non-finite floats become ``None``, numpy values plain Python."""
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        x = float(value)
+        return x if math.isfinite(x) else None
+    if value is None or isinstance(value, str):
+        return value
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"cannot write {type(value).__name__} as JSON: {value!r}")
+
+
+def emit_json(document: Any, indent: int | None = None) -> None:
+    """Write one strict RFC 8259 JSON document (and a newline) to stdout."""
+    text = json.dumps(jsonable(document), allow_nan=False, indent=indent)
+    sys.stdout.write(text + "\n")
+    sys.stdout.flush()
+
+
+def show_progress(requested: bool | None) -> bool:
+    """Whether to show progress: ``--progress`` (True), ``--no-progress`` (False), else if stderr is a tty."""
+    if requested is not None:
+        return requested
+    return sys.stderr.isatty()
+
+
+@contextlib.contextmanager
+def status(requested: bool | None, message: str) -> Iterator[Any]:
+    """A spinner with ``message`` on stderr while the block runs (when progress is shown).
+
+    Yields an object with ``update(message)`` (a no-op when hidden).
+    """
+    if not show_progress(requested):
+        yield _NoStatus()
+        return
+    with console(stderr=True).status(message) as spinner:
+        yield spinner
+
+
+class _NoStatus:
+    def update(self, *_: Any, **__: Any) -> None:
+        """Nothing to update."""
+
+
+def check_output(path: str | None, what: str) -> None:
+    """Check, before any work, that ``path`` can be written as a file.
 
     Raises:
-        ValueError: For an item without ``=``.
+        ValueError: If it is a directory, its folder does not exist or is not writable.
     """
-    out: dict[str, Any] = {}
-    for item in filter(None, (part.strip() for part in text.split(","))):
-        if "=" not in item:
-            raise ValueError(f"expected KEY=VALUE in {text!r}, got {item!r}")
-        key, value = (x.strip() for x in item.split("=", 1))
-        out[key] = _parse_value(value)
-    return out
+    if path is None:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"{what} {path!r} is a directory; give a file name")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise ValueError(f"{what} {path!r}: folder {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"{what} {path!r}: folder {str(parent)!r} is not writable")
 
 
-def _parse_value(value: str) -> Any:
-    lowered = value.lower()
-    if lowered in ("true", "false"):
-        return lowered == "true"
-    if lowered == "none":
-        return None
-    for kind in (int, float):
-        with contextlib.suppress(ValueError):
-            return kind(value)
-    return value
+@contextlib.contextmanager
+def atomic_output(path: str | Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` (same suffix); renamed onto ``path`` if the block succeeds.
+
+    On an error the temporary file is removed and ``path`` is left as it was.
+    """
+    target = Path(path)
+    fd, tmp_name = tempfile.mkstemp(
+        prefix=f".{target.name}.",
+        suffix=f".tmp{target.suffix}",
+        dir=target.parent if str(target.parent) else ".",
+    )
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.replace(tmp, target)
+    finally:
+        tmp.unlink(missing_ok=True)

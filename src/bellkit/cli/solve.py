@@ -3,17 +3,25 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bellkit.cli.output import console, fmt_number, parse_kwargs
+from bellkit.cli.output import (
+    atomic_output,
+    check_output,
+    console,
+    emit_json,
+    fmt_number,
+    parse_kwargs,
+    show_progress,
+)
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning.solution import Solution
 
@@ -102,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.decimals < 0:
         raise ValueError(f"--decimals must be >= 0, got {args.decimals}")
+    check_output(args.out, "--out")
+    check_output(args.plot, "--plot")
     named = resolve(args.mdp, gamma=args.gamma, seed=args.seed, **parse_kwargs(args.gym_kwargs))
     mdp = named.mdp
     n_iterates = args.show_iterates
@@ -112,18 +122,20 @@ def run(args: argparse.Namespace) -> int:
     if n_iterates and args.method != "vi":
         raise ValueError("--show-iterates applies to --method vi only")
     start = time.perf_counter()
-    with _progress(args.method, args.format == "table") as callback:
+    with _progress(args.method, show_progress(args.progress)) as callback:
         sol = solve(mdp, args.method, args.tol, args.iterations, record=n_iterates > 0, callback=callback)
     seconds = time.perf_counter() - start
     iterates = sol.history[:n_iterates] if sol.history is not None and n_iterates else None
     if args.out:
-        _save_solution(args.out, sol)
+        with atomic_output(args.out) as tmp:
+            _save_solution(tmp, sol)
     if args.plot:
         from bellkit.plot import plot_solution
 
-        plot_solution(mdp, sol, args.plot, grid=named.grid, title=f"{named.name}: V* and pi*")
+        with atomic_output(args.plot) as tmp:
+            plot_solution(mdp, sol, tmp, grid=named.grid, title=f"{named.name}: V* and pi*")
     if args.format == "json":
-        print(json.dumps(_as_json(named.name, mdp, sol, iterates, seconds)))
+        emit_json(_as_json(named.name, mdp, sol, iterates, seconds))
     else:
         _print_tables(named.name, mdp, sol, iterates, args.decimals, seconds)
     if not sol.converged:
@@ -139,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
 @contextmanager
 def _progress(method: str, show: bool) -> Iterator[Callable[[int, float], None] | None]:
     """A rich progress bar fed by the planner's callback; shown only after half a second."""
-    if not show or not sys.stderr.isatty():
+    if not show:
         yield None
         return
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -278,7 +290,7 @@ def _as_json(
     }
 
 
-def _save_solution(path: str, sol: Solution) -> None:
+def _save_solution(path: str | Path, sol: Solution) -> None:
     with open(path, "wb") as fh:
         np.savez_compressed(
             fh,

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import tomllib
 from pathlib import Path
@@ -11,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from bellkit.cli.output import console
+from bellkit.cli.output import atomic_output, check_output, console, emit_json, show_progress
 
 _KEYS = {"name", "algorithm", "env", "seeds", "root_seed", "metric", "grid", "fixed", "env_kwargs", "policy"}
 
@@ -47,7 +46,6 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--plot", metavar="DIR", default=None, help="write IQM bars and learning curves there")
     p.add_argument("--export", metavar="FILE", default=None, help="also write the runs to .csv or .parquet")
     p.add_argument("--format", choices=["table", "json"], default="table")
-    p.add_argument("--no-progress", action="store_true")
     p.set_defaults(run=run)
 
 
@@ -101,8 +99,20 @@ def run(args: argparse.Namespace) -> int:
         env_kwargs=spec.get("env_kwargs", {}),
         policy=spec.get("policy", "eps:0.1"),
     )
+    if "metric" in spec and spec["metric"] not in task.metrics:
+        raise ValueError(
+            f"{args.file}: unknown metric {spec['metric']!r} for {spec['algorithm']}; "
+            f"known: {', '.join(task.metrics)}"
+        )
+    check_output(args.export, "--export")
+    if args.export and Path(args.export).suffix not in (".csv", ".parquet"):
+        raise ValueError(f"--export writes .csv or .parquet, not {args.export!r}")
+    if args.plot and Path(args.plot).exists() and not Path(args.plot).is_dir():
+        raise ValueError(f"--plot {args.plot!r} is a file; it names the folder for the figures")
     fixed = {**spec["fixed"], **_overrides(args.set)}
     if args.seeds is not None:
+        if args.seeds < 1:
+            raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
         spec["seeds"] = args.seeds
     grid = [{**fixed, **cfg} for cfg in _product(spec["grid"])]
     db = args.db or str(Path(args.file).with_suffix(".sqlite"))
@@ -119,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
         address=args.address,
         max_retries=args.max_retries,
         root_seed=spec["root_seed"] if args.seed is None else args.seed,
-        progress=not args.no_progress,
+        progress=show_progress(args.progress),
     )
     metric = _metric(spec, res.records)
     rows = []
@@ -140,26 +150,23 @@ def run(args: argparse.Namespace) -> int:
     if args.export:
         from bellkit.experiments import ResultStore
 
-        with ResultStore(db) as store:
-            store.export(args.export, res.name)
+        with ResultStore(db) as store, atomic_output(args.export) as tmp:
+            store.export(tmp, res.name)
     if args.plot:
         _plots(res, rows, metric, Path(args.plot), spec)
     failures = [r for r in res.records if r.status != "ok"]
     if args.format == "json":
-        print(
-            json.dumps(
-                {
-                    "sweep": res.name,
-                    "db": db,
-                    "metric": metric,
-                    "ran": res.ran,
-                    "runs": len(res.records),
-                    "failed": len(failures),
-                    "seconds": res.seconds,
-                    "configs": rows,
-                },
-                default=str,
-            )
+        emit_json(
+            {
+                "sweep": res.name,
+                "db": db,
+                "metric": metric,
+                "ran": res.ran,
+                "runs": len(res.records),
+                "failed": len(failures),
+                "seconds": res.seconds,
+                "configs": rows,
+            }
         )
         return 0 if not failures else 1
     _print(res, rows, metric, db, spec)

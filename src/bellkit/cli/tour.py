@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
 
-from bellkit.cli.output import console
+from bellkit.cli.output import check_output, console, emit_json, show_progress
 
 
 def add_parser(sub: Any) -> None:
@@ -28,28 +27,31 @@ def add_parser(sub: Any) -> None:
         "--seed", type=int, default=0, help="accepted for symmetry; every section is seeded with 0"
     )
     p.add_argument("--format", choices=["table", "json"], default="table")
-    p.add_argument("--no-progress", action="store_true")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the tour and print a short summary."""
+    from pathlib import Path
+
     from bellkit.tour import run_tour
 
-    res = run_tour(args.out, sections=args.section, quick=args.quick, progress=not args.no_progress)
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise ValueError(f"--out {args.out!r} is a file; the tour writes a folder")
+    check_output(str(Path(args.out) / "report.html") if Path(args.out).is_dir() else None, "--out")
+
+    res = run_tour(args.out, sections=args.section, quick=args.quick, progress=show_progress(args.progress))
     if args.format == "json":
-        print(
-            json.dumps(
-                {
-                    "sections": [
-                        {"number": s.number, "title": s.title, "summary": s.summary, "seconds": s.seconds}
-                        for s in res.sections
-                    ],
-                    "markdown": str(res.markdown),
-                    "html": str(res.html),
-                    "seconds": res.seconds,
-                }
-            )
+        emit_json(
+            {
+                "sections": [
+                    {"number": s.number, "title": s.title, "summary": s.summary, "seconds": s.seconds}
+                    for s in res.sections
+                ],
+                "markdown": str(res.markdown),
+                "html": str(res.html),
+                "seconds": res.seconds,
+            }
         )
         return 0
     out = console()

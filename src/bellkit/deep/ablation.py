@@ -11,6 +11,7 @@ Variants (all else equal, see ``ABLATION_BASE``):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,8 +73,11 @@ def ablation(
     base: DQNConfig = ABLATION_BASE,
     points: int = 50,
     eval_episodes: int = 10,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> AblationResult:
     """Train each variant on ``seeds`` seeds (compiled, all seeds in one call per variant).
+
+    ``progress(variant, index, total)``, when given, is called as each variant starts (index from 1).
 
     Raises:
         ValueError: For an env with no JAX version (the ablation runs on the compiled path).
@@ -86,7 +90,10 @@ def ablation(
         raise ValueError(f"the ablation needs at least 2 seeds for intervals, got {seeds}")
     curves, final, runs = {}, {}, {}
     steps = np.zeros(points)
-    for name, cfg in ablation_configs(base).items():
+    variants = ablation_configs(base)
+    for i, (name, cfg) in enumerate(variants.items()):
+        if progress is not None:
+            progress(name, i + 1, len(variants))
         res = train_many(cfg, env, range(seeds), total_steps, eval_episodes=eval_episodes)
         steps, curves[name] = res.learning_curve(points=points)
         final[name] = res.eval_returns.mean(axis=1)

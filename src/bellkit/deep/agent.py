@@ -33,6 +33,7 @@ from safetensors.numpy import save_file
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.monitor import Monitor
 from bellkit.deep.updates import DQNCore, Params, TrainState
+from bellkit.gym_make import check_env_id, make_env
 
 MODEL_FORMAT = "bellkit-dqn-model"
 CHECKPOINT_FORMAT = "bellkit-dqn-checkpoint"
@@ -60,6 +61,31 @@ class StepInfo:
 
 Callback = Callable[["DQN", StepInfo], bool | None]
 
+#: The numpy bit generators a checkpoint may name (the name is looked up, so it is checked first).
+BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
+
+
+def _bit_generator(state: Any) -> np.random.BitGenerator:
+    """A fresh numpy bit generator of the kind ``state`` names, with that state; only allow-listed kinds."""
+    name = state.get("bit_generator") if isinstance(state, dict) else None
+    if name not in BIT_GENERATORS:
+        raise ValueError(f"checkpoint names bit generator {name!r}; allowed: {', '.join(BIT_GENERATORS)}")
+    bitgen: np.random.BitGenerator = getattr(np.random, name)()
+    bitgen.state = state
+    return bitgen
+
+
+def tensor_digest(arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 over every tensor's name, dtype, shape and bytes, in name order."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        arr = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}|{arr.dtype.str}|{arr.shape}|".encode())
+        h.update(arr.tobytes())
+    return h.hexdigest()
+
 
 class _Replayable(gym.Wrapper[Any, Any, Any, Any]):
     """Records what rebuilds this env's state without pickling it: how it was last reset, then the actions."""
@@ -84,7 +110,7 @@ class _Replayable(gym.Wrapper[Any, Any, Any, Any]):
             obs, _ = self.env.reset(seed=record["seed"], options=record.get("options"))
         else:
             state = record["rng"]
-            bitgen = getattr(np.random, state["bit_generator"])()
+            bitgen = _bit_generator(state)
             bitgen.state = state
             self.env.unwrapped.np_random = np.random.Generator(bitgen)
             obs, _ = self.env.reset(options=record.get("options"))
@@ -98,8 +124,8 @@ def _make_vec_env(env: EnvLike, num_envs: int) -> tuple[VectorEnv[Any, Any, Any]
     """A SAME_STEP-autoreset Gymnasium vector env and the env id when known."""
     if isinstance(env, str):
         env_id = env
-        gym.spec(env_id)  # unknown ids fail here with Gymnasium's own message
-        fns = [lambda: _Replayable(gym.make(env_id)) for _ in range(num_envs)]
+        check_env_id(env_id)  # unknown ids fail here, named
+        fns = [lambda: _Replayable(make_env(env_id)) for _ in range(num_envs)]
         return SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP), env_id
     if isinstance(env, VectorEnv):
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
@@ -177,7 +203,19 @@ def _read(path: Path, expected: str) -> tuple[dict[str, np.ndarray], dict[str, A
         raise ValueError(f"{path}: not a safetensors file ({exc})") from exc
     if header.get("format") != expected:
         raise ValueError(f"{path}: expected a {expected!r} file, found format {header.get('format')!r}")
-    meta: dict[str, Any] = json.loads(header["meta"])
+    if "meta" not in header:
+        raise ValueError(
+            f"{path}: a safetensors file without bellkit's 'meta' metadata; not written by bellkit"
+        )
+    try:
+        meta: dict[str, Any] = json.loads(header["meta"])
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: its 'meta' metadata is not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path}: its 'meta' metadata is not a JSON object")
+    digest = header.get("sha256")
+    if digest is not None and digest != tensor_digest(arrays):
+        raise ValueError(f"{path}: the tensors do not match the file's SHA-256; the file is corrupt")
     if meta.get("version") != FORMAT_VERSION:
         raise ValueError(
             f"{path}: format version {meta.get('version')!r} is not supported ({FORMAT_VERSION})"
@@ -187,14 +225,22 @@ def _read(path: Path, expected: str) -> tuple[dict[str, np.ndarray], dict[str, A
 
 def _write(path: Path, arrays: dict[str, np.ndarray], fmt: str, meta: dict[str, Any]) -> None:
     """Write atomically: a killed process leaves the previous file intact, never half a file."""
+    if path.is_dir():
+        raise ValueError(f"{path} is a directory; give a file name")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    save_file(
-        arrays, str(tmp), metadata={"format": fmt, "meta": json.dumps({"version": FORMAT_VERSION, **meta})}
-    )
-    with tmp.open("rb") as f:
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    metadata = {
+        "format": fmt,
+        "meta": json.dumps({"version": FORMAT_VERSION, **meta}),
+        "sha256": tensor_digest(arrays),
+    }
+    try:
+        save_file(arrays, str(tmp), metadata=metadata)
+        with tmp.open("rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 # Jitted once per DQNCore (a frozen, hashable dataclass): agents with equal configurations and
@@ -461,7 +507,7 @@ class DQN:
         if target is None:
             raise ValueError("evaluate needs env (the training env has no id to copy)")
         made = isinstance(target, str)
-        eval_env = gym.make(target) if isinstance(target, str) else target
+        eval_env = make_env(target) if isinstance(target, str) else target
         returns = np.zeros(episodes)
         try:
             for ep in range(episodes):
@@ -551,15 +597,35 @@ class DQN:
         return out
 
     @classmethod
-    def resume(cls, path: str | Path, env: EnvLike | None = None) -> DQN:
+    def resume(cls, path: str | Path, env: EnvLike | None = None, config: DQNConfig | None = None) -> DQN:
         """The run saved by :meth:`save_checkpoint`, ready to ``learn(total_steps)`` on.
 
         With an env id (or an env DQN wrapped itself) the environments are put back in the state they
         had, by replaying their actions since their last reset from the recorded RNG state; the run then
         continues exactly as if it had not stopped.
+
+        Args:
+            path: The checkpoint.
+            env: The env (default: the id saved in the checkpoint).
+            config: If given, it must equal the checkpoint's configuration (a resumed run keeps its
+                configuration; this guards against believing otherwise).
+
+        Raises:
+            ValueError: For a malformed or corrupt file, or a ``config`` that differs (naming the fields).
         """
         p = Path(path)
         arrays, meta = _read(p, CHECKPOINT_FORMAT)
+        if config is not None:
+            saved = DQNConfig.from_dict(meta["config"]).to_dict()
+            wanted = config.to_dict()
+            differ = [
+                f"{k} (checkpoint {saved[k]!r}, asked {wanted[k]!r})" for k in saved if saved[k] != wanted[k]
+            ]
+            if differ:
+                raise ValueError(
+                    f"{p}: a resumed run keeps the checkpoint's configuration, which differs in "
+                    + "; ".join(differ)
+                )
         agent = cls._from_meta(meta, env, p)
         agent.state = _numpy_to_leaves(agent.state, arrays, "state", p)
         agent.total_steps = meta["total_steps"]
@@ -569,8 +635,7 @@ class DQN:
         agent.episode_returns = [float(x) for x in meta["episode_returns"]]
         agent.episode_ends = [int(x) for x in meta["episode_ends"]]
         agent.losses = [(int(s), float(v)) for s, v in meta["losses"]]
-        rng_state = meta["predict_rng"]
-        agent._predict_rng.bit_generator.state = rng_state
+        agent._predict_rng = np.random.Generator(_bit_generator(meta["predict_rng"]))
         if "obs" in arrays:
             agent._obs = arrays["obs"].astype(np.float32)
             agent._action = arrays["action"]
@@ -596,9 +661,11 @@ class _Bar:
     """A rich progress bar with DQN's fields."""
 
     def __init__(self, total: int, done: int) -> None:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
-        self._progress = Progress(
+        from bellkit._progress import progress_bar
+
+        self._progress = progress_bar(
             TextColumn("DQN"),
             BarColumn(),
             MofNCompleteColumn(),

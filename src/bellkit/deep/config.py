@@ -128,8 +128,22 @@ class DQNConfig:
         return self.train_freq * self.num_envs if self.gradient_steps == -1 else self.gradient_steps
 
     def replace(self, **changes: Any) -> DQNConfig:
-        """A copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
+        """A copy with some fields changed (validated again).
+
+        Raises:
+            ValueError: For an unknown field or a value of the wrong type or range.
+        """
+        names = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - names)
+        if unknown:
+            raise ValueError(
+                f"unknown DQNConfig field(s): {', '.join(unknown)}; known: {', '.join(sorted(names))}"
+            )
+        try:
+            return dataclasses.replace(self, **changes)
+        except TypeError as exc:
+            given = ", ".join(f"{k}={v!r}" for k, v in changes.items())
+            raise ValueError(f"invalid DQNConfig value in {given} ({exc})") from None
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as JSON-ready values."""

@@ -65,12 +65,13 @@ def collect(
     """
     import gymnasium as gym
 
+    from bellkit.gym_make import make_env
     from bellkit.mdp.model import FiniteMDP
 
     if isinstance(env, FiniteMDP):
         env = env.to_env()
     elif isinstance(env, str):
-        env = gym.make(env)
+        env = make_env(env)
     if not isinstance(env.observation_space, gym.spaces.Discrete) or not isinstance(
         env.action_space, gym.spaces.Discrete
     ):
@@ -135,9 +136,9 @@ def _as_callable(policy: Any, S: int, A: int) -> Callable[[int, np.random.Genera
 
 class _Progress:
     def __init__(self, total: int) -> None:
-        from rich.progress import Progress
+        from bellkit._progress import progress_bar
 
-        self._p = Progress(transient=True)
+        self._p = progress_bar(transient=True)
         self._p.start()
         self._task = self._p.add_task("collecting", total=total)
 

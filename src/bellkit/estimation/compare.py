@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,6 +71,7 @@ def compare_exploration(
     m: int = 20,
     replan_every: int = 50,
     seed: Seed = 0,
+    progress: Callable[[int, int], None] | None = None,
 ) -> ExplorationComparison:
     """Run the three methods ``seeds`` times each and record when their greedy policy first is optimal.
 
@@ -77,6 +79,8 @@ def compare_exploration(
     ``1e-6`` (relative) of the optimal one. Certainty equivalence explores epsilon-greedily and
     re-plans every ``replan_every`` steps; R-MAX uses ``m`` visits per pair and ``r_max = max R``;
     Q-learning uses a constant ``alpha`` with the same epsilon, on the compiled path.
+    ``progress(done, total)``, when given, is called after each seed of the model-based methods and
+    once more after Q-learning (``total = seeds + 1``).
     """
     from bellkit.tabular import q_learning
 
@@ -97,6 +101,8 @@ def compare_exploration(
         rm = rmax(mdp, steps, r_max=r_max, m=m, check_every=check_every, seed=np.random.default_rng(child))
         if rm.steps_to_optimal is not None:
             result["rmax"][i] = rm.steps_to_optimal
+        if progress is not None:
+            progress(i + 1, seeds + 1)
     ql = q_learning(
         mdp,
         steps=steps,
@@ -108,6 +114,8 @@ def compare_exploration(
     )
     assert ql.greedy_value is not None and ql.optimal_value is not None
     ok = ql.greedy_value >= ql.optimal_value - 1e-6 * max(1.0, abs(ql.optimal_value))
+    if progress is not None:
+        progress(seeds + 1, seeds + 1)
     for i in range(seeds):
         hits = np.flatnonzero(ok[i])
         if hits.size:

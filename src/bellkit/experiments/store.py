@@ -5,6 +5,12 @@ One row per run: the sweep's name, the run's key (its config and seed), config, 
 versions and host. Each run is its own transaction, so a sweep killed at any moment loses only the
 runs still in flight; a restarted sweep asks :meth:`ResultStore.done_keys` and skips them. SQLite's
 locking (with a generous busy timeout) lets several sweeps write to one file at once.
+
+Concurrency: a process taking part in a sweep registers in ``participants`` (:meth:`join`), and
+claims each run before it starts it (:meth:`claim`): a ``claims`` row with its owner (host, pid) and
+a lease that the owner renews while it works. Claiming is one ``BEGIN IMMEDIATE`` transaction, so two
+processes never claim the same run; a claim whose owner died (same host, no such process) or whose
+lease expired is stale and taken over. A committed ``ok`` row is never replaced.
 """
 
 from __future__ import annotations
@@ -12,7 +18,11 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+import socket
 import sqlite3
+import time
+import uuid
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -97,6 +107,16 @@ class ResultStore:
             )
             self._conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
             self._conn.execute(
+                """CREATE TABLE IF NOT EXISTS claims (
+                    sweep TEXT NOT NULL, run_key TEXT NOT NULL, owner TEXT NOT NULL, host TEXT NOT NULL,
+                    pid INTEGER NOT NULL, lease_until REAL NOT NULL, PRIMARY KEY (sweep, run_key))"""
+            )
+            self._conn.execute(
+                """CREATE TABLE IF NOT EXISTS participants (
+                    sweep TEXT NOT NULL, owner TEXT NOT NULL, host TEXT NOT NULL, pid INTEGER NOT NULL,
+                    started REAL NOT NULL, lease_until REAL NOT NULL, PRIMARY KEY (sweep, owner))"""
+            )
+            self._conn.execute(
                 "INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),)
             )
             (version,) = self._conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
@@ -107,9 +127,137 @@ class ResultStore:
             self._conn.close()
             raise ValueError(f"{self.path}: schema version {version}, this bellkit reads {SCHEMA_VERSION}")
 
+    # -- concurrency ----------------------------------------------------------------------------
+    @staticmethod
+    def new_owner() -> str:
+        """A unique owner id for this process: ``host:pid:token``."""
+        return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+
+    @staticmethod
+    def _alive(host: str, pid: int, lease_until: float, now: float) -> bool:
+        if lease_until < now:
+            return False
+        if host != socket.gethostname():
+            return True  # another machine: trust the lease
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:  # pragma: no cover - someone else's live process
+            return True
+        return True
+
+    def _purge_stale(self, sweep: str, now: float) -> None:
+        for table in ("claims", "participants"):
+            rows = self._conn.execute(
+                f"SELECT rowid, host, pid, lease_until FROM {table} WHERE sweep = ?", (sweep,)
+            ).fetchall()
+            stale = [(rowid,) for rowid, host, pid, lease in rows if not self._alive(host, pid, lease, now)]
+            self._conn.executemany(f"DELETE FROM {table} WHERE rowid = ?", stale)
+
+    def join(self, sweep: str, owner: str, resume: bool, lease: float = 600.0) -> None:
+        """Register ``owner`` as working on ``sweep``; one transaction with the check below.
+
+        Raises:
+            ValueError: Without ``resume``, if the sweep already has committed runs or another live
+                participant (the message names it); nothing is written then.
+        """
+        host, pid = socket.gethostname(), os.getpid()
+        now = time.time()
+        with self._transaction():
+            self._purge_stale(sweep, now)
+            if not resume:
+                (n_runs,) = self._conn.execute(
+                    "SELECT COUNT(*) FROM runs WHERE sweep = ?", (sweep,)
+                ).fetchone()
+                other = self._conn.execute(
+                    "SELECT host, pid FROM participants WHERE sweep = ? AND owner != ?", (sweep, owner)
+                ).fetchone()
+                if other is not None:
+                    raise ValueError(
+                        f"sweep {sweep!r} in {self.path} is being run by {other[0]} (pid {other[1]}); "
+                        "pass resume=True (--resume) to share its work, or use another name"
+                    )
+                if n_runs:
+                    raise ValueError(
+                        f"sweep {sweep!r} already has {n_runs} runs in {self.path}; pass resume=True "
+                        "(--resume) to continue it, or another name"
+                    )
+            self._conn.execute(
+                "INSERT OR REPLACE INTO participants VALUES (?, ?, ?, ?, ?, ?)",
+                (sweep, owner, host, pid, now, now + lease),
+            )
+
+    def leave(self, sweep: str, owner: str) -> None:
+        """``owner`` stops working on ``sweep``: its participation and remaining claims are removed."""
+        with self._transaction():
+            self._conn.execute("DELETE FROM claims WHERE sweep = ? AND owner = ?", (sweep, owner))
+            self._conn.execute("DELETE FROM participants WHERE sweep = ? AND owner = ?", (sweep, owner))
+
+    def claim(
+        self,
+        sweep: str,
+        owner: str,
+        keys: Sequence[str],
+        skip_statuses: Iterable[str] = ("ok", "failed"),
+        since: float = math.inf,
+        lease: float = 600.0,
+    ) -> list[str]:
+        """Claim the runs ``keys`` of ``sweep`` for ``owner``, in one transaction; returns those claimed.
+
+        A key is not claimed when a committed row has a status in ``skip_statuses`` or was committed
+        at or after ``since`` (by anyone: it ran during this sweep), or when another live owner
+        holds it. Stale claims (dead owner, expired lease) are taken over.
+        """
+        skip = tuple(skip_statuses)
+        host, pid = socket.gethostname(), os.getpid()
+        now = time.time()
+        got: list[str] = []
+        with self._transaction():
+            self._purge_stale(sweep, now)
+            for key in keys:
+                row = self._conn.execute(
+                    "SELECT status, finished FROM runs WHERE sweep = ? AND run_key = ?", (sweep, key)
+                ).fetchone()
+                if row is not None and (row[0] in skip or row[1] >= since):
+                    continue
+                held = self._conn.execute(
+                    "SELECT owner FROM claims WHERE sweep = ? AND run_key = ?", (sweep, key)
+                ).fetchone()
+                if held is not None and held[0] != owner:
+                    continue
+                self._conn.execute(
+                    "INSERT OR REPLACE INTO claims VALUES (?, ?, ?, ?, ?, ?)",
+                    (sweep, key, owner, host, pid, now + lease),
+                )
+                got.append(key)
+        return got
+
+    def renew(self, sweep: str, owner: str, lease: float = 600.0) -> None:
+        """Extend ``owner``'s lease on its claims and participation."""
+        until = time.time() + lease
+        with self._transaction():
+            for table in ("claims", "participants"):
+                self._conn.execute(
+                    f"UPDATE {table} SET lease_until = ? WHERE sweep = ? AND owner = ?", (until, sweep, owner)
+                )
+
+    def claims(self, sweep: str) -> list[dict[str, Any]]:
+        """The current claims of ``sweep`` (runs in progress): key, owner, host, pid, lease."""
+        cur = self._conn.execute(
+            "SELECT run_key, owner, host, pid, lease_until FROM claims WHERE sweep = ? ORDER BY run_key",
+            (sweep,),
+        )
+        return [
+            dict(zip(("run_key", "owner", "host", "pid", "lease_until"), row, strict=True)) for row in cur
+        ]
+
     # -- writing --------------------------------------------------------------------------------
-    def commit(self, records: Sequence[RunRecord]) -> None:
-        """Write runs in one transaction (replacing earlier rows of the same runs, e.g. failed ones)."""
+    def commit(self, records: Sequence[RunRecord], owner: str | None = None) -> None:
+        """Write runs in one transaction, releasing ``owner``'s claims on them.
+
+        A failed row may be replaced by a later attempt; an ``ok`` row is never replaced.
+        """
         rows = [
             (
                 r.sweep, r.run_key, _json(r.config), int(r.seed), int(r.seed_index), r.status,
@@ -119,8 +267,18 @@ class ResultStore:
             for r in records
         ]  # fmt: skip
         placeholders = ",".join("?" * len(_COLUMNS))
+        updates = ", ".join(f"{c} = excluded.{c}" for c in _COLUMNS[2:])
         with self._transaction():
-            self._conn.executemany(f"INSERT OR REPLACE INTO runs VALUES ({placeholders})", rows)
+            self._conn.executemany(
+                f"INSERT INTO runs VALUES ({placeholders}) ON CONFLICT (sweep, run_key) "
+                f"DO UPDATE SET {updates} WHERE runs.status != 'ok'",
+                rows,
+            )
+            if owner is not None:
+                self._conn.executemany(
+                    "DELETE FROM claims WHERE sweep = ? AND run_key = ? AND owner = ?",
+                    [(r.sweep, r.run_key, owner) for r in records],
+                )
 
     def _transaction(self) -> Any:
         conn = self._conn

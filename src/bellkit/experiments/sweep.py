@@ -24,8 +24,9 @@ import socket
 import tempfile
 import time
 import traceback
+from collections import deque
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -290,8 +291,12 @@ def sweep(
         A :class:`SweepResult` with every run of the sweep.
 
     Raises:
-        ValueError: For a bad grid or seeds, an unknown backend, or a sweep name already used in the
-            store without ``resume``.
+        ValueError: For a bad grid or seeds, an unknown backend, a configuration that ``fn.validate``
+            rejects (every configuration is checked before the first run), or a sweep name already used
+            in the store (or being run by another process) without ``resume``.
+
+    Several processes may run the same sweep on one store with ``resume=True``: each run is claimed
+    in the store before it starts, so they share the work and no run is executed twice.
     """
     if backend not in ("local", "ray"):
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
@@ -300,6 +305,13 @@ def sweep(
     if workers is not None and workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     configs = expand_grid(grid)
+    validate = getattr(fn, "validate", None)
+    if callable(validate):
+        for cfg in configs:
+            try:
+                validate(dict(cfg))
+            except ValueError as exc:
+                raise ValueError(f"configuration {config_label(cfg)}: {exc}") from None
     seed_list = (
         spawn_seeds(seeds, root_seed) if isinstance(seeds, (int, np.integer)) else [int(s) for s in seeds]
     )
@@ -309,24 +321,24 @@ def sweep(
     own_store = not isinstance(store, ResultStore)
     db = ResultStore(store) if not isinstance(store, ResultStore) else store
     start = time.perf_counter()
+    owner = db.new_owner()
     try:
-        existing = db.done_keys(sweep_name)
-        if existing and not resume:
-            raise ValueError(
-                f"sweep {sweep_name!r} already has {len(existing)} runs in {db.path}; pass resume=True "
-                "(--resume) to continue it, or another name"
-            )
-        skip = db.done_keys(sweep_name, ("ok",) if retry_failed else ("ok", "failed"))
         use_vector = hasattr(fn, "run_seeds") if vectorize is None else bool(vectorize)
         if use_vector and not hasattr(fn, "run_seeds"):
             raise ValueError(f"vectorize=True needs fn.run_seeds; {sweep_name!r} has none")
-        jobs = _jobs(configs, seed_list, skip, use_vector)
-        ran = sum(len(j.seeds) for j in jobs)
-        if jobs:
-            if backend == "ray":
-                _run_ray(fn, jobs, db, sweep_name, max_retries, workers, address, progress)
-            else:
-                _run_local(fn, jobs, db, sweep_name, max_retries, workers, executor, progress)
+        db.join(sweep_name, owner, resume)
+        try:
+            statuses = ("ok",) if retry_failed else ("ok", "failed")
+            claims = _Claims(db, sweep_name, owner, statuses, since=time.time())
+            jobs = _jobs(configs, seed_list, db.done_keys(sweep_name, statuses), use_vector)
+            if jobs:
+                if backend == "ray":
+                    _run_ray(fn, jobs, claims, max_retries, workers, address, progress)
+                else:
+                    _run_local(fn, jobs, claims, max_retries, workers, executor, progress)
+        finally:
+            db.leave(sweep_name, owner)
+        ran = claims.ran
         records = tuple(db.records(sweep_name))
     finally:
         if own_store:
@@ -358,15 +370,60 @@ def _jobs(configs: list[dict[str, Any]], seeds: list[int], skip: set[str], vecto
     return jobs
 
 
-def _commit(
-    db: ResultStore, name: str, job: Job, outcomes: list[dict[str, Any]], vers: dict[str, str]
-) -> None:
-    db.commit(
-        [
-            RunRecord(sweep=name, run_key=k, config=job.config, seed=s, seed_index=i, versions=vers, **o)
-            for k, s, i, o in zip(job.keys, job.seeds, job.seed_indices, outcomes, strict=True)
-        ]
-    )
+class _Claims:
+    """This process's share of a sweep: claims jobs in the store, renews the lease, commits results."""
+
+    LEASE = 600.0
+
+    def __init__(
+        self, db: ResultStore, name: str, owner: str, statuses: tuple[str, ...], since: float
+    ) -> None:
+        self.db, self.name, self.owner, self.statuses, self.since = db, name, owner, statuses, since
+        self.ran = 0
+        self.versions = versions()
+        self._renewed = time.monotonic()
+
+    def take(self, job: Job) -> Job | None:
+        """The part of ``job`` this process now owns (``None`` if another process has all of it)."""
+        got = set(self.db.claim(self.name, self.owner, job.keys, self.statuses, self.since, self.LEASE))
+        if not got:
+            return None
+        if len(got) == len(job.keys):
+            return job
+        keep = [i for i, k in enumerate(job.keys) if k in got]
+        return Job(
+            job.config,
+            tuple(job.seeds[i] for i in keep),
+            tuple(job.seed_indices[i] for i in keep),
+            tuple(job.keys[i] for i in keep),
+            job.vector,
+            job.attempts,
+        )
+
+    def renew(self) -> None:
+        """Extend the lease (at most every few seconds)."""
+        if time.monotonic() - self._renewed > 5.0:
+            self.db.renew(self.name, self.owner, self.LEASE)
+            self._renewed = time.monotonic()
+
+    def commit(self, job: Job, outcomes: list[dict[str, Any]]) -> None:
+        """Store the job's runs and release their claims."""
+        self.db.commit(
+            [
+                RunRecord(
+                    sweep=self.name,
+                    run_key=k,
+                    config=job.config,
+                    seed=s,
+                    seed_index=i,
+                    versions=self.versions,
+                    **o,
+                )
+                for k, s, i, o in zip(job.keys, job.seeds, job.seed_indices, outcomes, strict=True)
+            ],
+            owner=self.owner,
+        )
+        self.ran += len(job.seeds)
 
 
 def _crashed(job: Job, message: str) -> list[dict[str, Any]]:
@@ -391,9 +448,13 @@ class _Progress:
     def __init__(self, show: bool, total: int, label: str) -> None:
         self._bar: Any = None
         if show:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+            from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
-            self._bar = Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+            from bellkit._progress import progress_bar
+
+            self._bar = progress_bar(
+                TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn()
+            )
             self._task = self._bar.add_task(label, total=total)
             self._bar.start()
 
@@ -409,52 +470,79 @@ class _Progress:
 def _run_local(
     fn: Any,
     jobs: list[Job],
-    db: ResultStore,
-    name: str,
+    claims: _Claims,
     max_retries: int,
     workers: int | None,
     executor: Executor | None,
     progress: bool,
 ) -> None:
-    vers = versions()
-    bar = _Progress(progress, sum(len(j.seeds) for j in jobs), f"sweep {name}")
-    pending = list(jobs)
+    bar = _Progress(progress, sum(len(j.seeds) for j in jobs), f"sweep {claims.name}")
+    queue = deque(jobs)
+    window = 2 * (workers or os.cpu_count() or 1)  # jobs claimed ahead of the workers
     markers = Path(tempfile.mkdtemp(prefix="bellkit-sweep-"))
+    own = executor is None
+    pool: Executor | None = None
     try:
-        while pending:
-            own = executor is None
+        while queue:
             pool = executor if executor is not None else _process_pool(workers)
-            futures: dict[Future[list[dict[str, Any]]], Job] = {
-                pool.submit(execute, fn, job, max_retries, str(markers / job.keys[0])): job for job in pending
-            }
-            pending = []
-            try:
-                for fut in as_completed(futures):
-                    job = futures[fut]
+            broken = False
+            inflight: dict[Future[list[dict[str, Any]]], Job] = {}
+            while queue or inflight:
+                while queue and not broken and len(inflight) < window:
+                    job = claims.take(queue.popleft())
+                    if job is None:
+                        bar.advance(0)
+                        continue
+                    marker = str(markers / job.keys[0])
+                    inflight[pool.submit(execute, fn, job, max_retries, marker)] = job
+                if not inflight:
+                    break
+                done, _ = wait(inflight, timeout=5.0, return_when=FIRST_COMPLETED)
+                claims.renew()
+                for fut in done:
+                    job = inflight.pop(fut)
                     try:
                         outcomes = fut.result()
                     except BrokenProcessPool:
                         # A worker died (killed, out of memory) and took the pool down. Jobs that were
                         # running (their marker is left) count an attempt; the others simply go again.
-                        marker = markers / job.keys[0]
-                        if not marker.exists():
-                            pending.append(job)
+                        broken = True
+                        marker_path = markers / job.keys[0]
+                        if not marker_path.exists():
+                            queue.appendleft(job)
                             continue
-                        marker.unlink()
+                        marker_path.unlink()
                         if job.attempts <= max_retries:
-                            pending.append(job.again())
+                            queue.appendleft(job.again())
                             continue
                         outcomes = _crashed(
                             job, "the worker process died (BrokenProcessPool) on every attempt"
                         )
-                    _commit(db, name, job, outcomes, vers)
+                    claims.commit(job, outcomes)
                     bar.advance(len(job.seeds))
-            finally:
-                if own:
-                    pool.shutdown(wait=True, cancel_futures=True)
+                if broken and not inflight:
+                    break  # a new pool for what is left
+            if own:
+                pool.shutdown(wait=True, cancel_futures=True)
+                pool = None
     finally:
+        if own and pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
         bar.close()
         shutil.rmtree(markers, ignore_errors=True)
+
+
+def _watch_parent(parent: int) -> None:
+    """Pool initializer: exit this worker as soon as the sweep's process is gone (even after kill -9)."""
+    import threading
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, name="bellkit-parent-watch", daemon=True).start()
 
 
 def _process_pool(workers: int | None) -> ProcessPoolExecutor:
@@ -462,15 +550,17 @@ def _process_pool(workers: int | None) -> ProcessPoolExecutor:
 
     # spawn: fresh interpreters (no inherited JAX or numba threads, no forked locks)
     return ProcessPoolExecutor(
-        max_workers=workers or os.cpu_count() or 1, mp_context=multiprocessing.get_context("spawn")
+        max_workers=workers or os.cpu_count() or 1,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_watch_parent,
+        initargs=(os.getpid(),),
     )
 
 
 def _run_ray(
     fn: Any,
     jobs: list[Job],
-    db: ResultStore,
-    name: str,
+    claims: _Claims,
     max_retries: int,
     workers: int | None,
     address: str | None,
@@ -486,21 +576,24 @@ def _run_ray(
         if address is None and workers is not None:
             kwargs["num_cpus"] = workers
         ray.init(**kwargs)
-    vers = versions()
-    bar = _Progress(progress, sum(len(j.seeds) for j in jobs), f"sweep {name} (ray)")
+    bar = _Progress(progress, sum(len(j.seeds) for j in jobs), f"sweep {claims.name} (ray)")
     try:
         remote = ray.remote(max_retries=max_retries, retry_exceptions=False)(_ray_task)
-        refs = {remote.remote(fn, job, max_retries): job for job in jobs}
+        owned = [j for j in (claims.take(job) for job in jobs) if j is not None]
+        refs = {remote.remote(fn, job, max_retries): job for job in owned}
         waiting = list(refs)
         while waiting:
-            done, waiting = ray.wait(waiting, num_returns=1)
+            done, waiting = ray.wait(waiting, num_returns=1, timeout=5.0)
+            claims.renew()
+            if not done:
+                continue
             job = refs[done[0]]
             try:
                 outcomes = ray.get(done[0])
             except Exception as exc:  # the worker died on every attempt: record it, never drop it
                 last = Job(job.config, job.seeds, job.seed_indices, job.keys, job.vector, max_retries + 1)
                 outcomes = _crashed(last, f"{type(exc).__name__}: {exc}")
-            _commit(db, name, job, outcomes, vers)
+            claims.commit(job, outcomes)
             bar.advance(len(job.seeds))
     finally:
         bar.close()

@@ -13,6 +13,8 @@ from typing import Any, cast
 
 import numpy as np
 
+from bellkit.specs import Param, check_options
+
 PLANNERS = ("vi", "gs", "pi", "mpi", "lp")
 TABULAR = ("q_learning", "sarsa", "expected_sarsa", "double_q")
 
@@ -21,9 +23,8 @@ def _pop(config: dict[str, Any], key: str, default: Any) -> Any:
     return config.pop(key, default)
 
 
-def _no_extra(config: dict[str, Any], task: str) -> None:
-    if config:
-        raise ValueError(f"unknown {task} option(s): {', '.join(sorted(config))}")
+_GAMMA = Param("gamma", "float", default=None, low=0.0, high=1.0)
+_STEPS = Param("steps", "int", default=None, low=1)
 
 
 @dataclass(frozen=True)
@@ -38,11 +39,20 @@ class PlanningTask:
     method: str
     env: str
     name: str = "planning"
+    metrics: tuple[str, ...] = ("iterations", "seconds", "value_mean", "error_bound")
 
     def __post_init__(self) -> None:
         """Check the method name."""
         if self.method not in PLANNERS:
             raise ValueError(f"unknown planning method {self.method!r}; known: {', '.join(PLANNERS)}")
+
+    def validate(self, config: dict[str, Any]) -> dict[str, Any]:
+        """The checked options of ``config`` (``gamma``, ``tol``); raises ``ValueError`` naming a bad one."""
+        return check_options(
+            config,
+            {"gamma": _GAMMA, "tol": Param("tol", "float", default=1e-6, low=0.0, low_open=True)},
+            "planning",
+        )
 
     def __call__(self, config: dict[str, Any], seed: int) -> dict[str, Any]:
         """Solve once."""
@@ -51,10 +61,8 @@ class PlanningTask:
         from bellkit import planning
         from bellkit.mdp.registry import resolve
 
-        cfg = dict(config)
-        gamma = _pop(cfg, "gamma", None)
-        tol = float(_pop(cfg, "tol", 1e-6))
-        _no_extra(cfg, "planning")
+        opts = self.validate(config)
+        gamma, tol = opts["gamma"], opts["tol"]
         mdp = resolve(self.env, gamma=gamma, seed=seed).mdp
         solvers = {
             "vi": lambda: planning.value_iteration(mdp, tol=tol),
@@ -92,11 +100,31 @@ class TabularTask:
     env: str
     name: str = "tabular"
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    metrics: tuple[str, ...] = ("final_return", "episodes", "greedy_value", "q_error")
 
     def __post_init__(self) -> None:
         """Check the algorithm name."""
         if self.algorithm not in TABULAR:
             raise ValueError(f"unknown tabular algorithm {self.algorithm!r}; known: {', '.join(TABULAR)}")
+
+    def validate(self, config: dict[str, Any]) -> dict[str, Any]:
+        """The checked options (``steps``, ``alpha``, ``epsilon``, ``gamma``, ``q_init``)."""
+        from bellkit.tabular.parsing import ALPHA, EXPLORATION
+
+        opts = check_options(
+            config,
+            {
+                "steps": Param("steps", "int", default=100_000, low=1),
+                "alpha": ALPHA,
+                "epsilon": EXPLORATION,
+                "gamma": _GAMMA,
+                "q_init": Param("q_init", "float", default=0.0),
+            },
+            "tabular",
+        )
+        opts.setdefault("alpha", ALPHA.parse("0.1"))
+        opts.setdefault("epsilon", EXPLORATION.parse("0.1"))
+        return opts
 
     def __call__(self, config: dict[str, Any], seed: int) -> dict[str, Any]:
         """One seed."""
@@ -106,15 +134,11 @@ class TabularTask:
         """All seeds in one (compiled, parallel) call."""
         from bellkit.mdp.registry import resolve
         from bellkit.tabular import TabularConfig, learn
-        from bellkit.tabular.parsing import parse_alpha, parse_exploration
 
-        cfg = dict(config)
-        steps = int(_pop(cfg, "steps", 100_000))
-        alpha = parse_alpha(str(_pop(cfg, "alpha", 0.1)))
-        epsilon = parse_exploration(str(_pop(cfg, "epsilon", 0.1)))
-        gamma = _pop(cfg, "gamma", None)
-        q_init = float(_pop(cfg, "q_init", 0.0))
-        _no_extra(cfg, "tabular")
+        opts = self.validate(config)
+        steps, alpha, epsilon, gamma, q_init = (
+            opts[k] for k in ("steps", "alpha", "epsilon", "gamma", "q_init")
+        )
         named = resolve(self.env, gamma=gamma, seed=0, **self.env_kwargs)
         tc = TabularConfig(
             algorithm=cast(Any, self.algorithm),
@@ -158,16 +182,37 @@ class BanditTask:
     problem: str
     policy: str = "eps:0.1"
     name: str = "bandit"
+    metrics: tuple[str, ...] = ("mean_reward", "final_optimal", "regret")
+
+    def __post_init__(self) -> None:
+        """Check the problem and the default policy."""
+        from bellkit import bandits as b
+
+        self._problem()
+        b.parse_policy(self.policy)
+
+    def validate(self, config: dict[str, Any]) -> dict[str, Any]:
+        """The checked options (``policy``, ``runs``, ``steps``)."""
+        from bellkit import bandits as b
+
+        opts = check_options(
+            config,
+            {
+                "policy": b.POLICIES,
+                "runs": Param("runs", "int", default=200, low=1),
+                "steps": Param("steps", "int", default=1_000, low=1),
+            },
+            "bandit",
+        )
+        opts.setdefault("policy", b.parse_policy(self.policy))
+        return opts
 
     def __call__(self, config: dict[str, Any], seed: int) -> dict[str, Any]:
         """One simulation."""
         from bellkit import bandits as b
 
-        cfg = dict(config)
-        policy = b.parse_policy(str(_pop(cfg, "policy", self.policy)))
-        runs = int(_pop(cfg, "runs", 200))
-        steps = int(_pop(cfg, "steps", 1_000))
-        _no_extra(cfg, "bandit")
+        opts = self.validate(config)
+        policy, runs, steps = opts["policy"], opts["runs"], opts["steps"]
         res = b.simulate(self._problem(), policy, runs=runs, steps=steps, seed=seed)
         optimal = res.optimal.mean(axis=0)
         return {
@@ -184,7 +229,10 @@ class BanditTask:
         if head == "testbed":
             return b.Testbed()
         if head in ("bernoulli", "gaussian") and rest:
-            means = np.array([float(x) for x in rest.split(",")])
+            try:
+                means = np.array([float(x) for x in rest.split(",")])
+            except ValueError:
+                raise ValueError(f"cannot read the arm means of {self.problem!r}; use numbers") from None
             return b.BernoulliBandit(means) if head == "bernoulli" else b.GaussianBandit(means)
         raise ValueError(
             f"unknown bandit problem {self.problem!r}; use testbed, bernoulli:P1,P2,... or gaussian:M1,..."
@@ -203,15 +251,26 @@ class DQNTask:
 
     env: str
     name: str = "dqn"
+    metrics: tuple[str, ...] = ("eval_return", "train_return")
+
+    def validate(self, config: dict[str, Any]) -> tuple[Any, int]:
+        """The ``DQNConfig`` and step budget of ``config``; raises ``ValueError`` naming a bad field."""
+        return self._config(config)
 
     def _config(self, config: dict[str, Any]) -> tuple[Any, int]:
         from bellkit.deep import DQNConfig
 
         cfg = dict(config)
-        steps = int(_pop(cfg, "steps", 50_000))
+        steps = check_options({"steps": _pop(cfg, "steps", 50_000)}, {"steps": _STEPS}, "dqn")["steps"]
         if "hidden_sizes" in cfg:
-            cfg["hidden_sizes"] = tuple(int(x) for x in cfg["hidden_sizes"])
-        return DQNConfig.from_dict(cfg), steps
+            try:
+                cfg["hidden_sizes"] = tuple(int(x) for x in cfg["hidden_sizes"])
+            except (TypeError, ValueError):
+                raise ValueError(f"dqn option hidden_sizes={cfg['hidden_sizes']!r}: a list of ints") from None
+        try:
+            return DQNConfig.from_dict(cfg), steps
+        except TypeError as exc:
+            raise ValueError(f"invalid dqn options {cfg}: {exc}") from None
 
     def __call__(self, config: dict[str, Any], seed: int) -> dict[str, Any]:
         """One seed on the Gymnasium env."""

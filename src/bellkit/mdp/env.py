@@ -18,24 +18,39 @@ class FiniteMDPEnv(gym.Env[np.int64, np.int64]):
 
     ``reset`` draws the first state from ``mdp.initial``; ``step(a)`` returns ``R[s, a]`` and a next
     state drawn from ``T[s, a, :]``. ``terminated`` is true on entering a terminal state;
-    ``truncated`` is true after ``max_steps`` steps. ``info`` holds ``{"prob": P(s'|s, a)}``.
+    ``truncated`` is true after ``max_steps`` steps. ``info`` holds ``{"prob": P(s'|s, a),
+    "action_mask": mask}``, where ``mask`` (int8, Gymnasium's convention as in Taxi) marks the
+    actions allowed in the new state.
+
+    A disallowed action (``mdp.allowed``) is a no-op: the state stays, the reward is 0, the step
+    counts towards ``max_steps``, and ``info["invalid_action"]`` is True. With ``strict=True`` it
+    raises ``ValueError`` instead.
 
     Args:
         mdp: The model.
         seed: Seed for the env's generator (``reset(seed=...)`` reseeds, as usual).
         max_steps: Truncate episodes after this many steps (``None``: never).
+        strict: Raise on a disallowed action instead of ignoring it.
     """
 
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
 
-    def __init__(self, mdp: FiniteMDP, seed: Seed = None, max_steps: int | None = None) -> None:
+    def __init__(
+        self, mdp: FiniteMDP, seed: Seed = None, max_steps: int | None = None, strict: bool = False
+    ) -> None:
         if max_steps is not None and (not isinstance(max_steps, int) or max_steps < 1):
             raise ValueError(f"max_steps must be a positive int or None, got {max_steps!r}")
         self.mdp = mdp
         self.max_steps = max_steps
         self.observation_space = gym.spaces.Discrete(mdp.n_states)
         self.action_space = gym.spaces.Discrete(mdp.n_actions)
+        self.strict = bool(strict)
         self._initial_cdf = np.cumsum(mdp.initial)
+        masks = np.ones((mdp.n_states, mdp.n_actions), dtype=np.int8)
+        if mdp.allowed is not None:
+            masks = mdp.allowed.astype(np.int8)
+        masks.flags.writeable = False
+        self._masks = masks
         self._state: int | None = None
         self._steps = 0
         if seed is not None:
@@ -50,7 +65,10 @@ class FiniteMDPEnv(gym.Env[np.int64, np.int64]):
         s = int(np.searchsorted(self._initial_cdf, u, side="right"))
         self._state = min(s, self.mdp.n_states - 1)
         self._steps = 0
-        return np.int64(self._state), {"prob": float(self.mdp.initial[self._state])}
+        return np.int64(self._state), {
+            "prob": float(self.mdp.initial[self._state]),
+            "action_mask": self._masks[self._state].copy(),
+        }
 
     def step(self, action: Any) -> tuple[np.int64, float, bool, bool, dict[str, Any]]:
         """Take ``action``; returns ``(s_next, reward, terminated, truncated, info)``."""
@@ -59,9 +77,13 @@ class FiniteMDPEnv(gym.Env[np.int64, np.int64]):
         if not self.action_space.contains(action):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
         s, a = self._state, int(action)
-        allowed = self.mdp.allowed
-        if allowed is not None and not allowed[s, a]:
-            raise ValueError(f"action {a} is not allowed in state {s}")
+        if not self._masks[s, a]:
+            if self.strict:
+                raise ValueError(f"action {a} is not allowed in state {s}")
+            self._steps += 1
+            truncated = self.max_steps is not None and self._steps >= self.max_steps
+            info = {"prob": 1.0, "action_mask": self._masks[s].copy(), "invalid_action": True}
+            return np.int64(s), 0.0, False, truncated, info
         nxt, p = self.mdp.transition_row(s, a)
         spread = 0.0 if self.mdp.uniform is None else float(self.mdp.uniform[s * self.mdp.n_actions + a])
         x = self.np_random.random()
@@ -76,4 +98,10 @@ class FiniteMDPEnv(gym.Env[np.int64, np.int64]):
         self._steps += 1
         terminated = bool(self.mdp.terminal[s_next])
         truncated = self.max_steps is not None and self._steps >= self.max_steps and not terminated
-        return np.int64(s_next), reward, terminated, truncated, {"prob": prob}
+        return (
+            np.int64(s_next),
+            reward,
+            terminated,
+            truncated,
+            {"prob": prob, "action_mask": self._masks[s_next].copy()},
+        )

@@ -26,7 +26,9 @@ def model_arrays_from_gymnasium(env_or_id: Any, **make_kwargs: Any) -> dict[str,
     """
     import gymnasium as gym
 
-    env = gym.make(env_or_id, **make_kwargs) if isinstance(env_or_id, str) else env_or_id
+    from bellkit.gym_make import make_env
+
+    env = make_env(env_or_id, **make_kwargs) if isinstance(env_or_id, str) else env_or_id
     base = env.unwrapped
     name = env_or_id if isinstance(env_or_id, str) else type(base).__name__
     P = getattr(base, "P", None)

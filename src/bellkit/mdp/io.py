@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 
 
-def read_npz(path: str | Path, fmt: str, version: int) -> dict[str, np.ndarray]:
+def read_npz(path: str | Path, fmt: str | tuple[str, ...], version: int) -> dict[str, np.ndarray]:
     """Read every array of a bellkit ``.npz`` file, refusing pickled objects.
 
     Args:
         path: The file.
-        fmt: The expected value of the file's ``format`` field.
+        fmt: The expected value of the file's ``format`` field (or the accepted values).
         version: The newest format version this reader understands.
 
     Returns:
@@ -26,6 +26,8 @@ def read_npz(path: str | Path, fmt: str, version: int) -> dict[str, np.ndarray]:
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"no such file: {p}")
+    if p.is_dir():
+        raise ValueError(f"{p} is a directory, not an .npz file")
     if not zipfile.is_zipfile(p):
         raise ValueError(f"{p}: not a valid .npz file (not a zip archive)")
     try:
@@ -38,8 +40,9 @@ def read_npz(path: str | Path, fmt: str, version: int) -> dict[str, np.ndarray]:
             f"{p}: refused to load ({exc}); bellkit files never contain pickled objects"
         ) from None
     found = str(data["format"]) if "format" in data else None
-    if found != fmt:
-        raise ValueError(f"{p}: not a {fmt} file (format field is {found!r})")
+    wanted = (fmt,) if isinstance(fmt, str) else fmt
+    if found not in wanted:
+        raise ValueError(f"{p}: not a {' or '.join(wanted)} file (format field is {found!r})")
     file_version = int(data.get("version", np.array(0)))
     if file_version > version:
         raise ValueError(f"{p}: written by a newer bellkit (format version {file_version} > {version})")

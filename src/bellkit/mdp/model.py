@@ -40,7 +40,9 @@ class FiniteMDP:
     Args:
         T: Transition probabilities. Dense ``(S, A, S)`` array with ``T[s, a, s'] = P(s'|s, a)``,
             or a scipy sparse matrix/array of shape ``(S*A, S)`` whose row ``s*A + a`` is
-            ``T[s, a, :]`` (stored as ``csr_array``).
+            ``T[s, a, :]`` (stored as ``csr_array``). The state comes first: pymdptoolbox's
+            ``P[a, s, s']`` is another layout, which has the same shape when ``S == A`` and is then
+            indistinguishable; convert it with :meth:`from_pymdptoolbox`.
         R: Expected immediate reward ``R[s, a]``, shape ``(S, A)``.
         gamma: Discount factor in ``[0, 1]``.
         states: Optional labels for the states (the names users wrote, e.g. positions -1..5).
@@ -441,19 +443,36 @@ class FiniteMDP:
         return cls(gamma=gamma, **arrays)
 
     # ------------------------------------------------------------------ env and files
-    def to_env(self, seed: Seed = None, max_steps: int | None = None) -> FiniteMDPEnv:
+    def to_env(self, seed: Seed = None, max_steps: int | None = None, strict: bool = False) -> FiniteMDPEnv:
         """A Gymnasium env with ``Discrete`` spaces that samples from ``T``.
+
+        ``info["action_mask"]`` (int8, 1 = allowed) comes with every reset and step. A disallowed
+        action is a no-op (the state stays, reward 0, ``info["invalid_action"] = True``), or raises
+        ``ValueError`` when ``strict``.
 
         Args:
             seed: Seed for the env's generator (``reset(seed=...)`` reseeds as usual).
             max_steps: Truncate episodes after this many steps (``None``: never).
+            strict: Raise on a disallowed action instead of ignoring it.
 
         Returns:
             A :class:`bellkit.mdp.env.FiniteMDPEnv`.
         """
         from bellkit.mdp.env import FiniteMDPEnv
 
-        return FiniteMDPEnv(self, seed=seed, max_steps=max_steps)
+        return FiniteMDPEnv(self, seed=seed, max_steps=max_steps, strict=strict)
+
+    @classmethod
+    def from_pymdptoolbox(cls, P: Any, R: Any, gamma: float, **kwargs: Any) -> FiniteMDP:
+        """A model from pymdptoolbox's layout (``P[a, s, s']``, rewards as it accepts them).
+
+        See :func:`bellkit.mdp.interop.from_pymdptoolbox`; ``FiniteMDP(T, R, gamma)`` itself takes
+        ``T[s, a, s']``, which has the same shape as ``P[a, s, s']`` when ``S == A``.
+        """
+        from bellkit.mdp.interop import from_pymdptoolbox
+
+        mdp: FiniteMDP = from_pymdptoolbox(P, R, gamma, **kwargs)
+        return mdp
 
     def save(self, path: str | Path) -> None:
         """Save to ``.npz`` (no pickle); labels must be JSON-serialisable.
@@ -598,9 +617,15 @@ class FiniteMDP:
             return T
         T_arr = _as_float_array(T, "T")
         if T_arr.shape != (S, A, S):
+            hint = ""
+            if T_arr.shape == (A, S, S):
+                hint = (
+                    "; this is pymdptoolbox's P[a, s, s'] layout: use "
+                    "FiniteMDP.from_pymdptoolbox(P, R, gamma)"
+                )
             raise ValueError(
-                f"dense T must have shape (S, A, S) = ({S}, {A}, {S}) to match R of shape ({S}, {A}); "
-                f"got {T_arr.shape}"
+                f"dense T must have shape (S, A, S) = ({S}, {A}, {S}) (T[s, a, s'] = P(s' | s, a)) to "
+                f"match R of shape ({S}, {A}); got {T_arr.shape}{hint}"
             )
         _check_finite(T_arr, "T", self)
         if T_arr.min() < 0:

@@ -10,8 +10,21 @@ from typing import Any
 from bellkit._types import Seed
 from bellkit.mdp import examples
 from bellkit.mdp.model import FiniteMDP
+from bellkit.specs import Form, Param, Registry
 
-_RANDOM = re.compile(r"^random:(\d+)x(\d+)x(\d+)$")
+
+def _dims(text: str) -> tuple[int, int, int]:
+    parts = text.split("x")
+    if len(parts) != 3 or not all(p.isdigit() for p in parts):
+        raise ValueError(f"expected SxAxK (three positive integers joined by x), got {text!r}")
+    S, A, K = (int(p) for p in parts)
+    if min(S, A, K) < 1 or K > S:
+        raise ValueError(f"need S, A, K >= 1 and K <= S, got {text!r}")
+    return S, A, K
+
+
+RANDOM = Registry("random model", (Form("random", (Param("SxAxK", _dims),), lambda dims: dims),))
+"""``random:SxAxK``: ``random_mdp(S, A, K)`` (S states, A actions, K successors per pair)."""
 
 #: Default discount for Gymnasium envs, which carry none of their own.
 GYM_DEFAULT_GAMMA = 0.99
@@ -58,9 +71,8 @@ def resolve(spec: str, gamma: float | None = None, seed: Seed = None, **gym_kwar
         mdp = examples.BUILTIN[spec](**kwargs)
         grid = {"gridworld-5x5": (5, 5), "gridworld-4x4": (4, 4)}.get(spec)
         return NamedMDP(mdp, spec, grid)
-    match = _RANDOM.match(spec)
-    if match:
-        S, A, K = (int(g) for g in match.groups())
+    if spec.startswith("random:") or spec == "random":
+        S, A, K = RANDOM.parse(spec)
         mdp = examples.random_mdp(S, A, K, seed=seed, gamma=0.9 if gamma is None else gamma)
         return NamedMDP(mdp, spec)
     if spec.endswith(".npz"):
@@ -77,12 +89,9 @@ def resolve(spec: str, gamma: float | None = None, seed: Seed = None, **gym_kwar
 
 
 def _from_gym(env_id: str, gamma: float, gym_kwargs: dict[str, Any]) -> NamedMDP:
-    import gymnasium as gym
+    from bellkit.gym_make import make_env
 
-    try:
-        env = gym.make(env_id, **gym_kwargs)
-    except gym.error.Error as exc:
-        raise ValueError(f"Gymnasium cannot make {env_id!r}: {exc}") from None
+    env = make_env(env_id, **gym_kwargs)
     base = env.unwrapped
     grid = None
     desc = getattr(base, "desc", None)

@@ -61,6 +61,12 @@ def linear_programming(mdp: FiniteMDP) -> Solution:
     A_ub = sp.csr_array(mdp.gamma * T_free - E)
     b_ub = -mdp.R.ravel()[pairs]
     res = linprog(np.ones(free.size), A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs")
+    if res.status in (2, 3) and mdp.gamma == 1:
+        raise ValueError(
+            f"linear_programming: no finite V* at gamma = 1 (HiGHS: {res.message.strip()}): some policy "
+            "collects positive reward forever without terminating; value_iteration names a state on "
+            "such a cycle. Use gamma < 1 or make the cycle terminate."
+        )
     if res.status != 0:
         raise RuntimeError(f"linear_programming: HiGHS did not find an optimum: {res.message}")
     V = np.zeros(S)

@@ -18,7 +18,7 @@ from bellkit.planning.bellman import (
     policy_uniform,
     q_backup,
 )
-from bellkit.planning.checks import require_finite_values
+from bellkit.planning.checks import DIVERGENCE_CHECKS, raise_if_diverging, require_finite_values
 from bellkit.planning.evaluation import evaluate_policy
 from bellkit.planning.solution import Solution
 from bellkit.planning.value_iteration import COMPILED_MIN_NNZ, finish, uniform_or_empty
@@ -144,6 +144,8 @@ def modified_policy_iteration(
         if bound <= tol:
             converged = True
             break
+        if gamma >= 1 and k in DIVERGENCE_CHECKS:
+            raise_if_diverging(mdp, policy, "modified policy iteration", k)
         V = apply_policy(policy, V, sweeps)
     rule = ("span" if gamma < 1 else "sup") if converged else "max-iterations"
     V_cert = np.where(mdp.terminal, 0.0, V + shift) if shift else V  # V*(terminal) = 0 exactly

@@ -22,7 +22,7 @@ import numpy as np
 from bellkit._types import FloatArray
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning.bellman import greedy, masked_rewards, q_backup, state_values
-from bellkit.planning.checks import require_finite_values
+from bellkit.planning.checks import DIVERGENCE_CHECKS, raise_if_diverging, require_finite_values
 from bellkit.planning.solution import Solution
 
 __all__ = ["gauss_seidel_value_iteration", "value_iteration"]
@@ -110,6 +110,8 @@ def value_iteration(
         if bound <= tol:
             converged = True
             break
+        if gamma >= 1 and t in DIVERGENCE_CHECKS:
+            raise_if_diverging(mdp, greedy(q_backup(mdp, V)), "value iteration", t)
     rule = ("span" if stopping == "span" and gamma < 1 else "sup") if converged else "max-iterations"
     V_cert = np.where(mdp.terminal, 0.0, V + shift) if shift else V  # V*(terminal) = 0 exactly
     return finish(mdp, V_cert, bound, t, converged, residuals, rule, "value_iteration", history)
@@ -163,6 +165,8 @@ def gauss_seidel_value_iteration(
         if bound <= tol:
             converged = True
             break
+        if gamma >= 1 and t in DIVERGENCE_CHECKS:
+            raise_if_diverging(mdp, greedy(q_backup(mdp, V)), "Gauss-Seidel", t)
     rule = "sup" if converged else "max-iterations"
     return finish(mdp, V, bound, t, converged, residuals, rule, "gauss_seidel", None)
 

@@ -11,7 +11,8 @@ import random
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from bellkit.tabular.schedules import Constant, Schedule, as_schedule
+from bellkit.specs import check_number
+from bellkit.tabular.schedules import Constant, Schedule, as_schedule, check_schedule
 
 __all__ = ["UCB", "EpsilonGreedy", "Exploration", "Softmax", "as_exploration"]
 
@@ -31,6 +32,7 @@ class EpsilonGreedy:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "epsilon", as_schedule(self.epsilon, "epsilon"))
+        check_schedule(self.epsilon, "epsilon", 0.0, 1.0)
 
     @property
     def schedule(self) -> Schedule:
@@ -66,6 +68,7 @@ class Softmax:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "temperature", as_schedule(self.temperature, "temperature"))
+        check_schedule(self.temperature, "softmax temperature", 0.0, math.inf, low_open=True)
 
     @property
     def schedule(self) -> Schedule:
@@ -108,8 +111,7 @@ class UCB:
     kind: ClassVar[int] = 2
 
     def __post_init__(self) -> None:
-        if not self.c >= 0:
-            raise ValueError(f"UCB needs c >= 0, got {self.c}")
+        check_number("UCB c", self.c, low=0.0, high=math.inf, high_open=True)
 
     @property
     def schedule(self) -> Schedule:

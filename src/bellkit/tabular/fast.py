@@ -15,6 +15,14 @@ from bellkit.tabular.q_learning import ALGORITHMS, TabularConfig
 EPISODE_RECORDS = 10_000_000
 
 
+def kernels_loaded() -> bool:
+    """Whether this process has the compiled learner ready (compiled, or loaded from numba's cache)."""
+    import sys
+
+    kernels = sys.modules.get("bellkit.tabular._kernels")
+    return kernels is not None and bool(kernels.run_many.signatures)
+
+
 def learn_compiled(
     mdp: FiniteMDP, config: TabularConfig, seeds: Sequence[int], checkpoints: IntArray
 ) -> tuple[FloatArray, FloatArray, list[FloatArray], list[IntArray], float]:
@@ -75,6 +83,13 @@ def learn_compiled(
         int(config.max_episode_steps or 0),
         checkpoints.astype(np.int64),
     )
+    if not run_many.signatures:
+        # Compile (or load from the cache) on a one-step copy first, so ``seconds`` excludes it.
+        warm = (*args[:14], 1, *args[15:16], np.array([1], dtype=np.int64))
+        run_many(
+            *warm, states[:1].copy(), Q[:1].copy(), Q2[:1].copy(), N[:1].copy(),
+            np.zeros((1, 1, S, A)), ep_ret[:1].copy(), ep_len[:1].copy(), n_eps[:1].copy(),
+        )  # fmt: skip
     start = time.perf_counter()
     run_many(*args, states, Q, Q2, N, snaps, ep_ret, ep_len, n_eps)
     seconds = time.perf_counter() - start

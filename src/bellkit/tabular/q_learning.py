@@ -473,12 +473,13 @@ def _resolve(env_or_mdp: Any) -> tuple[Any, FiniteMDP | None]:
     """``(env, model)``: the model is known for a FiniteMDP or an env made by ``to_env``."""
     import gymnasium as gym
 
+    from bellkit.gym_make import make_env
     from bellkit.mdp.env import FiniteMDPEnv
 
     if isinstance(env_or_mdp, FiniteMDP):
         return env_or_mdp.to_env(), env_or_mdp
     if isinstance(env_or_mdp, str):
-        env_or_mdp = gym.make(env_or_mdp)
+        env_or_mdp = make_env(env_or_mdp)
     if not isinstance(env_or_mdp, gym.Env):
         raise TypeError(f"expected a FiniteMDP or a gymnasium.Env, got {type(env_or_mdp).__name__}")
     if not isinstance(env_or_mdp.observation_space, gym.spaces.Discrete) or not isinstance(
@@ -522,12 +523,28 @@ def _evaluate(mdp: FiniteMDP, snapshots: FloatArray) -> tuple[FloatArray, FloatA
             pol = _greedy_allowed(mdp, Qt)
             key = pol.tobytes()
             if key not in cache:
-                try:
-                    cache[key] = float(mdp.initial @ evaluate_policy(mdp, pol))
-                except ValueError:  # gamma = 1 and this policy never terminates while earning
-                    cache[key] = float("nan")
+                cache[key] = greedy_start_value(mdp, pol, evaluate_policy)
             value[i, j] = cache[key]
     return q_error, value, float(mdp.initial @ opt.V)
+
+
+def greedy_start_value(mdp: FiniteMDP, policy: IntArray, evaluate: Any = None) -> float:
+    """The exact value of ``policy`` from the start distribution, over the states it reaches only.
+
+    States the policy never visits from the start cannot change that value, so they are treated as
+    terminal: at gamma = 1 a never-reached state that loops forever does not make the value
+    undefined. ``nan`` when a reached state never terminates (at gamma = 1).
+    """
+    from bellkit.mdp.graph import reachable_under_policy
+
+    if evaluate is None:
+        from bellkit.planning import evaluate_policy as evaluate
+    reached = reachable_under_policy(mdp, policy)
+    model = mdp if reached.all() else mdp.replace(terminal=mdp.terminal | ~reached)
+    try:
+        return float(model.initial @ evaluate(model, policy))
+    except ValueError:  # gamma = 1 and a reached state never terminates
+        return float("nan")
 
 
 def _greedy_allowed(mdp: FiniteMDP, Q: FloatArray) -> IntArray:

@@ -10,7 +10,9 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-__all__ = ["Constant", "Exponential", "Linear", "Schedule", "parse_schedule"]
+from bellkit.specs import Form, Param, Registry, check_number
+
+__all__ = ["SCHEDULES", "Constant", "Exponential", "Linear", "Schedule", "parse_schedule"]
 
 
 @dataclass(frozen=True)
@@ -22,9 +24,16 @@ class Constant:
 
     kind: ClassVar[int] = 0
 
+    def __post_init__(self) -> None:
+        check_number("schedule value", self.value_, finite=True)
+
     def value(self, t: int) -> float:
         """The value at step ``t``."""
         return self.value_
+
+    def bounds(self) -> tuple[float, float]:
+        """The smallest and largest value the schedule takes."""
+        return (self.value_, self.value_)
 
     def params(self) -> tuple[int, float, float, float]:
         """``(kind, start, end, rate)`` for the compiled path."""
@@ -45,8 +54,13 @@ class Linear:
     kind: ClassVar[int] = 1
 
     def __post_init__(self) -> None:
-        if self.steps < 1:
-            raise ValueError(f"Linear schedule needs steps >= 1, got {self.steps}")
+        check_number("START", self.start, finite=True)
+        check_number("END", self.end, finite=True)
+        check_number("STEPS", self.steps, low=1, integer=True)
+
+    def bounds(self) -> tuple[float, float]:
+        """The smallest and largest value the schedule takes."""
+        return (min(self.start, self.end), max(self.start, self.end))
 
     def value(self, t: int) -> float:
         """The value at step ``t``."""
@@ -72,8 +86,13 @@ class Exponential:
     kind: ClassVar[int] = 2
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.decay <= 1.0:
-            raise ValueError(f"Exponential schedule needs decay in (0, 1], got {self.decay}")
+        check_number("START", self.start, finite=True)
+        check_number("END", self.end, finite=True)
+        check_number("DECAY", self.decay, low=0.0, high=1.0, low_open=True)
+
+    def bounds(self) -> tuple[float, float]:
+        """The smallest and largest value the schedule takes."""
+        return (min(self.start, self.end), max(self.start, self.end))
 
     def value(self, t: int) -> float:
         """The value at step ``t``."""
@@ -96,26 +115,41 @@ def as_schedule(x: float | Schedule, name: str) -> Schedule:
     if isinstance(x, (Constant, Linear, Exponential)):
         return x
     if isinstance(x, (int, float)) and not isinstance(x, bool):
-        return Constant(float(x))
+        return Constant(check_number(name, x, finite=True))
     raise TypeError(f"{name} must be a number or a schedule (Constant, Linear, Exponential), got {x!r}")
+
+
+SCHEDULES = Registry(
+    "schedule",
+    (
+        Form("", (Param("value"),), Constant),
+        Form("linear", (Param("start"), Param("end"), Param("steps", "int")), Linear),
+        Form("exp", (Param("start"), Param("end"), Param("decay")), Exponential, aliases=("exponential",)),
+    ),
+)
+"""Text forms of schedules: ``0.1``, ``linear:START:END:STEPS``, ``exp:START:END:DECAY``."""
+
+
+def check_schedule(schedule: Schedule, name: str, low: float, high: float, low_open: bool = False) -> None:
+    """Check that every value of ``schedule`` lies in ``[low, high]`` (``(low, high]`` if ``low_open``).
+
+    Raises:
+        ValueError: Naming the schedule and the allowed range.
+    """
+    for value in schedule.bounds():
+        try:
+            check_number(name, value, low=low, high=high, low_open=low_open)
+        except ValueError as exc:
+            if isinstance(schedule, Constant):
+                raise
+            raise ValueError(f"{exc} (in {schedule})") from None
 
 
 def parse_schedule(text: str) -> Schedule:
     """Parse ``"0.1"``, ``"linear:1.0:0.05:10000"`` or ``"exp:1.0:0.01:0.999"``.
 
     Raises:
-        ValueError: Naming the text that could not be parsed.
+        ValueError: Naming the text that could not be parsed and the allowed forms.
     """
-    parts = text.strip().split(":")
-    try:
-        if len(parts) == 1:
-            return Constant(float(parts[0]))
-        if parts[0] == "linear" and len(parts) == 4:
-            return Linear(float(parts[1]), float(parts[2]), int(parts[3]))
-        if parts[0] in ("exp", "exponential") and len(parts) == 4:
-            return Exponential(float(parts[1]), float(parts[2]), float(parts[3]))
-    except ValueError as exc:
-        raise ValueError(f"cannot parse schedule {text!r}: {exc}") from None
-    raise ValueError(
-        f"cannot parse schedule {text!r}; use a number, linear:START:END:STEPS or exp:START:END:DECAY"
-    )
+    result: Schedule = SCHEDULES.parse(text)
+    return result

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+from bellkit.specs import check_number
+
 __all__ = ["ConstantStep", "CountStep", "StepSize", "as_step_size"]
 
 
@@ -18,8 +20,7 @@ class ConstantStep:
     kind: ClassVar[int] = 0
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.alpha <= 1.0:
-            raise ValueError(f"alpha must be in (0, 1], got {self.alpha}")
+        check_number("alpha", self.alpha, low=0.0, high=1.0, low_open=True)
 
     def value(self, n: int) -> float:
         """The step size at the ``n``-th visit of a pair (``n >= 1``)."""
@@ -44,8 +45,7 @@ class CountStep:
     kind: ClassVar[int] = 1
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.omega <= 1.0:
-            raise ValueError(f"omega must be in (0, 1], got {self.omega}")
+        check_number("omega", self.omega, low=0.0, high=1.0, low_open=True)
 
     def value(self, n: int) -> float:
         """The step size at the ``n``-th visit of a pair (``n >= 1``)."""

@@ -53,9 +53,11 @@ def run_tour(
         raise ValueError(f"section {bad[0]} does not exist; the tour has sections 1..{len(SECTIONS)}")
     start = time.perf_counter()
     done: list[Section] = []
-    from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, TaskID, TextColumn, TimeElapsedColumn
 
-    with Progress(
+    from bellkit._progress import progress_bar
+
+    with progress_bar(
         TextColumn("{task.description:<48}"),
         BarColumn(),
         TextColumn("{task.fields[step]:<28}"),
