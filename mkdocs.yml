@@ -41,6 +41,7 @@ nav:
       - Bandits: bandits.md
       - DQN: dqn.md
       - Sweeps and statistics: sweeps.md
+  - Errors and output: errors-and-output.md
   - File formats: file-formats.md
   - How bellkit compares: compare.md
   - Architecture: architecture.md

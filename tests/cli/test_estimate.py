@@ -57,7 +57,7 @@ def test_estimate_errors(cli, tmp_path):
     code, _, err = cli("estimate", str(data), "--states", "7", "--actions", "2", "--true", "gridworld-4x4")
     assert code == 2 and "--true model has 16 states" in err
     code, _, err = cli("collect", "robot-line", "--policy", str(data), "--out", str(tmp_path / "x.npz"))
-    assert code == 2 and "not a bellkit Q-table or solution" in err
+    assert code == 2 and "not a bellkit.QTable or bellkit.Solution file" in err
 
 
 def test_explore_small(cli, tmp_path):

@@ -83,10 +83,15 @@ def test_bad_action_and_step_before_reset():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action 5"):
         env.step(5)
-    g = bk.examples.gambler(goal=10).to_env()
+    g = bk.examples.gambler(goal=10).to_env(strict=True)
     g.reset(seed=0)
     g.unwrapped._state = 1
     with pytest.raises(ValueError, match="not allowed in state 1"):
         g.step(4)
+    lenient = bk.examples.gambler(goal=10).to_env()  # the default: a no-op, flagged in info
+    lenient.reset(seed=0)
+    lenient.unwrapped._state = 1
+    s, r, term, trunc, info = lenient.step(4)
+    assert (s, r, term, trunc, info["invalid_action"]) == (1, 0.0, False, False, True)
     with pytest.raises(ValueError, match="max_steps"):
         bk.examples.robot_line().to_env(max_steps=0)

@@ -4,7 +4,6 @@ Each command quoted in issue 12 as a defect is run here (in-process, or as ``pyt
 subprocess where a real pipe matters).
 """
 
-import os
 import signal
 import subprocess
 import sys
@@ -180,31 +179,25 @@ def test_ctrl_c_in_a_real_process(tmp_path):
     )
     time.sleep(6)
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert err.strip().splitlines() == ["bellkit bandit: interrupted"]
 
 
-def test_help_shows_defaults_and_no_markup(cli, capsys):
-    for args in (
-        ["learn", "--help"],
-        ["sweep", "--help"],
-        ["dqn", "train", "--help"],
-        ["estimate", "--help"],
-    ):
-        with pytest.raises(SystemExit):
-            bk.cli.main.main(args) if hasattr(bk, "cli") else None
-        text = capsys.readouterr().out
-        assert "``" not in text and "(default" in text
+def test_help_shows_defaults_and_no_markup(capsys):
     from bellkit.cli.main import main
 
-    with pytest.raises(SystemExit):
-        main(["learn", "--help"])
-    text = capsys.readouterr().out
-    assert "--alpha ALPHA" in text and "(default: 0.1)" in " ".join(text.split())
-    with pytest.raises(SystemExit):
-        main(["estimate", "--help"])
-    assert "(default: 0.99)" in " ".join(capsys.readouterr().out.split())
+    def help_text(*args: str) -> str:
+        with pytest.raises(SystemExit):
+            main([*args, "--help"])
+        return " ".join(capsys.readouterr().out.split())
+
+    for args in (["learn"], ["sweep"], ["dqn", "train"], ["estimate"], ["bandit"], ["solve"]):
+        text = help_text(*args)
+        assert "``" not in text and "(default" in text, args
+    learn = help_text("learn")
+    assert "--alpha ALPHA step size" in learn and "(default: 0.1)" in learn
+    assert "(default: 0.99)" in help_text("estimate")  # estimate --gamma, as every example uses
 
 
 def test_python_dash_m_and_no_truncation_in_a_pipe(shell):

@@ -102,7 +102,7 @@ def test_disallowed_action_is_a_noop_or_an_error_when_strict():
     env = g.to_env(seed=0)
     s, info = env.reset(seed=0)
     bad = int(np.flatnonzero(info["action_mask"] == 0)[0])
-    s2, r, term, trunc, info2 = env.step(bad)
+    s2, r, term, _trunc, info2 = env.step(bad)
     assert s2 == s and r == 0.0 and not term and info2["invalid_action"] is True
     strict = g.to_env(seed=0, strict=True)
     strict.reset(seed=0)

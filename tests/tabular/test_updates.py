@@ -48,7 +48,7 @@ def test_schedules():
     assert parse_schedule("exp:1:0.01:0.99") == Exponential(1.0, 0.01, 0.99)
     with pytest.raises(ValueError, match="unknown schedule 'fast'"):
         parse_schedule("fast")
-    with pytest.raises(ValueError, match="decay in"):
+    with pytest.raises(ValueError, match=r"DECAY must be in \(0, 1\]"):
         Exponential(1.0, 0.0, 1.5)
 
 
