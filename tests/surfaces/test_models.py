@@ -141,3 +141,16 @@ def test_greedy_value_ignores_states_the_policy_never_reaches():
     stuck = best.copy()
     stuck[36] = 3  # the start state walks into the wall: never terminates
     assert np.isnan(greedy_start_value(m, stuck))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_greedy_start_value_equals_full_evaluation_where_that_is_defined(seed):
+    # Stochastic random models, some with terminal states: restricting the evaluation to the states
+    # the policy reaches must not change the value from the start distribution.
+    rng = np.random.default_rng(seed)
+    m = bk.examples.random_mdp(30, 3, 4, seed=seed, gamma=0.95)
+    if seed % 2:
+        m = m.replace(terminal=rng.random(30) < 0.2, initial=None)
+    policy = rng.integers(0, 3, size=30)
+    expected = float(m.initial @ bk.evaluate_policy(m, policy))
+    assert greedy_start_value(m, policy) == pytest.approx(expected, rel=1e-12, abs=1e-12)

@@ -53,7 +53,9 @@ def reachable_from(graph: sp.csr_array, sources: np.ndarray) -> np.ndarray:
     n = graph.shape[0]
     if not sources.any():
         return np.zeros(n, dtype=bool)
-    g = sp.csr_array(graph, dtype=np.int8)
+    g = sp.csr_array(graph, copy=True)
+    g.data = (g.data != 0).astype(np.int8)  # an edge wherever the weight is nonzero (0.3 is an edge)
+    g.eliminate_zeros()
     src = np.flatnonzero(sources)
     extra = sp.csr_array(
         (np.ones(src.size, dtype=np.int8), (np.full(src.size, n), src)), shape=(n + 1, n + 1)
