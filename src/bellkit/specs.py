@@ -17,6 +17,7 @@ range gives the same message whether it came from text, a sweep file or Python.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -324,10 +325,8 @@ def parse_value(text: str) -> Any:
     if lowered == "none":
         return None
     for kind in (int, float):
-        try:
+        with contextlib.suppress(ValueError):
             return kind(text)
-        except ValueError:
-            pass
     return text.strip()
 
 

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from bellkit.cli.main import main
+from tests.cli.conftest import cli  # noqa: F401  (the in-process `bellkit ARGS...` fixture)
 
 
 def strict_json(text: str):
@@ -15,18 +15,6 @@ def strict_json(text: str):
         raise ValueError(f"non-standard JSON constant {name}")
 
     return json.loads(text, parse_constant=refuse)
-
-
-@pytest.fixture
-def cli(capsys):
-    """Run ``bellkit ARGS...`` in-process; returns ``(exit code, stdout, stderr)``."""
-
-    def run(*args: str) -> tuple[int, str, str]:
-        code = main(list(args))
-        out = capsys.readouterr()
-        return code, out.out, out.err
-
-    return run
 
 
 @pytest.fixture
