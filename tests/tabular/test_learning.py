@@ -65,14 +65,17 @@ def test_family_learns_frozenlake(frozen, algorithm):
     assert (res.greedy_value[:, -1] > res.optimal_value - 0.05).sum() >= 3, res.greedy_value[:, -1]
 
 
-def test_python_and_numba_paths_agree_in_distribution(frozen):
-    cfg = TabularConfig(steps=20_000, alpha=0.1, epsilon=0.2, n_checkpoints=1)
-    py = learn(frozen, cfg, seed=5, n_seeds=24, backend="python")
+def test_gymnasium_env_step_and_the_compiled_model_agree_in_distribution(frozen):
+    """The Python driver on Gymnasium's own FrozenLake (its env.step, its generator) and the compiled
+    driver on the model read from it learn the same distribution of tables."""
+    cfg = TabularConfig(
+        steps=20_000, alpha=0.1, epsilon=0.2, gamma=frozen.gamma, max_episode_steps=100, n_checkpoints=1
+    )
+    py = learn(gym.make("FrozenLake-v1"), cfg, seed=5, n_seeds=24, backend="python")
     nb = learn(frozen, cfg, seed=5, n_seeds=24, backend="numba")
     assert py.backend == "python" and nb.backend == "numba"
     for a, b in [
         (py.Q_seeds[:, 0].max(axis=1), nb.Q_seeds[:, 0].max(axis=1)),
-        (py.greedy_value[:, -1], nb.greedy_value[:, -1]),
         ([len(r) for r in py.episode_returns], [len(r) for r in nb.episode_returns]),
     ]:
         assert ks_2samp(a, b).pvalue > 0.001

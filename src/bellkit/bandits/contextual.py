@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from bellkit._types import FloatArray, IntArray, Seed, make_rng
+from bellkit._types import FloatArray, IntArray, Seed
+from bellkit.seeding import make_rng
 from bellkit.specs import Form, Param, Registry, check_number
 
 __all__ = [

@@ -7,7 +7,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from bellkit._types import Seed, make_rng
+from bellkit._types import Seed
+from bellkit.seeding import make_rng
 
 
 class BanditEnv(gym.Env[np.int64, np.int64]):

@@ -19,9 +19,10 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from bellkit._types import BoolArray, FloatArray, IntArray, Seed, make_rng
+from bellkit._types import BoolArray, FloatArray, IntArray, Seed
 from bellkit.estimation.estimate import ModelEstimator
 from bellkit.mdp.model import FiniteMDP
+from bellkit.seeding import make_rng
 
 __all__ = ["ModelBasedResult", "certainty_equivalence", "optimistic_model", "rmax"]
 

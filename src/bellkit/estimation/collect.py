@@ -8,8 +8,9 @@ from typing import Any
 
 import numpy as np
 
-from bellkit._types import FloatArray, Seed, make_rng
+from bellkit._types import FloatArray, Seed
 from bellkit.estimation.transitions import Transitions
+from bellkit.seeding import make_rng
 
 __all__ = ["EpsilonGreedyPolicy", "collect"]
 

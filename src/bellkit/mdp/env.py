@@ -7,7 +7,8 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
-from bellkit._types import Seed, make_rng
+from bellkit._types import Seed
+from bellkit.seeding import make_rng
 
 if TYPE_CHECKING:
     from bellkit.mdp.model import FiniteMDP

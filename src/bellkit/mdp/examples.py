@@ -11,8 +11,9 @@ from collections.abc import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from bellkit._types import FloatArray, Seed, make_rng
+from bellkit._types import FloatArray, Seed
 from bellkit.mdp.model import FiniteMDP
+from bellkit.seeding import make_rng
 
 __all__ = [
     "BUILTIN",

@@ -10,19 +10,19 @@ Algorithm 2 (Q-Learning)::
         Q(s, a) = (1 - alpha) Q(s, a) + alpha (r + gamma max_a' Q(s', a'))
         s = s'
 
-All four algorithms share the loop below and differ only in their target
-(:mod:`bellkit.tabular.updates`). Given a Gymnasium env, the loop drives ``env.step`` in Python
-with the agent's own work kept to a few list operations. Given a :class:`~bellkit.mdp.FiniteMDP`
-(or an env made by ``mdp.to_env()``), a compiled kernel samples transitions from ``T`` itself and
-runs many seeds at once (:mod:`bellkit.tabular.fast`).
+All four algorithms share one step, :func:`bellkit.tabular.step.act` and
+:func:`bellkit.tabular.step.update`, and differ only in their target. Two drivers call it: the
+Python loop below drives ``env.step`` of a Gymnasium env (or samples a FiniteMDP itself), and the
+compiled driver (:func:`bellkit.tabular.step.run_many`) samples ``T`` for many seeds at once. Both
+draw from the same per-seed stream, so on a :class:`~bellkit.mdp.FiniteMDP` ``backend="python"``
+and ``backend="numba"`` give the same numbers bit for bit.
 """
 
 from __future__ import annotations
 
 import math
-import random
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -30,16 +30,12 @@ import numpy as np
 
 from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.mdp.model import FiniteMDP
-from bellkit.tabular.exploration import EpsilonGreedy, Exploration, argmax_random, as_exploration
-from bellkit.tabular.schedules import Constant, Schedule
-from bellkit.tabular.step_sizes import StepSize, as_step_size
-from bellkit.tabular.updates import (
-    double_q_target,
-    expected_sarsa_target,
-    q_learning_target,
-    sarsa_target,
-    td_update,
-)
+from bellkit.seeding import spawn_seeds
+from bellkit.tabular.config import ALGORITHMS, TabularConfig
+from bellkit.tabular.exploration import Exploration
+from bellkit.tabular.schedules import Schedule
+from bellkit.tabular.step import SARSA, Learner, Model, Run, act, sample_index, stream, update
+from bellkit.tabular.step_sizes import StepSize
 
 __all__ = [
     "ALGORITHMS",
@@ -51,57 +47,6 @@ __all__ = [
     "q_learning",
     "sarsa",
 ]
-
-Algorithm = Literal["q_learning", "sarsa", "expected_sarsa", "double_q"]
-ALGORITHMS: tuple[str, ...] = ("q_learning", "sarsa", "expected_sarsa", "double_q")
-
-
-@dataclass(frozen=True)
-class TabularConfig:
-    """What to learn and how; ``dataclasses.replace`` builds variants."""
-
-    algorithm: Algorithm = "q_learning"
-    """One of ``q_learning``, ``sarsa``, ``expected_sarsa``, ``double_q``."""
-    steps: int = 100_000
-    """Environment steps per seed."""
-    alpha: float | StepSize = 0.1
-    """Step size: a number (constant), ``ConstantStep`` or ``CountStep(omega)`` (1 / N^omega)."""
-    epsilon: float | Schedule | Exploration = 0.1
-    """Exploration: a number or schedule (epsilon-greedy), or ``Softmax`` / ``UCB``."""
-    gamma: float | None = None
-    """Discount; ``None`` takes the model's (required for plain Gymnasium envs)."""
-    q_init: float = 0.0
-    """Initial action values (optimistic when large)."""
-    max_episode_steps: int | None = None
-    """Truncate episodes after this many steps (bootstrapping); ``None``: the env's own limits."""
-    n_checkpoints: int = 20
-    """How many evenly spaced snapshots of Q to keep for the learning curves."""
-
-    def __post_init__(self) -> None:
-        if self.algorithm not in ALGORITHMS:
-            raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {self.algorithm!r}")
-        if not isinstance(self.steps, (int, np.integer)) or self.steps < 1:
-            raise ValueError(f"steps must be a positive integer, got {self.steps!r}")
-        if self.gamma is not None and not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
-        if self.max_episode_steps is not None and self.max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be positive or None, got {self.max_episode_steps}")
-        if not np.isfinite(self.q_init):
-            raise ValueError(f"q_init must be finite, got {self.q_init}")
-        if self.n_checkpoints < 1:
-            raise ValueError(f"n_checkpoints must be at least 1, got {self.n_checkpoints}")
-        object.__setattr__(self, "alpha", as_step_size(self.alpha))
-        object.__setattr__(self, "epsilon", as_exploration(self.epsilon))
-
-    @property
-    def step_size(self) -> StepSize:
-        """``alpha`` as a step-size object."""
-        return as_step_size(self.alpha)
-
-    @property
-    def exploration(self) -> Exploration:
-        """``epsilon`` as an exploration strategy."""
-        return as_exploration(self.epsilon)
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,7 +157,7 @@ def learn(
         if not seeds or min(seeds) < 0:
             raise ValueError(f"run_seeds must be a non-empty list of non-negative ints, got {run_seeds!r}")
     else:
-        seeds = _spawn(seed, n_seeds)
+        seeds = spawn_seeds(seed, n_seeds)
     checkpoints = np.unique(np.linspace(0, config.steps, config.n_checkpoints + 1).round().astype(np.int64))[
         1:
     ]
@@ -223,7 +168,11 @@ def learn(
         raw = learn_compiled(mdp.replace(gamma=gamma), config, seeds, checkpoints)
         backend_used = "numba"
     else:
-        raw = _learn_python(env, config, gamma, seeds, checkpoints, None if mdp is None else mdp.allowed)
+        # A FiniteMDP given as such is sampled by the driver itself, as the compiled one does.
+        model = env_or_mdp.replace(gamma=gamma) if isinstance(env_or_mdp, FiniteMDP) else None
+        raw = _learn_python(
+            env, model, config, gamma, seeds, checkpoints, None if mdp is None else mdp.allowed
+        )
         backend_used = "python"
     Q_seeds, snapshots, rets, lens, seconds = raw
     q_error = greedy_value = optimal = None
@@ -335,21 +284,26 @@ def _run(
     return learn(env_or_mdp, config, seed=seed, **run_kwargs)
 
 
-# ---------------------------------------------------------------------- the generic loop
+# ---------------------------------------------------------------------- the Python driver
 def _learn_python(
     env: Any,
+    mdp: FiniteMDP | None,
     config: TabularConfig,
     gamma: float,
     seeds: Sequence[int],
     checkpoints: IntArray,
     allowed: np.ndarray | None = None,
 ) -> tuple[FloatArray, FloatArray, list[FloatArray], list[IntArray], float]:
+    """Every seed in turn; with ``mdp`` given, transitions are sampled from it instead of ``env.step``."""
     S, A = int(env.observation_space.n), int(env.action_space.n)
+    learner, run = config.learner(gamma), config.run(checkpoints)
     Qs, snaps, rets, lens = [], [], [], []
     seconds = 0.0
     for seed in seeds:
+        numbers = stream(seed)
+        source = env if mdp is None else _Sampler(mdp, numbers)
         start = time.perf_counter()
-        Q, snap, ep_ret, ep_len = _run_one(env, config, gamma, seed, checkpoints, S, A, allowed)
+        Q, snap, ep_ret, ep_len = _run_python(source, learner, run, numbers, S, A, allowed, mdp is None)
         seconds += time.perf_counter() - start
         Qs.append(Q)
         snaps.append(snap)
@@ -358,93 +312,47 @@ def _learn_python(
     return np.stack(Qs), np.stack(snaps), rets, lens, seconds
 
 
-def _run_one(
+def _run_python(
     env: Any,
-    config: TabularConfig,
-    gamma: float,
-    seed: int,
-    checkpoints: IntArray,
+    learner: Learner,
+    run: Run,
+    numbers: Iterator[float],
     S: int,
     A: int,
-    allowed: np.ndarray | None = None,
+    allowed: np.ndarray | None,
+    seed_env: bool,
 ) -> tuple[FloatArray, FloatArray, list[float], list[int]]:
-    """One run of the shared loop; Q is a list of lists so that each step costs a few list reads."""
-    algorithm, steps, max_len = config.algorithm, config.steps, config.max_episode_steps
-    explore, step_size = config.exploration, config.step_size
-    rng = random.Random(seed)
+    """One run: the loop of the compiled :func:`~bellkit.tabular.step.run_seed`, on ``env.step``.
+
+    Q is a list of lists so that each step costs a few list reads. ``seed_env``: the first
+    ``env.reset`` gets a seed drawn from the stream (a Gymnasium env has its own generator).
+    """
     # Disallowed actions (a model's `allowed` mask) carry Q = -inf: never greedy, never a target.
     start = [
-        [config.q_init if allowed is None or allowed[s, a] else -math.inf for a in range(A)] for s in range(S)
+        [run.q_init if allowed is None or allowed[s, a] else -math.inf for a in range(A)] for s in range(S)
     ]
-    acts = None if allowed is None else [np.flatnonzero(row).tolist() for row in allowed]
     Q = [row[:] for row in start]
-    Q2 = [row[:] for row in start] if algorithm == "double_q" else None
+    Q2 = [row[:] for row in start] if learner.algorithm == 3 else None
     N = [[0] * A for _ in range(S)]
-    # Fast path for the common case: epsilon-greedy with a constant epsilon and a constant alpha.
-    eps_const = (
-        explore.epsilon.value_
-        if isinstance(explore, EpsilonGreedy) and isinstance(explore.epsilon, Constant)
-        else None
-    )
-    alpha_const = step_size.alpha if step_size.kind == 0 else None  # type: ignore[union-attr]
-
-    uniform = rng.random
-
-    def act(s: int, t: int) -> int:
-        q = Q[s] if Q2 is None else [x + y for x, y in zip(Q[s], Q2[s], strict=True)]
-        if eps_const is not None:
-            if uniform() < eps_const:
-                if acts is None:
-                    return int(uniform() * A)
-                return acts[s][int(uniform() * len(acts[s]))]
-            return argmax_random(q, rng)
-        return explore.select(q, t, rng, N[s])
-
-    snapshots = np.zeros((len(checkpoints), S, A))
-    ck_steps = [int(c) for c in checkpoints] + [-1]
+    buf, tmp, probs = [0.0] * A, [0.0] * A, [0.0] * A
+    snapshots = np.zeros((len(run.checkpoints), S, A))
+    ck_steps = [int(c) for c in run.checkpoints] + [-1]
     ck, next_ck = 0, ck_steps[0]
     returns: list[float] = []
     lengths: list[int] = []
-    is_q, is_sarsa, is_expected = (
-        algorithm == "q_learning",
-        algorithm == "sarsa",
-        algorithm == "expected_sarsa",
-    )
-    limit = max_len if max_len is not None else steps + 1
-    s, _ = env.reset(seed=int(rng.random() * 2**31))
+    is_sarsa = learner.algorithm == SARSA
+    limit = run.max_len if run.max_len > 0 else run.steps + 1
+    s, _ = env.reset(seed=int(next(numbers) * 2**31)) if seed_env else env.reset()
     s = int(s)
-    a = act(s, 0)
+    a = act(Q, Q2, N, s, 0, learner, numbers, buf, tmp)
     ep_return, ep_len = 0.0, 0
-    for t in range(steps):
+    for t in range(run.steps):
         s_next, r, terminated, truncated, _ = env.step(a)
         s_next = int(s_next)
         ep_len += 1
         if ep_len >= limit:
             truncated = True
-        counts = N[s]
-        counts[a] += 1
-        alpha = alpha_const if alpha_const is not None else step_size.value(counts[a])
-        q_next = Q[s_next]
-        if is_q:
-            target = q_learning_target(r, q_next, gamma, terminated)
-        elif is_sarsa:
-            # SARSA picks a' before the update (Sutton and Barto, Section 6.4); the others act after it.
-            a_next = act(s_next, t + 1)
-            target = sarsa_target(r, q_next, a_next, gamma, terminated)
-        elif is_expected:
-            probs = explore.probabilities(q_next, t + 1, N[s_next])
-            target = expected_sarsa_target(r, q_next, probs, gamma, terminated)
-        else:
-            assert Q2 is not None
-            if uniform() < 0.5:
-                target = double_q_target(r, q_next, Q2[s_next], gamma, terminated)
-                Q[s][a] = td_update(Q[s][a], target, alpha)
-            else:
-                target = double_q_target(r, Q2[s_next], q_next, gamma, terminated)
-                Q2[s][a] = td_update(Q2[s][a], target, alpha)
-        if Q2 is None:
-            row = Q[s]
-            row[a] = td_update(row[a], target, alpha)
+        a_next = update(Q, Q2, N, s, a, r, s_next, terminated, t, learner, numbers, buf, tmp, probs)
         ep_return += r
         if t + 1 == next_ck:
             snapshots[ck] = _table(Q, Q2)
@@ -456,11 +364,38 @@ def _run_one(
             ep_return, ep_len = 0.0, 0
             s, _ = env.reset()
             s = int(s)
-            a = act(s, t + 1)
+            a = act(Q, Q2, N, s, t + 1, learner, numbers, buf, tmp)
         else:
             s = s_next
-            a = a_next if is_sarsa else act(s, t + 1)
+            a = a_next if is_sarsa else act(Q, Q2, N, s, t + 1, learner, numbers, buf, tmp)
     return _table(Q, Q2), snapshots, returns, lengths
+
+
+class _Sampler:
+    """``reset`` and ``step`` of a FiniteMDP, drawing from the run's stream as the compiled driver does."""
+
+    def __init__(self, mdp: FiniteMDP, numbers: Iterator[float]) -> None:
+        from bellkit.tabular.fast import compiled_model
+
+        model: Model = compiled_model(mdp)
+        self.indptr, self.indices, self.cum = (
+            model.indptr.tolist(),
+            model.indices.tolist(),
+            model.cum.tolist(),
+        )
+        self.R, self.terminal = model.R.tolist(), model.terminal.tolist()
+        self.init_cdf, self.A, self.numbers, self.s = model.init_cdf.tolist(), mdp.n_actions, numbers, 0
+
+    def reset(self, seed: int | None = None) -> tuple[int, dict[str, Any]]:
+        self.s = int(sample_index(self.init_cdf, 0, len(self.init_cdf), self.numbers))
+        return self.s, {}
+
+    def step(self, a: int) -> tuple[int, float, bool, bool, dict[str, Any]]:
+        row = self.s * self.A + a
+        s2 = self.indices[sample_index(self.cum, self.indptr[row], self.indptr[row + 1], self.numbers)]
+        r = self.R[self.s][a]
+        self.s = s2
+        return s2, r, self.terminal[s2], False, {}
 
 
 def _table(Q: list[list[float]], Q2: list[list[float]] | None) -> FloatArray:
@@ -491,19 +426,6 @@ def _resolve(env_or_mdp: Any) -> tuple[Any, FiniteMDP | None]:
         )
     base = env_or_mdp.unwrapped
     return env_or_mdp, (base.mdp if isinstance(base, FiniteMDPEnv) else None)
-
-
-def _spawn(seed: Seed, n: int) -> list[int]:
-    """Integer seeds for ``n`` runs from ``SeedSequence(seed).spawn(n)``."""
-    if isinstance(seed, np.random.Generator):
-        root = np.random.SeedSequence(int(seed.integers(0, 2**63)))
-    elif isinstance(seed, np.random.SeedSequence):
-        root = seed
-    elif seed is None or (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
-        root = np.random.SeedSequence(seed)
-    else:
-        raise TypeError(f"seed must be a non-negative int, a Generator, a SeedSequence or None, got {seed!r}")
-    return [int(child.generate_state(1, np.uint64)[0]) for child in root.spawn(n)]
 
 
 def _evaluate(mdp: FiniteMDP, snapshots: FloatArray) -> tuple[FloatArray, FloatArray, float]:

@@ -1,16 +1,16 @@
 """Schedules for exploration rates, temperatures and the like: ``value(t)`` at step ``t``.
 
-Each schedule is a frozen dataclass, so the compiled fast path can read its parameters
-(``kind``, ``start``, ``end``, ``rate``) and compute exactly the same numbers.
+Each schedule is a frozen dataclass whose ``params()`` (``kind``, ``start``, ``end``, ``rate``) feed
+the one formula, :func:`bellkit.tabular.step.schedule_value`, that both drivers evaluate.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 from bellkit.specs import Form, Param, Registry, check_number
+from bellkit.tabular.step import schedule_value
 
 __all__ = ["SCHEDULES", "Constant", "Exponential", "Linear", "Schedule", "parse_schedule"]
 
@@ -29,7 +29,7 @@ class Constant:
 
     def value(self, t: int) -> float:
         """The value at step ``t``."""
-        return self.value_
+        return float(schedule_value(*self.params(), t))
 
     def bounds(self) -> tuple[float, float]:
         """The smallest and largest value the schedule takes."""
@@ -64,8 +64,7 @@ class Linear:
 
     def value(self, t: int) -> float:
         """The value at step ``t``."""
-        frac = min(1.0, t / self.steps)
-        return self.start + frac * (self.end - self.start)
+        return float(schedule_value(*self.params(), t))
 
     def params(self) -> tuple[int, float, float, float]:
         """``(kind, start, end, rate)`` for the compiled path."""
@@ -96,7 +95,7 @@ class Exponential:
 
     def value(self, t: int) -> float:
         """The value at step ``t``."""
-        return max(self.end, self.start * math.exp(t * math.log(self.decay)))
+        return float(schedule_value(*self.params(), t))
 
     def params(self) -> tuple[int, float, float, float]:
         """``(kind, start, end, rate)`` for the compiled path."""

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from bellkit.specs import check_number
+from bellkit.tabular.step import step_size
 
 __all__ = ["ConstantStep", "CountStep", "StepSize", "as_step_size"]
 
@@ -24,7 +25,7 @@ class ConstantStep:
 
     def value(self, n: int) -> float:
         """The step size at the ``n``-th visit of a pair (``n >= 1``)."""
-        return self.alpha
+        return float(step_size(*self.params(), n))
 
     def params(self) -> tuple[int, float]:
         """``(kind, parameter)`` for the compiled path."""
@@ -49,7 +50,7 @@ class CountStep:
 
     def value(self, n: int) -> float:
         """The step size at the ``n``-th visit of a pair (``n >= 1``)."""
-        return float(1.0 / n**self.omega)
+        return float(step_size(*self.params(), n))
 
     def params(self) -> tuple[int, float]:
         """``(kind, parameter)`` for the compiled path."""
