@@ -15,9 +15,10 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
         f"bellkit.deep needs JAX, optax and equinox ({exc.name} is missing): pip install 'bellkit[deep]'"
     ) from exc
 
-from bellkit.deep.agent import DQN, StepInfo
+from bellkit.deep.agent import DQN
 from bellkit.deep.compiled import ManyResult, train_many
 from bellkit.deep.config import RL_ZOO, DQNConfig
 from bellkit.deep.envs import CartPole, make_jax_env
+from bellkit.deep.hooks import StepInfo
 
 __all__ = ["DQN", "RL_ZOO", "CartPole", "DQNConfig", "ManyResult", "StepInfo", "make_jax_env", "train_many"]

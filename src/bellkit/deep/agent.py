@@ -14,10 +14,6 @@ import functools
 import json
 import math
 import os
-import time
-from collections import deque
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +27,7 @@ from safetensors import safe_open
 from safetensors.numpy import save_file
 
 from bellkit.deep.config import DQNConfig
-from bellkit.deep.monitor import Monitor
+from bellkit.deep.hooks import Callback, StepInfo, make_hooks
 from bellkit.deep.updates import DQNCore, Params, TrainState
 from bellkit.gym_make import check_env_id, make_env
 
@@ -41,25 +37,6 @@ FORMAT_VERSION = 1
 
 EnvLike = str | gym.Env[Any, Any] | VectorEnv[Any, Any, Any]
 
-
-@dataclass(frozen=True)
-class StepInfo:
-    """What a ``learn`` callback sees after each call of ``env.step``.
-
-    Attributes:
-        env_steps: Environment steps so far (summed over the vector envs).
-        episode_returns: Returns of the episodes that ended at this step.
-        loss: Mean loss of the training phase run at this step, or NaN if none ran.
-        epsilon: Exploration rate used for the next actions.
-    """
-
-    env_steps: int
-    episode_returns: tuple[float, ...]
-    loss: float
-    epsilon: float
-
-
-Callback = Callable[["DQN", StepInfo], bool | None]
 
 #: The numpy bit generators a checkpoint may name (the name is looked up, so it is checked first).
 BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
@@ -309,13 +286,10 @@ class DQN:
         self._predict_rng = np.random.default_rng(self.seed)
 
     # -- the loop -----------------------------------------------------------------------------------
-    def _trains_now(self) -> bool:
-        cfg = self.config
-        return (
-            self._vec_steps % cfg.train_freq == 0
-            and self._env_steps > cfg.learning_starts
-            and self._vec_steps >= cfg.n_step
-        )
+    @property
+    def env_steps(self) -> int:
+        """Environment steps so far (summed over the vector envs)."""
+        return self._env_steps
 
     def learn(
         self,
@@ -333,6 +307,12 @@ class DQN:
         checkpoint_every: int = 0,
     ) -> DQN:
         """Run until ``total_steps`` environment steps in all (a resumed run continues to the same total).
+
+        The loop is DQN's (Mnih et al. 2015, Algorithm 1): act epsilon-greedily, store the
+        transition, and every ``train_freq`` steps take gradient steps on minibatches from the
+        replay buffer; every ``target_update_interval`` steps refresh the target network
+        (:meth:`~bellkit.deep.updates.DQNCore.decisions` says when). Everything else is a hook
+        (:mod:`bellkit.deep.hooks`) run after each step.
 
         Args:
             total_steps: Length of the run in environment steps (summed over vector envs); the epsilon
@@ -352,6 +332,28 @@ class DQN:
         Returns:
             The agent itself.
         """
+        self._check_total_steps(total_steps)
+        hooks = make_hooks(
+            self, total_steps, callback=callback, progress=progress, log_dir=log_dir,
+            log_interval=log_interval, tensorboard=tensorboard, eval_env=eval_env, eval_every=eval_every,
+            eval_episodes=eval_episodes, checkpoint=checkpoint, checkpoint_every=checkpoint_every,
+        )  # fmt: skip
+        self.total_steps = total_steps
+        horizon = jnp.int32(self.core.exploration_horizon(total_steps))
+        try:
+            if self._obs is None:
+                self._start(horizon)
+            while self._env_steps < total_steps:
+                info = self._step(horizon, read_epsilon=bool(hooks))
+                if not hooks.after_step(self, info):
+                    break
+            if checkpoint is not None:
+                self.save_checkpoint(checkpoint)
+        finally:
+            hooks.close()
+        return self
+
+    def _check_total_steps(self, total_steps: int) -> None:
         cfg = self.config
         if isinstance(total_steps, bool) or not isinstance(total_steps, int) or total_steps < cfg.num_envs:
             raise ValueError(
@@ -362,113 +364,53 @@ class DQN:
                 f"this run was started with total_steps = {self.total_steps} (the epsilon schedule depends "
                 f"on it); continue it with the same value, not {total_steps}"
             )
-        for name, value in (("log_interval", log_interval), ("eval_episodes", eval_episodes)):
-            if value < 1:
-                raise ValueError(f"{name} must be >= 1, got {value}")
-        for name, value in (("eval_every", eval_every), ("checkpoint_every", checkpoint_every)):
-            if value < 0:
-                raise ValueError(f"{name} must be >= 0, got {value}")
-        self.total_steps = total_steps
-        horizon = jnp.int32(self.core.exploration_horizon(total_steps))
-        if self._obs is None:
-            obs, _ = self.env.reset(seed=self.seed)
-            self._obs = np.asarray(obs, np.float32)
-            self.state, action = _act(self.core, self.state, self._obs, horizon)
-            self._action = np.asarray(action)
-        monitor = Monitor(log_dir, tensorboard=tensorboard, append=self._env_steps > 0) if log_dir else None
-        evaluator = eval_env if eval_env is not None else self.env_id
-        if eval_every and evaluator is None:
-            raise ValueError("eval_every needs eval_env (the training env has no id to copy)")
-        bar = _progress_bar(progress, total_steps, self._env_steps)
-        start, start_steps = time.perf_counter(), self._env_steps
-        last_loss, eps = math.nan, math.nan
-        recent: deque[float] = deque(self.episode_returns[-20:], maxlen=20)
-        try:
-            while self._env_steps < total_steps:
-                obs, action = self._obs, self._action
-                assert obs is not None and action is not None
-                next_obs, reward, terminated, truncated, info = self.env.step(action)
-                next_obs = np.asarray(next_obs, np.float32)
-                done = np.logical_or(terminated, truncated)
-                stored = next_obs
-                if done.any():
-                    stored = next_obs.copy()
-                    for i in np.flatnonzero(done):
-                        stored[i] = info["final_obs"][i]
-                self.state, new_action, loss, eps_arr = _fused_step(
-                    self.core,
-                    self.state,
-                    obs,
-                    action,
-                    reward,
-                    stored,
-                    terminated,
-                    done,
-                    next_obs,
-                    horizon,
-                )
-                self._vec_steps += 1
-                self._env_steps += cfg.num_envs
-                self._running += reward
-                ended = []
-                for i in np.flatnonzero(done):
-                    ended.append(float(self._running[i]))
-                    self.episode_returns.append(float(self._running[i]))
-                    self.episode_ends.append(self._env_steps)
-                    self._running[i] = 0.0
-                recent.extend(ended)
-                step_loss = math.nan
-                if self._trains_now():
-                    step_loss = last_loss = float(loss)
-                    self.losses.append((self._env_steps, last_loss))
-                self._obs, self._action = next_obs, np.asarray(new_action)
-                eps = float(eps_arr) if (monitor or bar or callback) else math.nan
-                if bar is not None:
-                    bar.update(
-                        cfg.num_envs,
-                        ret=np.mean(recent) if recent else math.nan,
-                        loss=last_loss,
-                        eps=eps,
-                    )
-                evaluated = math.nan, math.nan
-                if eval_every and self._env_steps % eval_every < cfg.num_envs:
-                    rets = self.evaluate(evaluator, eval_episodes)
-                    evaluated = float(rets.mean()), float(rets.std())
-                if monitor is not None and (
-                    self._env_steps % log_interval < cfg.num_envs or not math.isnan(evaluated[0])
-                ):
-                    elapsed = time.perf_counter() - start
-                    monitor.write(
-                        {
-                            "step": self._env_steps,
-                            "wall_s": elapsed,
-                            "episodes": len(self.episode_returns),
-                            "recent_return": float(np.mean(recent)) if recent else math.nan,
-                            "loss": last_loss,
-                            "epsilon": eps,
-                            "steps_per_s": (self._env_steps - start_steps) / max(elapsed, 1e-9),
-                            "eval_return": evaluated[0],
-                            "eval_std": evaluated[1],
-                        }
-                    )
-                if (
-                    checkpoint is not None
-                    and checkpoint_every
-                    and self._env_steps % checkpoint_every < cfg.num_envs
-                ):
-                    self.save_checkpoint(checkpoint)
-                if callback is not None:
-                    info_obj = StepInfo(self._env_steps, tuple(ended), step_loss, eps)
-                    if callback(self, info_obj) is False:
-                        break
-            if checkpoint is not None:
-                self.save_checkpoint(checkpoint)
-        finally:
-            if monitor is not None:
-                monitor.close()
-            if bar is not None:
-                bar.close()
-        return self
+
+    def _start(self, horizon: jax.Array) -> None:
+        """Reset the envs (seeded) and pick the first actions."""
+        obs, _ = self.env.reset(seed=self.seed)
+        self._obs = np.asarray(obs, np.float32)
+        self.state, action = _act(self.core, self.state, self._obs, horizon)
+        self._action = np.asarray(action)
+
+    def _step(self, horizon: jax.Array, read_epsilon: bool) -> StepInfo:
+        """One ``env.step`` of every env, then one jitted call for the rest of the step.
+
+        That call stores the step, trains and refreshes the target when due, and picks the next actions.
+        ``read_epsilon``: fetch epsilon from the device for the hooks (NaN otherwise, saving a sync).
+        """
+        obs, action = self._obs, self._action
+        assert obs is not None and action is not None
+        next_obs, reward, terminated, truncated, info = self.env.step(action)
+        next_obs = np.asarray(next_obs, np.float32)
+        done = np.logical_or(terminated, truncated)
+        stored = next_obs
+        if done.any():  # store the true last observation, not the next episode's first
+            stored = next_obs.copy()
+            for i in np.flatnonzero(done):
+                stored[i] = info["final_obs"][i]
+        self.state, new_action, loss, eps = _fused_step(
+            self.core, self.state, obs, action, reward, stored, terminated, done, next_obs, horizon
+        )
+        self._vec_steps += 1
+        self._env_steps += self.config.num_envs
+        ended = self._end_episodes(reward, done)
+        step_loss = math.nan
+        if self.core.decisions(self._vec_steps, self._env_steps).train:
+            step_loss = float(loss)
+            self.losses.append((self._env_steps, step_loss))
+        self._obs, self._action = next_obs, np.asarray(new_action)
+        return StepInfo(self._env_steps, ended, step_loss, float(eps) if read_epsilon else math.nan)
+
+    def _end_episodes(self, reward: np.ndarray, done: np.ndarray) -> tuple[float, ...]:
+        """Add the rewards to the running returns; record and reset those of the envs that are done."""
+        self._running += reward
+        ended = []
+        for i in np.flatnonzero(done):
+            ended.append(float(self._running[i]))
+            self.episode_returns.append(float(self._running[i]))
+            self.episode_ends.append(self._env_steps)
+            self._running[i] = 0.0
+        return tuple(ended)
 
     # -- using the policy ---------------------------------------------------------------------------
     @property
@@ -649,49 +591,3 @@ class DQN:
             for sub, record in zip(envs, records, strict=True):
                 sub.restore(record)
         return agent
-
-
-def _progress_bar(show: bool, total: int, done: int) -> Any:
-    if not show:
-        return None
-    return _Bar(total, done)
-
-
-class _Bar:
-    """A rich progress bar with DQN's fields."""
-
-    def __init__(self, total: int, done: int) -> None:
-        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
-
-        from bellkit._progress import progress_bar
-
-        self._progress = progress_bar(
-            TextColumn("DQN"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("{task.fields[rate]:>7.0f} steps/s  return {task.fields[ret]:>7.1f}"),
-            TextColumn("loss {task.fields[loss]:.3g}  eps {task.fields[eps]:.3f}"),
-            TimeRemainingColumn(),
-            transient=False,
-        )
-        self._task = self._progress.add_task(
-            "dqn", total=total, completed=done, rate=0.0, ret=math.nan, loss=math.nan, eps=math.nan
-        )
-        self._start = time.perf_counter()
-        self._done0 = done
-        self._done = done
-        self._last_draw = 0.0
-        self._progress.start()
-
-    def update(self, n: int, *, ret: float, loss: float, eps: float) -> None:
-        self._done += n
-        now = time.perf_counter()
-        if now - self._last_draw < 0.1:
-            return
-        self._last_draw = now
-        rate = (self._done - self._done0) / max(now - self._start, 1e-9)
-        self._progress.update(self._task, completed=self._done, rate=rate, ret=ret, loss=loss, eps=eps)
-
-    def close(self) -> None:
-        self._progress.update(self._task, completed=self._done)
-        self._progress.stop()

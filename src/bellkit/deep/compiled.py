@@ -67,7 +67,6 @@ def _run_fn(core: DQNCore, env: CartPole, total_steps: int, eval_episodes: int) 
     cfg = core.config
     n_envs = cfg.num_envs
     phases, rest = divmod(total_steps // n_envs, cfg.train_freq)
-    target_every = max(cfg.target_update_interval // n_envs, 1)
     horizon = core.exploration_horizon(total_steps)
 
     def env_step(carry: tuple[TrainState, EnvState, jax.Array], _: None) -> tuple[Any, Any]:
@@ -80,13 +79,16 @@ def _run_fn(core: DQNCore, env: CartPole, total_steps: int, eval_episodes: int) 
             env_steps=state.env_steps + n_envs,
             vec_steps=state.vec_steps + 1,
         )
-        state = core.maybe_update_target(state, state.vec_steps % target_every == 0)
+        state = core.maybe_update_target(
+            state, core.decisions(state.vec_steps, state.env_steps).update_target
+        )
         return (state, env_state, ts.obs), (done, ts.episode_return)
 
     def phase(carry: tuple[TrainState, EnvState, jax.Array], _: None) -> tuple[Any, Any]:
         carry, (done, ret) = jax.lax.scan(env_step, carry, None, length=cfg.train_freq)
         state, env_state, obs = carry
-        state, loss = core.maybe_train(state, state.env_steps > cfg.learning_starts)
+        # A phase ends on a multiple of train_freq: the rule's other conditions decide.
+        state, loss = core.maybe_train(state, core.decisions(state.vec_steps, state.env_steps).train)
         return (state, env_state, obs), (done, ret, loss)
 
     def run(key: jax.Array) -> Any:

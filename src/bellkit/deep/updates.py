@@ -48,6 +48,18 @@ class TrainState(NamedTuple):
     updates: jax.Array
 
 
+class Decisions(NamedTuple):
+    """What the run does after a vector step (booleans, or boolean arrays inside ``jit``).
+
+    Attributes:
+        train: Take a training phase now (``updates_per_phase`` gradient steps).
+        update_target: Refresh the target network now.
+    """
+
+    train: Any
+    update_target: Any
+
+
 def td_target(batch: rb.Batch, q_next_target: jax.Array, q_next_online: jax.Array | None = None) -> jax.Array:
     """The (n-step) Bellman target ``y = R + discount * Q_target(s', a')``.
 
@@ -133,6 +145,23 @@ class DQNCore:
             vec_steps=jnp.zeros((), jnp.int32),
             updates=jnp.zeros((), jnp.int32),
         )
+
+    # -- the schedule ---------------------------------------------------------------------------
+    def decisions(self, vec_steps: Any, env_steps: Any) -> Decisions:
+        """When to train and when to refresh the target, after ``vec_steps`` calls of ``env.step``.
+
+        The one training rule of every DQN driver (the Gymnasium agent and the compiled trainer call
+        it with the same counters). Train every ``train_freq`` vector steps once more than
+        ``learning_starts`` environment steps are stored and the buffer holds a full n-step window;
+        refresh the target every ``target_update_interval`` environment steps (rounded to whole
+        vector steps). Works on Python ints and on traced arrays alike.
+        """
+        cfg = self.config
+        target_every = max(cfg.target_update_interval // cfg.num_envs, 1)
+        train = (
+            (vec_steps % cfg.train_freq == 0) & (env_steps > cfg.learning_starts) & (vec_steps >= cfg.n_step)
+        )
+        return Decisions(train=train, update_target=vec_steps % target_every == 0)
 
     # -- learning -------------------------------------------------------------------------------
     def loss(self, params: Params, target_params: Params, batch: rb.Batch) -> tuple[jax.Array, jax.Array]:
@@ -258,7 +287,6 @@ class DQNCore:
             env_steps=state.env_steps + cfg.num_envs,
             vec_steps=state.vec_steps + 1,
         )
-        target_every = max(cfg.target_update_interval // cfg.num_envs, 1)
-        state = self.maybe_update_target(state, state.vec_steps % target_every == 0)
-        due = (state.vec_steps % cfg.train_freq == 0) & (state.env_steps > cfg.learning_starts)
-        return self.maybe_train(state, due & (state.replay.size >= cfg.n_step))
+        due = self.decisions(state.vec_steps, state.env_steps)
+        state = self.maybe_update_target(state, due.update_target)
+        return self.maybe_train(state, due.train)
