@@ -6,18 +6,22 @@ is the instance ``x_t``, the action the prediction, and the reward ``-loss``. Wi
 dataset, :class:`SupervisedBandit` turns that into bandit feedback: the learner sees only whether
 *its* prediction was right.
 
-A contextual policy has ``init(k, d)``, ``select(state, x, t, rng) -> arm`` and
-``update(state, x, arm, reward)``; ``run_contextual`` runs one pass.
+A contextual learner (:mod:`bellkit.bandits.protocols`) has ``init(k, d) -> state``,
+``select(state, x, t, rng) -> arm`` (which reads the state without changing it) and
+``update(state, x, arm, reward) -> state``, or ``update_all(state, x, rewards) -> state`` when it sees
+every arm's reward; ``run_contextual`` runs one pass.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray, Seed
+from bellkit.bandits.policies import argmax_random
+from bellkit.bandits.protocols import ContextualBanditLearner, ContextualProblem, FullInformationLearner
 from bellkit.seeding import make_rng
 from bellkit.specs import Form, Param, Registry, check_number
 
@@ -29,13 +33,12 @@ __all__ = [
     "LinearPayoff",
     "LinearThompson",
     "PerState",
+    "Ridge",
     "SupervisedBandit",
     "TabularContextual",
     "digits_bandit",
     "run_contextual",
 ]
-
-State = dict[str, Any]
 
 
 # ---------------------------------------------------------------------- problems
@@ -150,28 +153,51 @@ def digits_bandit() -> SupervisedBandit:
 
 
 # ---------------------------------------------------------------------- policies
-class _Ridge:
-    """Per-arm ridge regression with Sherman-Morrison updates of ``A^{-1}``."""
+class Ridge(NamedTuple):
+    """Per-arm ridge regression: ``A_a^{-1}`` ``(k, d, d)``, ``b_a`` and ``theta_a = A_a^{-1} b_a``."""
+
+    Ainv: FloatArray
+    b: FloatArray
+    theta: FloatArray
+
+
+def ridge_init(k: int, d: int, reg: float) -> Ridge:
+    """``A_a = reg I`` for every arm, no data."""
+    return Ridge(Ainv=np.repeat(np.eye(d)[None] / reg, k, axis=0), b=np.zeros((k, d)), theta=np.zeros((k, d)))
+
+
+def ridge_update(state: Ridge, x: FloatArray, arm: int, reward: float) -> Ridge:
+    """Add ``(x, reward)`` to ``arm``'s regression (Sherman-Morrison update of ``A^{-1}``, in place)."""
+    Ainv = state.Ainv[arm]
+    Ax = Ainv @ x
+    Ainv -= np.outer(Ax, Ax) / (1.0 + x @ Ax)
+    state.b[arm] += reward * x
+    state.theta[arm] = Ainv @ state.b[arm]
+    return state
+
+
+class _RidgeLearner:
+    """The contextual learners built on per-arm ridge regression: one model, one update."""
+
+    reg: float
+    feedback: ClassVar[str] = "bandit"
+
+    def init(self, k: int, d: int) -> Ridge:
+        """Fresh state."""
+        return ridge_init(k, d, self.reg)
+
+    def update(self, state: Ridge, x: FloatArray, arm: int, reward: float) -> Ridge:
+        """Ridge update of the chosen arm."""
+        return ridge_update(state, x, arm, reward)
 
     @staticmethod
-    def init(k: int, d: int, reg: float) -> State:
-        return {
-            "Ainv": np.repeat(np.eye(d)[None] / reg, k, axis=0),
-            "b": np.zeros((k, d)),
-            "theta": np.zeros((k, d)),
-        }
-
-    @staticmethod
-    def update(state: State, x: FloatArray, arm: int, reward: float) -> None:
-        Ainv = state["Ainv"][arm]
-        Ax = Ainv @ x
-        Ainv -= np.outer(Ax, Ax) / (1.0 + x @ Ax)
-        state["b"][arm] += reward * x
-        state["theta"][arm] = Ainv @ state["b"][arm]
+    def widths(state: Ridge, x: FloatArray) -> FloatArray:
+        """``sqrt(x^T A_a^{-1} x)`` per arm: the confidence width of each prediction."""
+        return np.asarray(np.sqrt(np.einsum("i,kij,j->k", x, state.Ainv, x)))
 
 
 @dataclass(frozen=True)
-class LinUCB:
+class LinUCB(_RidgeLearner):
     """Disjoint LinUCB: ``argmax_a x . theta_a + alpha sqrt(x^T A_a^{-1} x)``.
 
     References:
@@ -188,23 +214,13 @@ class LinUCB:
         check_number("LinUCB alpha", self.alpha, low=0.0, finite=True)
         check_number("reg", self.reg, low=0.0, low_open=True, finite=True)
 
-    def init(self, k: int, d: int) -> State:
-        """Fresh state."""
-        return _Ridge.init(k, d, self.reg)
-
-    def select(self, state: State, x: FloatArray, t: int, rng: np.random.Generator) -> int:
+    def select(self, state: Ridge, x: FloatArray, t: int, rng: np.random.Generator) -> int:
         """The arm with the largest upper confidence bound."""
-        mean = state["theta"] @ x
-        width = np.sqrt(np.einsum("i,kij,j->k", x, state["Ainv"], x))
-        return _argmax(mean + self.alpha * width, rng)
-
-    def update(self, state: State, x: FloatArray, arm: int, reward: float) -> None:
-        """Ridge update of the chosen arm."""
-        _Ridge.update(state, x, arm, reward)
+        return _argmax(state.theta @ x + self.alpha * self.widths(state, x), rng)
 
 
 @dataclass(frozen=True)
-class LinearThompson:
+class LinearThompson(_RidgeLearner):
     """Linear Thompson sampling: ``theta_a ~ N(theta_hat_a, v^2 A_a^{-1})``, pull the best sample.
 
     References:
@@ -220,23 +236,14 @@ class LinearThompson:
         check_number("linear Thompson v", self.v, low=0.0, low_open=True, finite=True)
         check_number("reg", self.reg, low=0.0, low_open=True, finite=True)
 
-    def init(self, k: int, d: int) -> State:
-        """Fresh state."""
-        return _Ridge.init(k, d, self.reg)
-
-    def select(self, state: State, x: FloatArray, t: int, rng: np.random.Generator) -> int:
+    def select(self, state: Ridge, x: FloatArray, t: int, rng: np.random.Generator) -> int:
         """Sample each arm's predicted reward from its posterior (exactly, in one dimension)."""
-        mean = state["theta"] @ x
-        sd = self.v * np.sqrt(np.einsum("i,kij,j->k", x, state["Ainv"], x))
-        return _argmax(mean + sd * rng.standard_normal(mean.size), rng)
-
-    def update(self, state: State, x: FloatArray, arm: int, reward: float) -> None:
-        """Ridge update of the chosen arm."""
-        _Ridge.update(state, x, arm, reward)
+        mean = state.theta @ x
+        return _argmax(mean + self.v * self.widths(state, x) * rng.standard_normal(mean.size), rng)
 
 
 @dataclass(frozen=True)
-class EpsilonGreedyRegressor:
+class EpsilonGreedyRegressor(_RidgeLearner):
     """Epsilon-greedy over per-arm ridge regressors (a baseline)."""
 
     epsilon: float = 0.05
@@ -248,49 +255,47 @@ class EpsilonGreedyRegressor:
         check_number("epsilon", self.epsilon, low=0.0, high=1.0)
         check_number("reg", self.reg, low=0.0, low_open=True, finite=True)
 
-    def init(self, k: int, d: int) -> State:
-        """Fresh state."""
-        return _Ridge.init(k, d, self.reg)
-
-    def select(self, state: State, x: FloatArray, t: int, rng: np.random.Generator) -> int:
+    def select(self, state: Ridge, x: FloatArray, t: int, rng: np.random.Generator) -> int:
         """Greedy in the regressors' predictions, or random with probability epsilon."""
-        k = state["theta"].shape[0]
+        k = state.theta.shape[0]
         if rng.random() < self.epsilon:
             return int(rng.integers(k))
-        return _argmax(state["theta"] @ x, rng)
-
-    def update(self, state: State, x: FloatArray, arm: int, reward: float) -> None:
-        """Ridge update of the chosen arm."""
-        _Ridge.update(state, x, arm, reward)
+        return _argmax(state.theta @ x, rng)
 
 
 @dataclass(frozen=True)
 class FullInformationRidge:
     """The online learner that sees the label: every arm's ridge model is updated every round.
 
-    It is the same model as LinUCB's with full feedback, so the gap between the two is the price
-    of partial information.
+    It is the same model as LinUCB's with full feedback (a
+    :class:`~bellkit.bandits.protocols.FullInformationLearner`), so the gap between the two is the
+    price of partial information.
     """
 
     reg: float = 1.0
     """Ridge regularisation."""
-    full_information = True
+    feedback: ClassVar[str] = "full"
 
-    def init(self, k: int, d: int) -> State:
+    def init(self, k: int, d: int) -> Ridge:
         """Fresh state."""
-        return _Ridge.init(k, d, self.reg)
+        return ridge_init(k, d, self.reg)
 
-    def select(self, state: State, x: FloatArray, t: int, rng: np.random.Generator) -> int:
+    def select(self, state: Ridge, x: FloatArray, t: int, rng: np.random.Generator) -> int:
         """Predict the best arm."""
-        return _argmax(state["theta"] @ x, rng)
+        return _argmax(state.theta @ x, rng)
 
-    def update(self, state: State, x: FloatArray, arm: int, reward: float) -> None:
-        """Not used: see ``update_all``."""
-
-    def update_all(self, state: State, x: FloatArray, rewards: FloatArray) -> None:
+    def update_all(self, state: Ridge, x: FloatArray, rewards: FloatArray) -> Ridge:
         """Update every arm with its revealed reward."""
         for a, r in enumerate(rewards):
-            _Ridge.update(state, x, a, float(r))
+            state = ridge_update(state, x, a, float(r))
+        return state
+
+
+class PerStateState(NamedTuple):
+    """One k-armed state per context state, and each state's visit count."""
+
+    rows: list[Any]
+    visits: IntArray
 
 
 @dataclass(frozen=True)
@@ -301,28 +306,31 @@ class PerState:
     """A k-armed policy from :mod:`bellkit.bandits.policies`."""
     n_states: int
     """Number of states."""
+    feedback: ClassVar[str] = "bandit"
 
-    def init(self, k: int, d: int) -> State:
+    def init(self, k: int, d: int) -> PerStateState:
         """One row of the k-armed policy's state per context state."""
         base = self.policy.init(self.n_states, k)
-        rows = [{key: v[s : s + 1] for key, v in base.items()} for s in range(self.n_states)]
-        return {"rows": rows, "visits": np.zeros(self.n_states, dtype=np.int64)}
+        rows = [type(base)(*(v[s : s + 1] for v in base)) for s in range(self.n_states)]
+        return PerStateState(rows=rows, visits=np.zeros(self.n_states, dtype=np.int64))
 
-    def select(self, state: State, x: FloatArray, t: int, rng: np.random.Generator) -> int:
-        """The state's own policy acts."""
+    def select(self, state: PerStateState, x: FloatArray, t: int, rng: np.random.Generator) -> int:
+        """The state's own policy acts, at its own step count."""
         s = int(np.argmax(x))
-        state["visits"][s] += 1
-        return int(self.policy.select(state["rows"][s], int(state["visits"][s]), rng)[0])
+        return int(self.policy.select(state.rows[s], int(state.visits[s]) + 1, rng)[0])
 
-    def update(self, state: State, x: FloatArray, arm: int, reward: float) -> None:
+    def update(self, state: PerStateState, x: FloatArray, arm: int, reward: float) -> PerStateState:
         """The state's own policy learns."""
         s = int(np.argmax(x))
-        self.policy.update(state["rows"][s], np.array([arm]), np.array([reward]), int(state["visits"][s]))
+        state.visits[s] += 1
+        t = int(state.visits[s])
+        state.rows[s] = self.policy.update(state.rows[s], np.array([arm]), np.array([reward]), t)
+        return state
 
 
 def _argmax(values: FloatArray, rng: np.random.Generator) -> int:
-    best = np.flatnonzero(values == values.max())
-    return int(best[0] if best.size == 1 else rng.choice(best))
+    """One context's argmax, ties at random (the batched rule of the k-armed policies, one row)."""
+    return int(argmax_random(values[None], rng)[0])
 
 
 # ---------------------------------------------------------------------- simulation
@@ -351,26 +359,37 @@ class ContextualResult:
 def run_contextual(problem: Any, policy: Any, steps: int | None = None, seed: Seed = 0) -> ContextualResult:
     """One pass of ``policy`` over ``problem``'s context stream.
 
-    Only the chosen action's reward is revealed, unless the policy is a full-information learner.
+    Only the chosen action's reward is revealed, unless the policy is a
+    :class:`~bellkit.bandits.protocols.FullInformationLearner` (it sees every arm's reward).
+
+    Raises:
+        TypeError: If ``problem`` has no context stream or ``policy`` is not a contextual learner.
     """
     import time
 
+    if not isinstance(problem, ContextualProblem):
+        raise TypeError(
+            f"run_contextual needs a contextual problem (with stream), got {type(problem).__name__}"
+        )
+    feedback = getattr(policy, "feedback", None)
+    full = feedback == "full" and isinstance(policy, FullInformationLearner)
+    if not full and not (feedback == "bandit" and isinstance(policy, ContextualBanditLearner)):
+        raise TypeError(
+            f"{type(policy).__name__} is not a contextual learner: it needs init, select, update (or "
+            "update_all) and feedback = 'bandit' or 'full' (a k-armed policy runs with simulate)"
+        )
     rng = make_rng(seed)
     X, R = problem.stream(rng, steps)
     T, k = R.shape
     state = policy.init(k, X.shape[1])
     actions = np.empty(T, dtype=np.int64)
     rewards = np.empty(T)
-    full = getattr(policy, "full_information", False)
     start = time.perf_counter()
     for t in range(T):
         x = X[t]
         a = policy.select(state, x, t + 1, rng)
         actions[t], rewards[t] = a, R[t, a]
-        if full:
-            policy.update_all(state, x, R[t])
-        else:
-            policy.update(state, x, a, R[t, a])
+        state = policy.update_all(state, x, R[t]) if full else policy.update(state, x, a, R[t, a])
     return ContextualResult(actions, rewards, R.max(axis=1), time.perf_counter() - start)
 
 

@@ -150,7 +150,8 @@ def doubly_robust(log: LoggedBandit, target: Any, reward_model: Any) -> Estimate
 
 
 def _clt(terms: FloatArray, method: str) -> Estimate:
-    n = terms.size
-    value = float(terms.mean())
-    se = float(terms.std(ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
-    return Estimate(value, value - _Z * se, value + _Z * se, method)
+    from bellkit.experiments.stats import mean_interval
+
+    mean, half = mean_interval(terms, method="normal")
+    value, h = float(mean), float(half)
+    return Estimate(value, value - h, value + h, method)

@@ -1,15 +1,18 @@
 """Bandit policies, vectorised over a leading axis of independent runs.
 
-A policy is a frozen dataclass (its configuration). ``init(runs, k)`` returns its mutable state;
-``select(state, t, rng)`` returns one arm per run; ``update(state, arms, rewards, t)`` learns from
-the rewards. ``t`` counts steps from 1. Ties are broken uniformly at random.
+A policy is a frozen dataclass (its configuration) following :class:`~bellkit.bandits.protocols.BanditPolicy`.
+``init(runs, k)`` returns its state, a NamedTuple of arrays with a leading axis of runs;
+``select(state, t, rng)`` reads it (never changes it) and returns one arm per run;
+``update(state, arms, rewards, t)`` returns the state after learning from the rewards (its arrays
+are updated in place: copying them every step would cost more than the update). ``t`` counts steps
+from 1. Ties are broken uniformly at random.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
@@ -27,7 +30,40 @@ __all__ = [
     "parse_policy",
 ]
 
-State = dict[str, Any]
+
+class Estimates(NamedTuple):
+    """Action-value estimates and pull counts ``(runs, k)``."""
+
+    Q: FloatArray
+    N: FloatArray
+
+
+class Posterior(NamedTuple):
+    """Reward sums, pull counts and sample means ``(runs, k)`` (Thompson sampling)."""
+
+    S: FloatArray
+    N: FloatArray
+    Q: FloatArray
+
+
+class Weights(NamedTuple):
+    """Log-weights ``(runs, k)`` (EXP3)."""
+
+    logw: FloatArray
+
+
+class Preferences(NamedTuple):
+    """Preferences ``(runs, k)`` and the running mean reward ``(runs,)`` (gradient bandit)."""
+
+    H: FloatArray
+    mean: FloatArray
+
+
+class Discounted(NamedTuple):
+    """Discounted reward sums and counts ``(runs, k)``."""
+
+    S: FloatArray
+    N: FloatArray
 
 
 def argmax_random(values: FloatArray, rng: np.random.Generator) -> IntArray:
@@ -40,12 +76,20 @@ def argmax_random(values: FloatArray, rng: np.random.Generator) -> IntArray:
     return np.asarray(arms)
 
 
-def _sample_average(state: State, arms: IntArray, rewards: FloatArray, step: float | None) -> None:
+def _sample_average(
+    Q: FloatArray, N: FloatArray, arms: IntArray, rewards: FloatArray, step: float | None
+) -> None:
+    """``Q += alpha (r - Q)`` for the pulled arms, ``alpha = 1 / N`` (sample average) or ``step``."""
     rows = np.arange(arms.size)
-    state["N"][rows, arms] += 1
-    alpha = 1.0 / state["N"][rows, arms] if step is None else step
-    Q = state["Q"]
+    N[rows, arms] += 1
+    alpha = 1.0 / N[rows, arms] if step is None else step
     Q[rows, arms] += alpha * (rewards - Q[rows, arms])
+
+
+def _softmax_choice(P: FloatArray, rng: np.random.Generator) -> IntArray:
+    """One arm per row of the probabilities ``P`` (one uniform draw per run)."""
+    u = rng.random((P.shape[0], 1))
+    return np.asarray(np.minimum((np.cumsum(P, axis=1) < u).sum(axis=1), P.shape[1] - 1), dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -76,22 +120,23 @@ class EpsilonGreedy:
         check_number("initial", self.initial, finite=True)
         check_number("decay", self.decay, low=0.0)
 
-    def init(self, runs: int, k: int) -> State:
+    def init(self, runs: int, k: int) -> Estimates:
         """Fresh state for ``runs`` runs of ``k`` arms."""
-        return {"Q": np.full((runs, k), float(self.initial)), "N": np.zeros((runs, k))}
+        return Estimates(Q=np.full((runs, k), float(self.initial)), N=np.zeros((runs, k)))
 
-    def select(self, state: State, t: int, rng: np.random.Generator) -> IntArray:
+    def select(self, state: Estimates, t: int, rng: np.random.Generator) -> IntArray:
         """One arm per run."""
-        Q = state["Q"]
+        Q = state.Q
         runs, k = Q.shape
         eps = self.epsilon / t**self.decay if self.decay else self.epsilon
         greedy = argmax_random(Q, rng)
         explore = rng.random(runs) < eps
         return np.where(explore, rng.integers(0, k, runs), greedy)
 
-    def update(self, state: State, arms: IntArray, rewards: FloatArray, t: int) -> None:
+    def update(self, state: Estimates, arms: IntArray, rewards: FloatArray, t: int) -> Estimates:
         """Learn from the chosen arms' rewards."""
-        _sample_average(state, arms, rewards, self.step_size)
+        _sample_average(state.Q, state.N, arms, rewards, self.step_size)
+        return state
 
 
 @dataclass(frozen=True)
@@ -112,20 +157,21 @@ class UCB1:
     def __post_init__(self) -> None:
         check_number("UCB c", self.c, low=0.0, high=math.inf, high_open=True)
 
-    def init(self, runs: int, k: int) -> State:
+    def init(self, runs: int, k: int) -> Estimates:
         """Fresh state."""
-        return {"Q": np.zeros((runs, k)), "N": np.zeros((runs, k))}
+        return Estimates(Q=np.zeros((runs, k)), N=np.zeros((runs, k)))
 
-    def select(self, state: State, t: int, rng: np.random.Generator) -> IntArray:
+    def select(self, state: Estimates, t: int, rng: np.random.Generator) -> IntArray:
         """One arm per run."""
-        N = state["N"]
+        N = state.N
         with np.errstate(divide="ignore", invalid="ignore"):
-            score = np.where(N > 0, state["Q"] + self.c * np.sqrt(math.log(t) / N), np.inf)
+            score = np.where(N > 0, state.Q + self.c * np.sqrt(math.log(t) / N), np.inf)
         return argmax_random(score, rng)
 
-    def update(self, state: State, arms: IntArray, rewards: FloatArray, t: int) -> None:
+    def update(self, state: Estimates, arms: IntArray, rewards: FloatArray, t: int) -> Estimates:
         """Sample averages."""
-        _sample_average(state, arms, rewards, None)
+        _sample_average(state.Q, state.N, arms, rewards, None)
+        return state
 
 
 def bernoulli_kl(p: FloatArray, q: FloatArray) -> FloatArray:
@@ -154,23 +200,24 @@ class KLUCB:
     def __post_init__(self) -> None:
         check_number("KL-UCB c", self.c, low=0.0, high=math.inf, high_open=True)
 
-    def init(self, runs: int, k: int) -> State:
+    def init(self, runs: int, k: int) -> Estimates:
         """Fresh state."""
-        return {"Q": np.zeros((runs, k)), "N": np.zeros((runs, k))}
+        return Estimates(Q=np.zeros((runs, k)), N=np.zeros((runs, k)))
 
-    def select(self, state: State, t: int, rng: np.random.Generator) -> IntArray:
+    def select(self, state: Estimates, t: int, rng: np.random.Generator) -> IntArray:
         """One arm per run."""
         from bellkit.bandits._kernels import klucb_indices
 
-        N, p = state["N"], state["Q"]
+        N, p = state.N, state.Q
         budget = math.log(t) + (self.c * math.log(math.log(t)) if t > 2 else 0.0)
         score = np.empty_like(p)
         klucb_indices(p, N, budget, score)
         return argmax_random(score, rng)
 
-    def update(self, state: State, arms: IntArray, rewards: FloatArray, t: int) -> None:
+    def update(self, state: Estimates, arms: IntArray, rewards: FloatArray, t: int) -> Estimates:
         """Sample averages."""
-        _sample_average(state, arms, rewards, None)
+        _sample_average(state.Q, state.N, arms, rewards, None)
+        return state
 
 
 @dataclass(frozen=True)
@@ -198,13 +245,13 @@ class ThompsonSampling:
         if self.prior not in ("beta", "gaussian"):
             raise ValueError(f"prior must be 'beta' or 'gaussian', got {self.prior!r}")
 
-    def init(self, runs: int, k: int) -> State:
-        """Fresh state: successes/failures, or reward sums/counts."""
-        return {"S": np.zeros((runs, k)), "N": np.zeros((runs, k)), "Q": np.zeros((runs, k))}
+    def init(self, runs: int, k: int) -> Posterior:
+        """Fresh state: reward sums (successes) and counts."""
+        return Posterior(S=np.zeros((runs, k)), N=np.zeros((runs, k)), Q=np.zeros((runs, k)))
 
-    def select(self, state: State, t: int, rng: np.random.Generator) -> IntArray:
+    def select(self, state: Posterior, t: int, rng: np.random.Generator) -> IntArray:
         """One arm per run."""
-        S, N = state["S"], state["N"]
+        S, N = state.S, state.N
         if self.prior == "beta":
             draw = rng.beta(1.0 + S, 1.0 + N - S)
         else:
@@ -213,11 +260,12 @@ class ThompsonSampling:
             draw = mean + rng.standard_normal(S.shape) / np.sqrt(precision)
         return argmax_random(draw, rng)
 
-    def update(self, state: State, arms: IntArray, rewards: FloatArray, t: int) -> None:
+    def update(self, state: Posterior, arms: IntArray, rewards: FloatArray, t: int) -> Posterior:
         """Posterior update."""
         rows = np.arange(arms.size)
-        state["S"][rows, arms] += rewards
-        _sample_average(state, arms, rewards, None)
+        state.S[rows, arms] += rewards
+        _sample_average(state.Q, state.N, arms, rewards, None)
+        return state
 
 
 @dataclass(frozen=True)
@@ -238,27 +286,29 @@ class EXP3:
     def __post_init__(self) -> None:
         check_number("EXP3 gamma", self.gamma, low=0.0, high=1.0, low_open=True)
 
-    def init(self, runs: int, k: int) -> State:
+    def init(self, runs: int, k: int) -> Weights:
         """Fresh state: log-weights."""
-        return {"logw": np.zeros((runs, k)), "P": np.full((runs, k), 1.0 / k)}
+        return Weights(logw=np.zeros((runs, k)))
 
-    def select(self, state: State, t: int, rng: np.random.Generator) -> IntArray:
-        """One arm per run."""
-        logw = state["logw"]
+    def probabilities(self, state: Weights) -> FloatArray:
+        """``P(a) = (1 - gamma) w_a / sum w + gamma / k`` per run."""
+        logw = state.logw
         w = np.exp(logw - logw.max(axis=1, keepdims=True))
-        k = logw.shape[1]
-        P = (1 - self.gamma) * w / w.sum(axis=1, keepdims=True) + self.gamma / k
-        state["P"] = P
-        u = rng.random((logw.shape[0], 1))
-        return np.asarray(np.minimum((np.cumsum(P, axis=1) < u).sum(axis=1), k - 1), dtype=np.int64)
+        P: FloatArray = (1 - self.gamma) * w / w.sum(axis=1, keepdims=True) + self.gamma / logw.shape[1]
+        return P
 
-    def update(self, state: State, arms: IntArray, rewards: FloatArray, t: int) -> None:
-        """Exponential-weights update."""
+    def select(self, state: Weights, t: int, rng: np.random.Generator) -> IntArray:
+        """One arm per run."""
+        return _softmax_choice(self.probabilities(state), rng)
+
+    def update(self, state: Weights, arms: IntArray, rewards: FloatArray, t: int) -> Weights:
+        """Exponential-weights update with the importance-weighted reward."""
         if rewards.size and (rewards.min() < 0 or rewards.max() > 1):
             raise ValueError("EXP3 needs rewards in [0, 1]; use a Bernoulli problem or rescale")
         rows = np.arange(arms.size)
-        k = state["logw"].shape[1]
-        state["logw"][rows, arms] += self.gamma * rewards / state["P"][rows, arms] / k
+        P = self.probabilities(state)  # the probabilities the arms were drawn with
+        state.logw[rows, arms] += self.gamma * rewards / P[rows, arms] / state.logw.shape[1]
+        return state
 
 
 @dataclass(frozen=True)
@@ -280,29 +330,34 @@ class GradientBandit:
     def __post_init__(self) -> None:
         check_number("gradient alpha", self.alpha, low=0.0, low_open=True, finite=True)
 
-    def init(self, runs: int, k: int) -> State:
+    def init(self, runs: int, k: int) -> Preferences:
         """Fresh state."""
-        return {"H": np.zeros((runs, k)), "P": np.full((runs, k), 1.0 / k), "mean": np.zeros(runs)}
+        return Preferences(H=np.zeros((runs, k)), mean=np.zeros(runs))
 
-    def select(self, state: State, t: int, rng: np.random.Generator) -> IntArray:
-        """One arm per run."""
-        H = state["H"]
+    @staticmethod
+    def probabilities(state: Preferences) -> FloatArray:
+        """``pi = softmax(H)`` per run."""
+        H = state.H
         e = np.exp(H - H.max(axis=1, keepdims=True))
-        P = e / e.sum(axis=1, keepdims=True)
-        state["P"] = P
-        u = rng.random((H.shape[0], 1))
-        return np.asarray(np.minimum((np.cumsum(P, axis=1) < u).sum(axis=1), H.shape[1] - 1), dtype=np.int64)
+        P: FloatArray = e / e.sum(axis=1, keepdims=True)
+        return P
 
-    def update(self, state: State, arms: IntArray, rewards: FloatArray, t: int) -> None:
+    def select(self, state: Preferences, t: int, rng: np.random.Generator) -> IntArray:
+        """One arm per run."""
+        return _softmax_choice(self.probabilities(state), rng)
+
+    def update(self, state: Preferences, arms: IntArray, rewards: FloatArray, t: int) -> Preferences:
         """Preference update."""
+        P = self.probabilities(state)  # the policy the arms were drawn from
         if self.baseline:
-            state["mean"] += (rewards - state["mean"]) / t
-            base = state["mean"]
+            state.mean[:] += (rewards - state.mean) / t
+            base: FloatArray | float = state.mean
         else:
             base = 0.0
-        onehot = np.zeros_like(state["H"])
+        onehot = np.zeros_like(state.H)
         onehot[np.arange(arms.size), arms] = 1.0
-        state["H"] += self.alpha * (rewards - base)[:, None] * (onehot - state["P"])
+        state.H[:] += self.alpha * (rewards - base)[:, None] * (onehot - P)
+        return state
 
 
 @dataclass(frozen=True)
@@ -323,25 +378,26 @@ class DiscountedUCB:
         check_number("discount", self.discount, low=0.0, high=1.0, low_open=True)
         check_number("UCB c", self.c, low=0.0, high=math.inf, high_open=True)
 
-    def init(self, runs: int, k: int) -> State:
+    def init(self, runs: int, k: int) -> Discounted:
         """Fresh state."""
-        return {"S": np.zeros((runs, k)), "N": np.zeros((runs, k))}
+        return Discounted(S=np.zeros((runs, k)), N=np.zeros((runs, k)))
 
-    def select(self, state: State, t: int, rng: np.random.Generator) -> IntArray:
+    def select(self, state: Discounted, t: int, rng: np.random.Generator) -> IntArray:
         """One arm per run."""
-        N, S = state["N"], state["S"]
+        N, S = state.N, state.S
         total = N.sum(axis=1, keepdims=True)
         with np.errstate(divide="ignore", invalid="ignore"):
             score = np.where(N > 1e-12, S / N + self.c * np.sqrt(np.log(np.maximum(total, 1.0)) / N), np.inf)
         return argmax_random(score, rng)
 
-    def update(self, state: State, arms: IntArray, rewards: FloatArray, t: int) -> None:
+    def update(self, state: Discounted, arms: IntArray, rewards: FloatArray, t: int) -> Discounted:
         """Discount everything, then add the new observation."""
-        state["N"] *= self.discount
-        state["S"] *= self.discount
+        state.N[:] *= self.discount
+        state.S[:] *= self.discount
         rows = np.arange(arms.size)
-        state["N"][rows, arms] += 1.0
-        state["S"][rows, arms] += rewards
+        state.N[rows, arms] += 1.0
+        state.S[rows, arms] += rewards
+        return state
 
 
 POLICIES = Registry(

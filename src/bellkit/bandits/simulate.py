@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 
 from bellkit._types import BoolArray, FloatArray, IntArray, Seed
+from bellkit.bandits.protocols import BanditProblem, ContextualProblem
+from bellkit.seeding import seed_sequence
 
 __all__ = ["BanditResult", "lai_robbins_constant", "simulate"]
 
@@ -41,10 +43,11 @@ class BanditResult:
 
     @staticmethod
     def mean_and_halfwidth(x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Per-step mean across runs and the half-width of its normal-theory 95% interval."""
-        n = x.shape[0]
-        sd = x.std(axis=0, ddof=1) if n > 1 else np.zeros(x.shape[1])
-        return np.asarray(x.mean(axis=0)), np.asarray(1.959963984540054 * sd / np.sqrt(n))
+        """Per-step mean across runs and the half-width of its normal-theory 95% interval (0 for one run)."""
+        from bellkit.experiments.stats import mean_interval
+
+        mean, half = mean_interval(x, axis=0, method="normal")
+        return mean, np.nan_to_num(half)
 
 
 def simulate(
@@ -75,17 +78,14 @@ def simulate(
     for name, v in (("runs", runs), ("steps", steps)):
         if not isinstance(v, (int, np.integer)) or v < 1:
             raise ValueError(f"{name} must be a positive integer, got {v!r}")
-    root = (
-        seed
-        if isinstance(seed, np.random.SeedSequence)
-        else np.random.SeedSequence(
-            None
-            if seed is None
-            else int(seed.integers(2**63))
-            if isinstance(seed, np.random.Generator)
-            else seed
+    if isinstance(problem, ContextualProblem) and not isinstance(problem, BanditProblem):
+        raise ValueError(
+            f"{type(problem).__name__} is a contextual problem: run it with "
+            "bellkit.bandits.run_contextual(problem, policy) (simulate takes k-armed problems)"
         )
-    )
+    if not isinstance(problem, BanditProblem):
+        raise TypeError(f"simulate needs a k-armed bandit problem, got {type(problem).__name__}")
+    root = seed_sequence(seed)
     problem_seed, *policy_seeds = root.spawn(1 + (len(policy) if isinstance(policy, dict) else 1))
     if isinstance(policy, dict):
         out = {}
@@ -127,7 +127,9 @@ def _simulate_one(
         if not stationary:
             best_now = means.max(axis=1)
         rewards[t], actions[t], chosen[t], best[t] = r, arms, means[rows, arms], best_now
-        policy.update(state, arms, r, t + 1)
+        learned = policy.update(state, arms, r, t + 1)
+        if learned is not None:  # a user's policy may update its state in place and return None
+            state = learned
         problem.drift(means, env_rng)
     return BanditResult(
         np.ascontiguousarray(rewards.T),

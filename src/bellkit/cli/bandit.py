@@ -160,7 +160,7 @@ def _digits(args: argparse.Namespace) -> int:
         name: {
             "cumulative accuracy": r.cumulative_accuracy,
             "seconds": r.seconds,
-            "feedback": "full" if getattr(policies[name], "full_information", False) else "bandit",
+            "feedback": policies[name].feedback,
         }
         for name, r in results.items()
     }
