@@ -116,15 +116,10 @@ def _mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     A point where no seed has a value yet gets mean 0 and no band; one with a single seed, no band.
     """
-    from scipy.stats import t
+    from bellkit.experiments.stats import mean_interval
 
-    n = np.isfinite(values).sum(axis=0)
-    with np.errstate(invalid="ignore"):
-        mean = np.nanmean(np.where(n > 0, values, 0.0), axis=0)
-        sd = np.nanstd(values, axis=0, ddof=1) if values.shape[0] > 1 else np.zeros_like(mean)
-    sd = np.nan_to_num(sd)
-    half = np.where(n > 1, t.ppf(0.975, np.maximum(n - 1, 1)) * sd / np.sqrt(np.maximum(n, 1)), 0.0)
-    return mean, half
+    mean, half = mean_interval(values, axis=0)
+    return np.nan_to_num(mean), np.nan_to_num(half)
 
 
 def plot_learning_curve(

@@ -67,18 +67,12 @@ def add_parser(sub: Any) -> None:
 
 
 def interval(x: np.ndarray) -> tuple[float, float, float]:
-    """Mean and a 95% Student-t interval across seeds."""
-    from scipy.stats import t
+    """Mean and a 95% Student-t interval across seeds (non-finite values left out)."""
+    from bellkit.experiments.stats import mean_interval
 
-    x = np.asarray(x, dtype=np.float64)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return math.nan, math.nan, math.nan
-    m = float(x.mean())
-    if x.size < 2:
-        return m, math.nan, math.nan
-    half = float(t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
-    return m, m - half, m + half
+    mean, half = mean_interval(np.ravel(x))
+    m, h = float(mean), float(half)
+    return m, m - h, m + h
 
 
 def run(args: argparse.Namespace) -> int:

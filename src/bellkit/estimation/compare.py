@@ -9,7 +9,9 @@ import numpy as np
 
 from bellkit._types import FloatArray, Seed
 from bellkit.estimation.agents import certainty_equivalence, rmax
+from bellkit.experiments.stats import median_interval
 from bellkit.mdp.model import FiniteMDP
+from bellkit.seeding import seed_sequence
 
 __all__ = ["METHODS", "ExplorationComparison", "compare_exploration", "median_interval"]
 
@@ -45,22 +47,6 @@ class ExplorationComparison:
         return out
 
 
-def median_interval(x: FloatArray, confidence: float = 0.95) -> tuple[float, float]:
-    """Order-statistic interval ``[x_(k), x_(n-k+1)]`` covering the median with ``confidence``."""
-    from scipy.stats import binom
-
-    xs = np.sort(np.asarray(x, dtype=np.float64))
-    n = xs.size
-    if n == 0:
-        return float("nan"), float("nan")
-    # Largest k with P(Binomial(n, 1/2) < k) <= (1 - confidence) / 2.
-    k = int(binom.ppf((1 - confidence) / 2, n, 0.5))
-    while k > 0 and binom.cdf(k - 1, n, 0.5) > (1 - confidence) / 2:
-        k -= 1
-    k = max(k, 1)
-    return float(xs[k - 1]), float(xs[n - k])
-
-
 def compare_exploration(
     mdp: FiniteMDP,
     steps: int,
@@ -85,7 +71,10 @@ def compare_exploration(
     from bellkit.tabular import q_learning
 
     r_max = float(mdp.R.max())
-    children = np.random.SeedSequence(seed if isinstance(seed, int) else None).spawn(seeds)
+    # One root for all three methods, from any kind of seed: the model-based runs take its children,
+    # Q-learning spawns the same children from a fresh copy (as it would from the seed itself).
+    root = seed_sequence(seed)
+    children = np.random.SeedSequence(root.entropy, spawn_key=root.spawn_key).spawn(seeds)
     result: dict[str, FloatArray] = {name: np.full(seeds, np.inf) for name in METHODS}
     for i, child in enumerate(children):
         ce = certainty_equivalence(
@@ -108,7 +97,7 @@ def compare_exploration(
         steps=steps,
         alpha=alpha,
         epsilon=epsilon,
-        seed=seed,
+        seed=np.random.SeedSequence(root.entropy, spawn_key=root.spawn_key),
         n_seeds=seeds,
         n_checkpoints=max(1, steps // check_every),
     )

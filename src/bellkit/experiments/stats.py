@@ -21,7 +21,15 @@ import numpy as np
 
 from bellkit._types import FloatArray
 
-__all__ = ["Interval", "aggregate", "iqm", "performance_profile", "probability_of_improvement"]
+__all__ = [
+    "Interval",
+    "aggregate",
+    "iqm",
+    "mean_interval",
+    "median_interval",
+    "performance_profile",
+    "probability_of_improvement",
+]
 
 Metric = Literal["mean", "median", "iqm"]
 
@@ -76,6 +84,55 @@ def _interval(
     return Interval(
         value, float(res.confidence_interval.low), float(res.confidence_interval.high), confidence
     )
+
+
+def mean_interval(
+    x: Any, axis: int = 0, confidence: float = 0.95, method: Literal["t", "normal"] = "t"
+) -> tuple[FloatArray, FloatArray]:
+    """The mean over ``axis`` and the half-width of its confidence interval (mean +- half-width).
+
+    ``method="t"``: Student's t with ``n - 1`` degrees of freedom (few seeds); ``"normal"``: the
+    normal quantile (many runs). Non-finite values are left out, each column counting its own
+    ``n``; the mean of a column with no value and the half-width of one with fewer than two are NaN.
+    The one interval of seeds or runs behind the CLI's tables, the plots and the bandit curves.
+    """
+    from scipy.stats import norm, t
+
+    arr = np.asarray(x, dtype=np.float64)
+    finite = np.isfinite(arr)
+    n = finite.sum(axis=axis)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if finite.all():
+            mean = arr.mean(axis=axis)
+            sd = arr.std(axis=axis, ddof=1) if arr.shape[axis] > 1 else np.full(np.shape(mean), np.nan)
+        else:
+            masked = np.where(finite, arr, 0.0)
+            mean = np.where(n > 0, masked.sum(axis=axis) / np.maximum(n, 1), np.nan)
+            dev = np.where(finite, arr - np.expand_dims(mean, axis), 0.0)
+            sd = np.sqrt((dev**2).sum(axis=axis) / np.maximum(n - 1, 1))
+        q = (
+            t.ppf((1 + confidence) / 2, np.maximum(n - 1, 1))
+            if method == "t"
+            else norm.ppf((1 + confidence) / 2)
+        )
+        half = np.where(n > 1, q * sd / np.sqrt(np.maximum(n, 1)), np.nan)
+    return np.asarray(mean, dtype=np.float64), np.asarray(half, dtype=np.float64)
+
+
+def median_interval(x: FloatArray, confidence: float = 0.95) -> tuple[float, float]:
+    """Order-statistic interval ``[x_(k), x_(n-k+1)]`` covering the median with ``confidence``."""
+    from scipy.stats import binom
+
+    xs = np.sort(np.asarray(x, dtype=np.float64))
+    n = xs.size
+    if n == 0:
+        return float("nan"), float("nan")
+    # Largest k with P(Binomial(n, 1/2) < k) <= (1 - confidence) / 2.
+    k = int(binom.ppf((1 - confidence) / 2, n, 0.5))
+    while k > 0 and binom.cdf(k - 1, n, 0.5) > (1 - confidence) / 2:
+        k -= 1
+    k = max(k, 1)
+    return float(xs[k - 1]), float(xs[n - k])
 
 
 def iqm(scores: Any) -> float:
