@@ -23,15 +23,10 @@ from bellkit.cli.output import (
     show_progress,
 )
 from bellkit.mdp.model import FiniteMDP
+from bellkit.planning.registry import PLANNERS, plan, planner_code
 from bellkit.planning.solution import Solution
 
-METHODS = {
-    "vi": "value iteration (the lecture's Algorithm 1)",
-    "gs": "Gauss-Seidel value iteration",
-    "pi": "policy iteration (Howard, exact evaluation)",
-    "mpi": "modified policy iteration",
-    "lp": "linear programming (HiGHS)",
-}
+METHODS = {code: planner.description for code, planner in PLANNERS.items()}
 
 _ERRATA = {
     "robot-line": (
@@ -86,22 +81,8 @@ def solve(
     record: bool,
     callback: Callable[[int, float], None] | None = None,
 ) -> Solution:
-    """Run the chosen planner."""
-    from bellkit import planning
-
-    if method == "vi":
-        return planning.value_iteration(
-            mdp, tol=tol, max_iterations=iterations, record=record, callback=callback
-        )
-    if method == "gs":
-        return planning.gauss_seidel_value_iteration(
-            mdp, tol=tol, max_iterations=iterations, callback=callback
-        )
-    if method == "pi":
-        return planning.policy_iteration(mdp, max_iterations=iterations, callback=callback)
-    if method == "mpi":
-        return planning.modified_policy_iteration(mdp, tol=tol, max_iterations=iterations, callback=callback)
-    return planning.linear_programming(mdp)
+    """Run the chosen planner (see :data:`bellkit.planning.registry.PLANNERS`)."""
+    return plan(mdp, method, tol=tol, max_iterations=iterations, record=record, callback=callback)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -240,21 +221,11 @@ def _print_tables(
     out.print(table(title + ("" if sol.converged else " (NOT converged)"), rows))
     bound = "" if math.isnan(sol.error_bound) else f", |V - V*| <= {sol.error_bound:.2g}"
     out.print(
-        f"{METHODS.get(_short(sol.method), sol.method)}: {sol.iterations} iterations, "
+        f"{METHODS.get(planner_code(sol.method), sol.method)}: {sol.iterations} iterations, "
         f"stopping rule {sol.stopping_rule}{bound}, {seconds:.3f} s"
     )
     if name in _ERRATA and iterates is not None:
         out.print(f"[dim]{_ERRATA[name]}[/dim]")
-
-
-def _short(method: str) -> str:
-    return {
-        "value_iteration": "vi",
-        "gauss_seidel": "gs",
-        "policy_iteration": "pi",
-        "modified_policy_iteration": "mpi",
-        "linear_programming": "lp",
-    }.get(method, method)
 
 
 def _as_json(

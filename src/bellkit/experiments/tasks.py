@@ -13,9 +13,9 @@ from typing import Any, cast
 
 import numpy as np
 
+from bellkit.planning.registry import PLANNERS
 from bellkit.specs import Param, check_options
 
-PLANNERS = ("vi", "gs", "pi", "mpi", "lp")
 TABULAR = ("q_learning", "sarsa", "expected_sarsa", "double_q")
 
 
@@ -58,21 +58,14 @@ class PlanningTask:
         """Solve once."""
         import time
 
-        from bellkit import planning
         from bellkit.mdp.registry import resolve
+        from bellkit.planning.registry import plan
 
         opts = self.validate(config)
         gamma, tol = opts["gamma"], opts["tol"]
         mdp = resolve(self.env, gamma=gamma, seed=seed).mdp
-        solvers = {
-            "vi": lambda: planning.value_iteration(mdp, tol=tol),
-            "gs": lambda: planning.gauss_seidel_value_iteration(mdp, tol=tol),
-            "pi": lambda: planning.policy_iteration(mdp),
-            "mpi": lambda: planning.modified_policy_iteration(mdp, tol=tol),
-            "lp": lambda: planning.linear_programming(mdp),
-        }
         t0 = time.perf_counter()
-        sol = solvers[self.method]()
+        sol = plan(mdp, self.method, tol=tol)
         seconds = time.perf_counter() - t0
         bound = sol.error_bound if sol.error_bound is not None else 0.0
         return {

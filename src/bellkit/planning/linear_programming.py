@@ -7,9 +7,9 @@ import scipy.sparse as sp
 
 from bellkit.mdp.graph import can_reach
 from bellkit.mdp.model import FiniteMDP
+from bellkit.planning._common import finish
 from bellkit.planning.checks import require_finite_values
 from bellkit.planning.solution import Solution
-from bellkit.planning.value_iteration import finish
 
 
 def linear_programming(mdp: FiniteMDP) -> Solution:

@@ -9,6 +9,7 @@ import numpy as np
 
 from bellkit._types import FloatArray, IntArray
 from bellkit.mdp.model import FiniteMDP
+from bellkit.planning._common import COMPILED_MIN_NNZ, check_args, finish, stopping_test, uniform_or_empty
 from bellkit.planning.bellman import (
     TIE_TOLERANCE,
     check_policy,
@@ -21,7 +22,6 @@ from bellkit.planning.bellman import (
 from bellkit.planning.checks import DIVERGENCE_CHECKS, raise_if_diverging, require_finite_values
 from bellkit.planning.evaluation import evaluate_policy
 from bellkit.planning.solution import Solution
-from bellkit.planning.value_iteration import COMPILED_MIN_NNZ, finish, uniform_or_empty
 
 __all__ = ["modified_policy_iteration", "policy_iteration", "proper_policy"]
 
@@ -116,9 +116,7 @@ def modified_policy_iteration(
         Puterman and Shin, "Modified policy iteration algorithms for discounted Markov decision
         problems", Management Science 24 (1978); Puterman (1994), Section 6.5.
     """
-    from bellkit.planning.value_iteration import _check_args, _stopping_test
-
-    _check_args(tol, max_iterations, "span")
+    check_args(tol, max_iterations, "span")
     if not isinstance(sweeps, (int, np.integer)) or sweeps < 0:
         raise ValueError(f"sweeps must be a non-negative integer, got {sweeps!r}")
     require_finite_values(mdp)
@@ -136,7 +134,7 @@ def modified_policy_iteration(
         Q = q_backup(mdp, V, R)
         policy = greedy(Q)
         LV = Q.max(axis=1)
-        residual, bound, shift = _stopping_test(LV - V, gamma, "span")
+        residual, bound, shift = stopping_test(LV - V, gamma, "span")
         residuals.append(residual)
         V = LV
         if callback is not None:

@@ -21,17 +21,21 @@ import numpy as np
 
 from bellkit._types import FloatArray
 from bellkit.mdp.model import FiniteMDP
+from bellkit.planning._common import (
+    COMPILED_MIN_NNZ,
+    Stopping,
+    check_args,
+    finish,
+    stopping_test,
+    uniform_or_empty,
+)
 from bellkit.planning.bellman import greedy, masked_rewards, q_backup, state_values
 from bellkit.planning.checks import DIVERGENCE_CHECKS, raise_if_diverging, require_finite_values
 from bellkit.planning.solution import Solution
 
 __all__ = ["gauss_seidel_value_iteration", "value_iteration"]
 
-Stopping = Literal["span", "sup"]
 Backend = Literal["auto", "numpy", "numba"]
-
-#: Sparse models with at least this many stored probabilities use the compiled sweep by default.
-COMPILED_MIN_NNZ = 200_000
 
 
 def value_iteration(
@@ -86,7 +90,7 @@ def value_iteration(
         MacQueen, "A modified dynamic programming method for Markovian decision problems",
         J. Math. Anal. Appl. 14 (1966).
     """
-    _check_args(tol, max_iterations, stopping)
+    check_args(tol, max_iterations, stopping)
     require_finite_values(mdp)
     gamma = mdp.gamma
     sweep = _sweeper(mdp, backend, record)
@@ -102,7 +106,7 @@ def value_iteration(
         else:
             V_next = sweep(V)
         d = V_next - V
-        residual, bound, shift = _stopping_test(d, gamma, stopping)
+        residual, bound, shift = stopping_test(d, gamma, stopping)
         residuals.append(residual)
         V = V_next
         if callback is not None:
@@ -144,7 +148,7 @@ def gauss_seidel_value_iteration(
     """
     from bellkit.planning._kernels import gauss_seidel_sweep_csr
 
-    _check_args(tol, max_iterations, "sup")
+    check_args(tol, max_iterations, "sup")
     require_finite_values(mdp)
     gamma = mdp.gamma
     T = mdp.csr()
@@ -169,71 +173,6 @@ def gauss_seidel_value_iteration(
             raise_if_diverging(mdp, greedy(q_backup(mdp, V)), "Gauss-Seidel", t)
     rule = "sup" if converged else "max-iterations"
     return finish(mdp, V, bound, t, converged, residuals, rule, "gauss_seidel", None)
-
-
-# ---------------------------------------------------------------------- shared pieces
-def finish(
-    mdp: FiniteMDP,
-    V_cert: FloatArray,
-    bound: float,
-    iterations: int,
-    converged: bool,
-    residuals: list[float],
-    rule: str,
-    method: str,
-    history: list[FloatArray] | None,
-) -> Solution:
-    """One last backup of certified values ``V_cert`` (``||V_cert - V*|| <= bound``) into a Solution."""
-    gamma = mdp.gamma
-    Q = q_backup(mdp, V_cert)
-    V = state_values(Q)
-    if gamma < 1:
-        c = gamma / (1 - gamma)
-        gap = V - V_cert
-        error_bound = gamma * bound if converged else float("nan")
-        policy_gap = c * float(gap.max() - gap.min())
-    else:
-        error_bound = policy_gap = float("nan")
-    return Solution(
-        V=V,
-        Q=Q,
-        policy=greedy(Q),
-        iterations=iterations,
-        converged=converged,
-        residuals=np.asarray(residuals, dtype=np.float64),
-        stopping_rule=rule,
-        method=method,
-        error_bound=error_bound,
-        policy_gap_bound=policy_gap,
-        history=np.stack(history) if history is not None else None,
-    )
-
-
-def _stopping_test(d: FloatArray, gamma: float, stopping: Stopping) -> tuple[float, float, float]:
-    """``(residual, bound on ||V_next + shift - V*||, shift)`` for the change ``d`` of one sweep."""
-    if gamma >= 1:
-        r = float(np.abs(d).max())
-        return r, r, 0.0
-    c = gamma / (1 - gamma)
-    hi, lo = float(d.max()), float(d.min())
-    if stopping == "span":
-        return hi - lo, c * (hi - lo) / 2, c * (hi + lo) / 2
-    r = max(hi, -lo)
-    return r, c * r, 0.0
-
-
-def uniform_or_empty(mdp: FiniteMDP) -> FloatArray:
-    """The model's uniform row weights for the kernels (an empty array when it has none)."""
-    return np.zeros(0) if mdp.uniform is None else np.ascontiguousarray(mdp.uniform)
-
-
-def _check_args(tol: float, max_iterations: int, stopping: str) -> None:
-    if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol must be a positive number, got {tol!r}")
-    if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
-        raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
-    if stopping not in ("span", "sup"):
-        raise ValueError(f"stopping must be 'span' or 'sup', got {stopping!r}")
 
 
 def _sweeper(mdp: FiniteMDP, backend: Backend, record: bool) -> Callable[[FloatArray], FloatArray]:

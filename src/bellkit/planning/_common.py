@@ -1,0 +1,85 @@
+"""What the planners share: the final certified backup, the stopping test, argument checks.
+
+One internal module, so that no planner imports another's private helpers.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from bellkit._types import FloatArray
+from bellkit.mdp.model import FiniteMDP
+from bellkit.planning.bellman import greedy, q_backup, state_values
+from bellkit.planning.solution import Solution
+
+Stopping = Literal["span", "sup"]
+
+#: Sparse models with at least this many stored probabilities use the compiled sweep by default.
+COMPILED_MIN_NNZ = 200_000
+
+
+def finish(
+    mdp: FiniteMDP,
+    V_cert: FloatArray,
+    bound: float,
+    iterations: int,
+    converged: bool,
+    residuals: list[float],
+    rule: str,
+    method: str,
+    history: list[FloatArray] | None,
+) -> Solution:
+    """One last backup of certified values ``V_cert`` (``||V_cert - V*|| <= bound``) into a Solution."""
+    gamma = mdp.gamma
+    Q = q_backup(mdp, V_cert)
+    V = state_values(Q)
+    if gamma < 1:
+        c = gamma / (1 - gamma)
+        gap = V - V_cert
+        error_bound = gamma * bound if converged else float("nan")
+        policy_gap = c * float(gap.max() - gap.min())
+    else:
+        error_bound = policy_gap = float("nan")
+    return Solution(
+        V=V,
+        Q=Q,
+        policy=greedy(Q),
+        iterations=iterations,
+        converged=converged,
+        residuals=np.asarray(residuals, dtype=np.float64),
+        stopping_rule=rule,
+        method=method,
+        error_bound=error_bound,
+        policy_gap_bound=policy_gap,
+        history=np.stack(history) if history is not None else None,
+    )
+
+
+def stopping_test(d: FloatArray, gamma: float, stopping: Stopping) -> tuple[float, float, float]:
+    """``(residual, bound on ||V_next + shift - V*||, shift)`` for the change ``d`` of one sweep."""
+    if gamma >= 1:
+        r = float(np.abs(d).max())
+        return r, r, 0.0
+    c = gamma / (1 - gamma)
+    hi, lo = float(d.max()), float(d.min())
+    if stopping == "span":
+        return hi - lo, c * (hi - lo) / 2, c * (hi + lo) / 2
+    r = max(hi, -lo)
+    return r, c * r, 0.0
+
+
+def uniform_or_empty(mdp: FiniteMDP) -> FloatArray:
+    """The model's uniform row weights for the kernels (an empty array when it has none)."""
+    return np.zeros(0) if mdp.uniform is None else np.ascontiguousarray(mdp.uniform)
+
+
+def check_args(tol: float, max_iterations: int, stopping: str) -> None:
+    """Refuse a non-positive ``tol``, a non-integer ``max_iterations`` or an unknown stopping rule."""
+    if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol must be a positive number, got {tol!r}")
+    if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
+        raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+    if stopping not in ("span", "sup"):
+        raise ValueError(f"stopping must be 'span' or 'sup', got {stopping!r}")

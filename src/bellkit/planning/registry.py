@@ -1,0 +1,95 @@
+"""The planners by their short names: one table the CLI, sweeps and the tour dispatch through.
+
+Importing it is cheap (the planning modules load when a planner first runs), so the command line
+can build its help from it.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from bellkit.mdp.model import FiniteMDP
+    from bellkit.planning.solution import Solution
+
+__all__ = ["PLANNERS", "Planner", "plan", "planner_code"]
+
+
+@dataclass(frozen=True)
+class Planner:
+    """One planner: its short code, the name its :class:`Solution` carries, and what it accepts."""
+
+    code: str
+    """Short name (``vi``, ``gs``, ``pi``, ``mpi``, ``lp``)."""
+    method: str
+    """``Solution.method`` of its results."""
+    description: str
+    """One line for help texts."""
+    target: str
+    """``module:function`` of the planning function."""
+    options: tuple[str, ...]
+    """Which of ``tol``, ``max_iterations``, ``record``, ``callback`` it takes."""
+
+    @property
+    def function(self) -> Callable[..., Solution]:
+        """The planning function (its module is imported on first use)."""
+        module, name = self.target.split(":")
+        fn: Callable[..., Solution] = getattr(importlib.import_module(module), name)
+        return fn
+
+
+_ITERATIVE = ("tol", "max_iterations", "callback")
+
+PLANNERS: dict[str, Planner] = {
+    p.code: p
+    for p in (
+        Planner(
+            "vi", "value_iteration", "value iteration (the lecture's Algorithm 1)",
+            "bellkit.planning.value_iteration:value_iteration", (*_ITERATIVE, "record"),
+        ),
+        Planner(
+            "gs", "gauss_seidel", "Gauss-Seidel value iteration",
+            "bellkit.planning.value_iteration:gauss_seidel_value_iteration", _ITERATIVE,
+        ),
+        Planner(
+            "pi", "policy_iteration", "policy iteration (Howard, exact evaluation)",
+            "bellkit.planning.policy_iteration:policy_iteration", ("max_iterations", "callback"),
+        ),
+        Planner(
+            "mpi", "modified_policy_iteration", "modified policy iteration",
+            "bellkit.planning.policy_iteration:modified_policy_iteration", _ITERATIVE,
+        ),
+        Planner(
+            "lp", "linear_programming", "linear programming (HiGHS)",
+            "bellkit.planning.linear_programming:linear_programming", (),
+        ),
+    )
+}  # fmt: skip
+
+
+def plan(mdp: FiniteMDP, method: str = "vi", **options: Any) -> Solution:
+    """Solve ``mdp`` with the planner ``method`` (a code of :data:`PLANNERS`).
+
+    Options a planner does not take are dropped (``tol`` means nothing to exact policy iteration);
+    ``None`` values leave the planner's default.
+
+    Raises:
+        ValueError: For an unknown method or an unknown option name.
+    """
+    if method not in PLANNERS:
+        raise ValueError(f"unknown planning method {method!r}; known: {', '.join(PLANNERS)}")
+    known = {"tol", "max_iterations", "record", "callback"}
+    unknown = set(options) - known
+    if unknown:
+        raise ValueError(f"unknown planner option(s) {sorted(unknown)}; known: {sorted(known)}")
+    planner = PLANNERS[method]
+    kwargs = {k: v for k, v in options.items() if k in planner.options and v is not None}
+    return planner.function(mdp, **kwargs)
+
+
+def planner_code(method: str) -> str:
+    """The short code of a ``Solution.method`` (the name itself when it is no planner's)."""
+    return next((p.code for p in PLANNERS.values() if p.method == method), method)
