@@ -1,11 +1,23 @@
-"""Safe ``.npz`` reading: no pickle, a clear error for anything malformed."""
+"""Files: safe ``.npz`` reading (no pickle, a clear error for anything malformed), and a model's file.
+
+:meth:`FiniteMDP.save <bellkit.mdp.model.FiniteMDP.save>` and ``load`` are :func:`save_model` and
+:func:`load_model`.
+"""
 
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import scipy.sparse as sp
+
+from bellkit.mdp.validation import hashable
+
+if TYPE_CHECKING:
+    from bellkit.mdp.model import FiniteMDP
 
 
 def read_npz(path: str | Path, fmt: str | tuple[str, ...], version: int) -> dict[str, np.ndarray]:
@@ -47,3 +59,85 @@ def read_npz(path: str | Path, fmt: str | tuple[str, ...], version: int) -> dict
     if file_version > version:
         raise ValueError(f"{p}: written by a newer bellkit (format version {file_version} > {version})")
     return data
+
+
+MODEL_FORMAT = "bellkit.FiniteMDP"
+MODEL_FORMAT_VERSION = 1
+
+
+def save_model(mdp: FiniteMDP, path: str | Path) -> None:
+    """Write ``mdp`` to ``.npz`` (no pickle); labels must be JSON-serialisable.
+
+    Raises:
+        TypeError: If a label cannot be written as JSON.
+    """
+    arrays: dict[str, Any] = {
+        "format": np.array(MODEL_FORMAT),
+        "version": np.array(MODEL_FORMAT_VERSION),
+        "R": mdp.R,
+        "gamma": np.array(mdp.gamma),
+        "terminal": mdp.terminal,
+        "initial": mdp.initial,
+    }
+    if mdp.is_sparse:
+        T = mdp.csr()
+        arrays.update(T_data=T.data, T_indices=T.indices, T_indptr=T.indptr)
+    else:
+        arrays["T"] = mdp.T
+    if mdp.allowed is not None:
+        arrays["allowed"] = mdp.allowed
+    if mdp.uniform is not None:
+        arrays["uniform"] = mdp.uniform
+    for name, labels in (("states", mdp._states), ("actions", mdp._actions)):
+        if labels is not None:
+            try:
+                arrays[name] = np.array(json.dumps(list(labels)))
+            except TypeError as exc:
+                raise TypeError(f"{name} labels must be JSON-serialisable to save: {exc}") from None
+    with open(path, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+
+
+def load_model(path: str | Path) -> FiniteMDP:
+    """Read a model written by :func:`save_model`; never executes code from the file.
+
+    Raises:
+        ValueError: If the file is not a bellkit model or a field is missing or malformed.
+    """
+    from bellkit.mdp.model import FiniteMDP
+
+    data = read_npz(path, MODEL_FORMAT, MODEL_FORMAT_VERSION)
+
+    def need(key: str) -> np.ndarray:
+        if key not in data:
+            raise ValueError(f"{path}: missing field {key!r} in the saved FiniteMDP")
+        return data[key]
+
+    R = need("R")
+    if "T" in data:
+        T: Any = data["T"]
+    else:
+        if R.ndim != 2:
+            raise ValueError(f"{path}: field 'R' must be 2-D, got shape {R.shape}")
+        shape = (R.shape[0] * R.shape[1], R.shape[0])
+        try:
+            T = sp.csr_array((need("T_data"), need("T_indices"), need("T_indptr")), shape=shape)
+        except ValueError as exc:
+            raise ValueError(f"{path}: malformed sparse T: {exc}") from None
+    labels: dict[str, Any] = {}
+    for name in ("states", "actions"):
+        if name in data:
+            try:
+                labels[name] = [hashable(x) for x in json.loads(str(data[name]))]
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"{path}: field {name!r} is not valid JSON: {exc}") from None
+    return FiniteMDP(
+        T,
+        R,
+        float(need("gamma")),
+        terminal=need("terminal"),
+        initial=need("initial"),
+        allowed=data.get("allowed"),
+        uniform=data.get("uniform"),
+        **labels,
+    )

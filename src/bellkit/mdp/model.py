@@ -7,7 +7,6 @@ array of shape ``(S, A, S)`` or a ``scipy.sparse.csr_array`` of shape ``(S*A, S)
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -16,6 +15,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from bellkit._types import BoolArray, FloatArray, IntArray, Seed
+from bellkit.mdp import validation as v
+from bellkit.mdp.validation import ROW_SUM_TOLERANCE
 
 if TYPE_CHECKING:
     import gymnasium as gym
@@ -23,15 +24,6 @@ if TYPE_CHECKING:
     from bellkit.mdp.env import FiniteMDPEnv
 
 __all__ = ["ROW_SUM_TOLERANCE", "FiniteMDP"]
-
-#: Absolute tolerance on ``sum_s' T[s, a, s'] == 1``.
-ROW_SUM_TOLERANCE = 1e-8
-
-#: Models with at most this many dense entries ``S*A*S`` are stored dense by the builders.
-_DENSE_LIMIT = 2_000_000
-
-_FORMAT = "bellkit.FiniteMDP"
-_FORMAT_VERSION = 1
 
 
 class FiniteMDP:
@@ -104,7 +96,7 @@ class FiniteMDP:
         uniform: Any = None,
     ) -> None:
         set_ = object.__setattr__
-        R_arr = _as_float_array(R, "R")
+        R_arr = v.as_float_array(R, "R")
         if R_arr.ndim != 2:
             raise ValueError(f"R must have shape (S, A); got an array of shape {R_arr.shape}")
         n_states, n_actions = R_arr.shape
@@ -112,16 +104,16 @@ class FiniteMDP:
             raise ValueError(f"an MDP needs at least one state and one action; R has shape {R_arr.shape}")
         set_(self, "_n_states", int(n_states))
         set_(self, "_n_actions", int(n_actions))
-        set_(self, "_gamma", _check_gamma(gamma))
-        set_(self, "_states", _check_labels(states, n_states, "states"))
-        set_(self, "_actions", _check_labels(actions, n_actions, "actions"))
-        _check_finite(R_arr, "R", self)
-        set_(self, "_R", _frozen(R_arr))
-        set_(self, "_uniform", _frozen(self._check_uniform(uniform)))
-        set_(self, "_T", self._validated_T(T))
-        set_(self, "_terminal", _frozen(self._check_terminal(terminal)))
-        set_(self, "_allowed", _frozen(self._check_allowed(allowed)))
-        set_(self, "_initial", _frozen(self._check_initial(initial)))
+        set_(self, "_gamma", v.check_gamma(gamma))
+        set_(self, "_states", v.check_labels(states, n_states, "states"))
+        set_(self, "_actions", v.check_labels(actions, n_actions, "actions"))
+        v.check_finite(R_arr, "R", self)
+        set_(self, "_R", v.frozen(R_arr))
+        set_(self, "_uniform", v.frozen(v.check_uniform(self, uniform)))
+        set_(self, "_T", v.validated_T(self, T))
+        set_(self, "_terminal", v.frozen(v.check_terminal(self, terminal)))
+        set_(self, "_allowed", v.frozen(v.check_allowed(self, allowed)))
+        set_(self, "_initial", v.frozen(v.check_initial(self, initial)))
 
     # ------------------------------------------------------------------ read-only attributes
     def __setattr__(self, name: str, value: object) -> None:
@@ -369,49 +361,9 @@ class FiniteMDP:
             ValueError: If ``transition`` names an unknown state or gives a bad probability, or
                 the resulting model is invalid (which state and action, and why).
         """
-        state_list = list(states)
-        action_list = list(actions)
-        s_index = _label_index(state_list, "states")
-        _label_index(action_list, "actions")
-        n_s, n_a = len(state_list), len(action_list)
-        rows: list[int] = []
-        cols: list[int] = []
-        probs: list[float] = []
-        R = np.zeros((n_s, n_a))
-        for i, s in enumerate(state_list):
-            for j, a in enumerate(action_list):
-                successors = transition(s, a)
-                if not isinstance(successors, Mapping):
-                    raise TypeError(
-                        f"transition({s!r}, {a!r}) must return a mapping {{s_next: p}}, "
-                        f"got {type(successors).__name__}"
-                    )
-                for s_next, p in successors.items():
-                    if s_next not in s_index:
-                        raise ValueError(
-                            f"transition({s!r}, {a!r}) names unknown next state {s_next!r}; "
-                            f"states are {state_list}"
-                        )
-                    rows.append(i * n_a + j)
-                    cols.append(s_index[s_next])
-                    probs.append(float(p))
-                R[i, j] = float(reward(s, a))
-        T = sp.coo_array((probs, (rows, cols)), shape=(n_s * n_a, n_s)).tocsr()
-        T.sum_duplicates()
-        use_sparse = sparse if sparse is not None else n_s * n_a * n_s > _DENSE_LIMIT
-        T_model: Any = T if use_sparse else T.toarray().reshape(n_s, n_a, n_s)
-        term = None
-        if terminal is not None:
-            term = [_lookup(s_index, t, "terminal") for t in terminal]
-        init = None
-        if initial is not None:
-            init = np.zeros(n_s)
-            if isinstance(initial, Mapping):
-                for lab, p in initial.items():
-                    init[_lookup(s_index, lab, "initial")] += float(p)
-            else:
-                init[_lookup(s_index, initial, "initial")] = 1.0
-        return cls(T_model, R, gamma, states=state_list, actions=action_list, terminal=term, initial=init)
+        from bellkit.mdp.builders import model_from_function
+
+        return model_from_function(states, actions, transition, reward, gamma, terminal, initial, sparse)
 
     @classmethod
     def from_gymnasium(
@@ -480,31 +432,9 @@ class FiniteMDP:
         Raises:
             TypeError: If a label cannot be written as JSON.
         """
-        arrays: dict[str, Any] = {
-            "format": np.array(_FORMAT),
-            "version": np.array(_FORMAT_VERSION),
-            "R": self.R,
-            "gamma": np.array(self.gamma),
-            "terminal": self.terminal,
-            "initial": self.initial,
-        }
-        if self.is_sparse:
-            T = self._T
-            arrays.update(T_data=T.data, T_indices=T.indices, T_indptr=T.indptr)
-        else:
-            arrays["T"] = self._T
-        if self.allowed is not None:
-            arrays["allowed"] = self.allowed
-        if self._uniform is not None:
-            arrays["uniform"] = self._uniform
-        for name, labels in (("states", self._states), ("actions", self._actions)):
-            if labels is not None:
-                try:
-                    arrays[name] = np.array(json.dumps(list(labels)))
-                except TypeError as exc:
-                    raise TypeError(f"{name} labels must be JSON-serialisable to save: {exc}") from None
-        with open(path, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+        from bellkit.mdp.io import save_model
+
+        save_model(self, path)
 
     @classmethod
     def load(cls, path: str | Path) -> FiniteMDP:
@@ -513,43 +443,9 @@ class FiniteMDP:
         Raises:
             ValueError: If the file is not a bellkit model or a field is missing or malformed.
         """
-        from bellkit.mdp.io import read_npz
+        from bellkit.mdp.io import load_model
 
-        data = read_npz(path, _FORMAT, _FORMAT_VERSION)
-
-        def need(key: str) -> np.ndarray:
-            if key not in data:
-                raise ValueError(f"{path}: missing field {key!r} in the saved FiniteMDP")
-            return data[key]
-
-        R = need("R")
-        if "T" in data:
-            T: Any = data["T"]
-        else:
-            if R.ndim != 2:
-                raise ValueError(f"{path}: field 'R' must be 2-D, got shape {R.shape}")
-            shape = (R.shape[0] * R.shape[1], R.shape[0])
-            try:
-                T = sp.csr_array((need("T_data"), need("T_indices"), need("T_indptr")), shape=shape)
-            except ValueError as exc:
-                raise ValueError(f"{path}: malformed sparse T: {exc}") from None
-        labels: dict[str, Any] = {}
-        for name in ("states", "actions"):
-            if name in data:
-                try:
-                    labels[name] = [_hashable(x) for x in json.loads(str(data[name]))]
-                except json.JSONDecodeError as exc:
-                    raise ValueError(f"{path}: field {name!r} is not valid JSON: {exc}") from None
-        return cls(
-            T,
-            R,
-            float(need("gamma")),
-            terminal=need("terminal"),
-            initial=need("initial"),
-            allowed=data.get("allowed"),
-            uniform=data.get("uniform"),
-            **labels,
-        )
+        return load_model(path)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, FiniteMDP):
@@ -583,208 +479,3 @@ class FiniteMDP:
         )
 
     __hash__ = None  # type: ignore[assignment]
-
-    # ------------------------------------------------------------------ validation
-    def _validated_T(self, T: Any) -> FloatArray | sp.csr_array:
-        S, A = self.n_states, self.n_actions
-        if sp.issparse(T):
-            if T.shape != (S * A, S):
-                raise ValueError(
-                    f"sparse T must have shape (S*A, S) = ({S * A}, {S}) to match R of shape "
-                    f"({S}, {A}); got {T.shape}"
-                )
-            T = sp.csr_array(T, dtype=np.float64, copy=True)
-            T.sum_duplicates()
-            T.sort_indices()
-            if T.nnz and not np.isfinite(T.data).all():
-                k = int(np.flatnonzero(~np.isfinite(T.data))[0])
-                row = int(np.searchsorted(T.indptr, k, side="right") - 1)
-                raise ValueError(
-                    f"T[{self._where(row // A, row % A)}, next {T.indices[k]}] is {T.data[k]}; "
-                    "probabilities must be finite"
-                )
-            if T.nnz and T.data.min() < 0:
-                k = int(np.argmin(T.data))
-                row = int(np.searchsorted(T.indptr, k, side="right") - 1)
-                raise ValueError(
-                    f"T[{self._where(row // A, row % A)}, next {T.indices[k]}] = {T.data[k]} is negative; "
-                    "probabilities must be >= 0"
-                )
-            sums = np.asarray(T.sum(axis=1)).ravel()
-            for arr in (T.data, T.indices, T.indptr):
-                arr.flags.writeable = False
-            self._check_row_sums(sums)
-            return T
-        T_arr = _as_float_array(T, "T")
-        if T_arr.shape != (S, A, S):
-            hint = ""
-            if T_arr.shape == (A, S, S):
-                hint = (
-                    "; this is pymdptoolbox's P[a, s, s'] layout: use "
-                    "FiniteMDP.from_pymdptoolbox(P, R, gamma)"
-                )
-            raise ValueError(
-                f"dense T must have shape (S, A, S) = ({S}, {A}, {S}) (T[s, a, s'] = P(s' | s, a)) to "
-                f"match R of shape ({S}, {A}); got {T_arr.shape}{hint}"
-            )
-        _check_finite(T_arr, "T", self)
-        if T_arr.min() < 0:
-            s, a, s2 = np.unravel_index(int(np.argmin(T_arr)), T_arr.shape)
-            raise ValueError(
-                f"T[{self._where(int(s), int(a))}, next {int(s2)}] = {T_arr[s, a, s2]} is negative; "
-                "probabilities must be >= 0"
-            )
-        self._check_row_sums(T_arr.sum(axis=2).ravel())
-        return _frozen(T_arr)
-
-    def _check_row_sums(self, sums: np.ndarray) -> None:
-        if self._uniform is not None:
-            sums = sums + self._uniform
-        bad = np.flatnonzero(np.abs(sums - 1.0) > ROW_SUM_TOLERANCE)
-        if bad.size:
-            row = int(bad[0])
-            s, a = divmod(row, self.n_actions)
-            more = f" ({bad.size - 1} more rows too)" if bad.size > 1 else ""
-            raise ValueError(
-                f"T[{self._where(s, a)}, :] sums to {float(sums[row]):.12g}, not 1 "
-                f"(tolerance {ROW_SUM_TOLERANCE:g}){more}"
-            )
-
-    def _check_terminal(self, terminal: Any) -> np.ndarray:
-        S = self.n_states
-        if terminal is None:
-            return np.zeros(S, dtype=bool)
-        arr = np.asarray(terminal)
-        if arr.dtype == bool:
-            if arr.shape != (S,):
-                raise ValueError(f"terminal mask must have shape ({S},), got {arr.shape}")
-            return arr.copy()
-        arr = arr.ravel()
-        if arr.size and not np.issubdtype(arr.dtype, np.integer):
-            raise TypeError(
-                f"terminal must be a boolean mask or state indices, got values of dtype {arr.dtype}"
-            )
-        out = np.zeros(S, dtype=bool)
-        for t in arr.tolist():
-            if not 0 <= t < S:
-                raise ValueError(f"terminal state index {t} is out of range 0..{S - 1}")
-            out[t] = True
-        return out
-
-    def _check_uniform(self, uniform: Any) -> FloatArray | None:
-        if uniform is None:
-            return None
-        arr = _as_float_array(uniform, "uniform")
-        n = self.n_states * self.n_actions
-        if arr.shape != (n,):
-            raise ValueError(f"uniform must have shape (S*A,) = ({n},), got {arr.shape}")
-        _check_finite(arr, "uniform", self)
-        bad = np.flatnonzero((arr < 0) | (arr > 1))
-        if bad.size:
-            s, a = divmod(int(bad[0]), self.n_actions)
-            raise ValueError(f"uniform[{self._where(s, a)}] = {arr[bad[0]]} is outside [0, 1]")
-        return arr
-
-    def _check_allowed(self, allowed: Any) -> np.ndarray | None:
-        if allowed is None:
-            return None
-        arr = np.asarray(allowed)
-        if arr.dtype != bool or arr.shape != (self.n_states, self.n_actions):
-            raise ValueError(
-                f"allowed must be a boolean mask of shape ({self.n_states}, {self.n_actions}), "
-                f"got dtype {arr.dtype} and shape {arr.shape}"
-            )
-        empty = np.flatnonzero(~arr.any(axis=1) & ~self._terminal)
-        if empty.size:
-            raise ValueError(f"{self._where(int(empty[0]))} is not terminal but allows no action")
-        return None if arr.all() else arr.copy()
-
-    def _check_initial(self, initial: Any) -> FloatArray:
-        S = self.n_states
-        if initial is None:
-            free = ~self._terminal
-            if not free.any():
-                free = np.ones(S, dtype=bool)
-            return np.asarray(free / free.sum(), dtype=np.float64)
-        arr = _as_float_array(initial, "initial")
-        if arr.shape != (S,):
-            raise ValueError(f"initial must have shape ({S},), got {arr.shape}")
-        _check_finite(arr, "initial", self)
-        if arr.min() < 0:
-            s = int(np.argmin(arr))
-            raise ValueError(f"initial[{s}] = {arr[s]} is negative")
-        if abs(arr.sum() - 1.0) > ROW_SUM_TOLERANCE:
-            raise ValueError(
-                f"initial sums to {float(arr.sum()):.12g}, not 1 (tolerance {ROW_SUM_TOLERANCE:g})"
-            )
-        return arr.copy()
-
-
-# ---------------------------------------------------------------------- helpers
-def _frozen(arr: Any) -> Any:
-    if isinstance(arr, np.ndarray):
-        arr.flags.writeable = False
-    return arr
-
-
-def _as_float_array(x: Any, name: str) -> FloatArray:
-    try:
-        arr = np.array(x, dtype=np.float64, copy=True)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be an array of numbers: {exc}") from None
-    return arr
-
-
-def _check_gamma(gamma: Any) -> float:
-    try:
-        g = float(gamma)
-    except (TypeError, ValueError):
-        raise TypeError(f"gamma must be a number in [0, 1], got {gamma!r}") from None
-    if not 0.0 <= g <= 1.0:  # also rejects nan
-        raise ValueError(f"gamma must be in [0, 1], got {gamma!r}")
-    return g
-
-
-def _check_finite(arr: np.ndarray, name: str, mdp: FiniteMDP) -> None:
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        where = ", ".join(map(str, idx))
-        if name in ("R", "T") and len(idx) >= 2:
-            where = mdp._where(idx[0], idx[1]) + (f", next {idx[2]}" if len(idx) == 3 else "")
-        raise ValueError(f"{name}[{where}] is {arr[idx]}; values must be finite")
-
-
-def _check_labels(labels: Sequence[Hashable] | None, n: int, name: str) -> tuple[Hashable, ...] | None:
-    if labels is None:
-        return None
-    out = tuple(_hashable(x) for x in labels)
-    if len(out) != n:
-        raise ValueError(f"{name} has {len(out)} labels but the model has {n} {name}")
-    _label_index(out, name)
-    return out
-
-
-def _hashable(x: Any) -> Hashable:
-    if isinstance(x, list):
-        return tuple(_hashable(v) for v in x)
-    value: Hashable = x.item() if isinstance(x, np.generic) else x
-    return value
-
-
-def _label_index(labels: Sequence[Hashable], name: str) -> dict[Hashable, int]:
-    index: dict[Hashable, int] = {}
-    for i, lab in enumerate(labels):
-        try:
-            if lab in index:
-                raise ValueError(f"{name} label {lab!r} appears twice (positions {index[lab]} and {i})")
-        except TypeError:
-            raise TypeError(f"{name} label {lab!r} is not hashable") from None
-        index[lab] = i
-    return index
-
-
-def _lookup(index: Mapping[Hashable, int], label: Hashable, what: str) -> int:
-    if label not in index:
-        raise ValueError(f"{what} names unknown state {label!r}; states are {list(index)}")
-    return index[label]
