@@ -27,7 +27,7 @@ _EXPORTS = {
     "sarsa": "bellkit.tabular.q_learning",
     "expected_sarsa": "bellkit.tabular.q_learning",
     "double_q_learning": "bellkit.tabular.q_learning",
-    "TabularConfig": "bellkit.tabular.q_learning",
+    "TabularConfig": "bellkit.tabular.config",
     "Transitions": "bellkit.estimation.transitions",
     "collect": "bellkit.estimation.collect",
     "estimate_mdp": "bellkit.estimation.estimate",

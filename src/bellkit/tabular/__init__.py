@@ -1,9 +1,13 @@
-"""Tabular learners: Q-learning (the lecture's Algorithm 2), SARSA, Expected SARSA, Double Q."""
+"""Tabular learners: Q-learning (the lecture's Algorithm 2), SARSA, Expected SARSA, Double Q.
 
+Importing the package does not load numba: the step's rules (:mod:`bellkit.tabular.step`) load
+when a learner first runs.
+"""
+
+from bellkit.tabular.config import TabularConfig
 from bellkit.tabular.exploration import UCB, EpsilonGreedy, Softmax
 from bellkit.tabular.io import QTable, load_q_table, save_q_table
 from bellkit.tabular.q_learning import (
-    TabularConfig,
     TabularResult,
     double_q_learning,
     expected_sarsa,

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from bellkit.tabular.exploration import Exploration, as_exploration
 from bellkit.tabular.schedules import Schedule
-from bellkit.tabular.step import Learner, Run
 from bellkit.tabular.step_sizes import StepSize, as_step_size
+
+if TYPE_CHECKING:
+    from bellkit.tabular.step import Learner, Run
 
 __all__ = ["ALGORITHMS", "Algorithm", "TabularConfig"]
 
@@ -67,6 +69,8 @@ class TabularConfig:
 
     def learner(self, gamma: float) -> Learner:
         """The rule as the numbers :mod:`bellkit.tabular.step` reads, with discount ``gamma``."""
+        from bellkit.tabular.step import Learner
+
         kind, start, end, rate = self.exploration.schedule.params()
         step_kind, step_param = self.step_size.params()
         return Learner(
@@ -83,6 +87,8 @@ class TabularConfig:
 
     def run(self, checkpoints: np.ndarray) -> Run:
         """Length, start values and snapshot steps of one run."""
+        from bellkit.tabular.step import Run
+
         return Run(
             q_init=float(self.q_init),
             steps=int(self.steps),

@@ -14,7 +14,6 @@ from typing import Any, ClassVar
 
 from bellkit.specs import check_number
 from bellkit.tabular.schedules import Constant, Schedule, as_schedule, check_schedule
-from bellkit.tabular.step import action_probabilities, as_stream, select_action
 
 __all__ = ["UCB", "EpsilonGreedy", "Exploration", "Softmax", "as_exploration"]
 
@@ -35,6 +34,8 @@ class _Rule(ABC):
         ``counts`` are the state's visit counts per action (UCB reads them); disallowed actions
         carry ``Q = -inf`` and get probability 0.
         """
+        from bellkit.tabular.step import action_probabilities
+
         A = len(q)
         out = [0.0] * A
         value = self.schedule.value(t)
@@ -43,6 +44,8 @@ class _Rule(ABC):
 
     def select(self, q: Sequence[float], t: int, rng: Any, counts: Sequence[int] | None = None) -> int:
         """Draw an action; ``rng`` is anything with ``random()`` (``random.Random``, a numpy Generator)."""
+        from bellkit.tabular.step import as_stream, select_action
+
         A, value = len(q), self.schedule.value(t)
         numbers = as_stream(rng)
         return int(select_action(list(q), self.kind, value, _counts(counts, A), numbers, [0.0] * A))

@@ -24,7 +24,7 @@ import math
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -34,8 +34,10 @@ from bellkit.seeding import spawn_seeds
 from bellkit.tabular.config import ALGORITHMS, TabularConfig
 from bellkit.tabular.exploration import Exploration
 from bellkit.tabular.schedules import Schedule
-from bellkit.tabular.step import SARSA, Learner, Model, Run, act, sample_index, stream, update
 from bellkit.tabular.step_sizes import StepSize
+
+if TYPE_CHECKING:
+    from bellkit.tabular.step import Learner, Model, Run
 
 __all__ = [
     "ALGORITHMS",
@@ -295,6 +297,8 @@ def _learn_python(
     allowed: np.ndarray | None = None,
 ) -> tuple[FloatArray, FloatArray, list[FloatArray], list[IntArray], float]:
     """Every seed in turn; with ``mdp`` given, transitions are sampled from it instead of ``env.step``."""
+    from bellkit.tabular.step import stream
+
     S, A = int(env.observation_space.n), int(env.action_space.n)
     learner, run = config.learner(gamma), config.run(checkpoints)
     Qs, snaps, rets, lens = [], [], [], []
@@ -327,6 +331,8 @@ def _run_python(
     Q is a list of lists so that each step costs a few list reads. ``seed_env``: the first
     ``env.reset`` gets a seed drawn from the stream (a Gymnasium env has its own generator).
     """
+    from bellkit.tabular.step import SARSA, act, update
+
     # Disallowed actions (a model's `allowed` mask) carry Q = -inf: never greedy, never a target.
     start = [
         [run.q_init if allowed is None or allowed[s, a] else -math.inf for a in range(A)] for s in range(S)
@@ -376,7 +382,9 @@ class _Sampler:
 
     def __init__(self, mdp: FiniteMDP, numbers: Iterator[float]) -> None:
         from bellkit.tabular.fast import compiled_model
+        from bellkit.tabular.step import sample_index
 
+        self.sample = sample_index
         model: Model = compiled_model(mdp)
         self.indptr, self.indices, self.cum = (
             model.indptr.tolist(),
@@ -387,12 +395,12 @@ class _Sampler:
         self.init_cdf, self.A, self.numbers, self.s = model.init_cdf.tolist(), mdp.n_actions, numbers, 0
 
     def reset(self, seed: int | None = None) -> tuple[int, dict[str, Any]]:
-        self.s = int(sample_index(self.init_cdf, 0, len(self.init_cdf), self.numbers))
+        self.s = int(self.sample(self.init_cdf, 0, len(self.init_cdf), self.numbers))
         return self.s, {}
 
     def step(self, a: int) -> tuple[int, float, bool, bool, dict[str, Any]]:
         row = self.s * self.A + a
-        s2 = self.indices[sample_index(self.cum, self.indptr[row], self.indptr[row + 1], self.numbers)]
+        s2 = self.indices[self.sample(self.cum, self.indptr[row], self.indptr[row + 1], self.numbers)]
         r = self.R[self.s][a]
         self.s = s2
         return s2, r, self.terminal[s2], False, {}

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from bellkit.specs import Form, Param, Registry, check_number
-from bellkit.tabular.step import schedule_value
 
 __all__ = ["SCHEDULES", "Constant", "Exponential", "Linear", "Schedule", "parse_schedule"]
 
@@ -29,6 +28,8 @@ class Constant:
 
     def value(self, t: int) -> float:
         """The value at step ``t``."""
+        from bellkit.tabular.step import schedule_value  # the one formula (numba loads on first use)
+
         return float(schedule_value(*self.params(), t))
 
     def bounds(self) -> tuple[float, float]:
@@ -64,6 +65,8 @@ class Linear:
 
     def value(self, t: int) -> float:
         """The value at step ``t``."""
+        from bellkit.tabular.step import schedule_value  # the one formula (numba loads on first use)
+
         return float(schedule_value(*self.params(), t))
 
     def params(self) -> tuple[int, float, float, float]:
@@ -95,6 +98,8 @@ class Exponential:
 
     def value(self, t: int) -> float:
         """The value at step ``t``."""
+        from bellkit.tabular.step import schedule_value  # the one formula (numba loads on first use)
+
         return float(schedule_value(*self.params(), t))
 
     def params(self) -> tuple[int, float, float, float]:

@@ -60,6 +60,10 @@ Table: TypeAlias = Any
 Q_LEARNING, SARSA, EXPECTED_SARSA, DOUBLE_Q = 0, 1, 2, 3
 EPSILON_GREEDY, SOFTMAX, UCB = 0, 1, 2
 
+# Module constants, not ``math.inf`` looked up in the loops: compiled, each ``-math.inf`` costs tens of ns.
+INF = float("inf")
+NEG_INF = float("-inf")
+
 
 class Learner(NamedTuple):
     """The learner's rule, as numbers both drivers read (built by ``TabularConfig.learner``)."""
@@ -286,11 +290,11 @@ def _argmax_random_compiled(values: Any, stream: Any) -> Any:
 
 def random_allowed(q: Row, stream: Any) -> int:
     """A uniformly random action among the allowed ones (``Q > -inf``; all of them without a mask)."""
-    n_masked = q.count(-math.inf)
+    n_masked = q.count(NEG_INF)
     k = int(uniform(stream) * (len(q) - n_masked))
     if n_masked == 0:
         return k
-    allowed = [a for a, v in enumerate(q) if v != -math.inf]
+    allowed = [a for a, v in enumerate(q) if v != NEG_INF]
     return allowed[k] if allowed else len(q) - 1  # no action allowed (a terminal state): any will do
 
 
@@ -300,19 +304,23 @@ def _random_allowed_compiled(q: Any, stream: Any) -> Any:
         A = len(q)
         n = 0
         for a in range(A):
-            if q[a] != -math.inf:
+            if q[a] != NEG_INF:
                 n += 1
         k = int(uniform(stream) * n)
-        if n == A:
-            return k
-        for a in range(A):
-            if q[a] != -math.inf:
-                if k == 0:
-                    return a
-                k -= 1
-        return A - 1
+        return k if n == A else _kth_allowed(q, k)
 
     return impl
+
+
+@register_jitable
+def _kth_allowed(q: Any, k: int) -> int:
+    """The ``k``-th action with ``Q > -inf`` (the last action when there are fewer)."""
+    for a in range(len(q)):
+        if q[a] != NEG_INF:
+            if k == 0:
+                return a
+            k -= 1
+    return len(q) - 1
 
 
 @register_jitable
@@ -323,12 +331,12 @@ def ucb_scores(q: Row, counts: Row, c: float, out: Row) -> Row:
         n += counts[a]
     log_n = math.log(n) if n > 0 else 0.0
     for a in range(len(q)):
-        if q[a] == -math.inf:
-            out[a] = -math.inf
+        if q[a] == NEG_INF:
+            out[a] = NEG_INF
         elif counts[a] > 0:
             out[a] = q[a] + c * math.sqrt(log_n / counts[a])
         else:
-            out[a] = math.inf
+            out[a] = INF
     return out
 
 
@@ -343,7 +351,7 @@ def softmax_weights(q: Row, temperature: float, out: Row) -> float:
     return total
 
 
-@register_jitable
+@register_jitable(inline="always")
 def select_action(q: Row, explore: int, value: float, counts: Row, stream: Any, tmp: Row) -> int:
     """Draw an action from the values ``q`` of one state.
 
@@ -352,20 +360,34 @@ def select_action(q: Row, explore: int, value: float, counts: Row, stream: Any, 
     temperature): ``P(a)`` proportional to ``exp(Q(s, a) / value)``. UCB (``value`` = c): the
     largest ``Q + bonus``, untried actions first, ties at random.
     """
+    # Each rule is its own small function: compiled, small functions inline into the loop, and a
+    # call that passes an array costs a reference count that inlining removes.
     if explore == 0:
-        if uniform(stream) < value:
-            return random_allowed(q, stream)
-        return argmax_random(q, stream)
+        return epsilon_greedy(q, value, stream)
     if explore == 1:
-        total = softmax_weights(q, value, tmp)
-        u = uniform(stream)
-        acc = 0.0
-        for a in range(len(q)):
-            acc += tmp[a] / total
-            if u < acc:
-                return a
-        return len(q) - 1
+        return softmax_draw(q, value, stream, tmp)
     return argmax_random(ucb_scores(q, counts, value, tmp), stream)
+
+
+@register_jitable
+def epsilon_greedy(q: Row, epsilon: float, stream: Any) -> int:
+    """A random allowed action with probability ``epsilon``, else a greedy one (ties at random)."""
+    if uniform(stream) < epsilon:
+        return random_allowed(q, stream)
+    return argmax_random(q, stream)
+
+
+@register_jitable
+def softmax_draw(q: Row, temperature: float, stream: Any, tmp: Row) -> int:
+    """An action with ``P(a)`` proportional to ``exp(Q(s, a) / temperature)`` (one draw)."""
+    total = softmax_weights(q, temperature, tmp)
+    u = uniform(stream)
+    acc = 0.0
+    for a in range(len(q)):
+        acc += tmp[a] / total
+        if u < acc:
+            return a
+    return len(q) - 1
 
 
 @register_jitable
@@ -384,12 +406,12 @@ def action_probabilities(q: Row, explore: int, value: float, counts: Row, out: R
     for a in range(A):
         if vals[a] == best:
             n_tied += 1
-        if q[a] != -math.inf:
+        if q[a] != NEG_INF:
             n_allowed += 1
     for a in range(A):
         greedy = (1.0 / n_tied) if vals[a] == best else 0.0
         if explore == 0:
-            spread = value / n_allowed if q[a] != -math.inf else 0.0
+            spread = value / n_allowed if q[a] != NEG_INF else 0.0
             out[a] = spread + (1.0 - value) * greedy
         else:
             out[a] = greedy
@@ -498,7 +520,7 @@ def run_seed(
     double = learner.algorithm == 3
     for s in range(S):
         for a in range(A):
-            Q[s, a] = run.q_init if allowed[s, a] else -np.inf  # disallowed: never greedy nor a target
+            Q[s, a] = run.q_init if allowed[s, a] else NEG_INF  # disallowed: never greedy nor a target
             Q2[s, a] = Q[s, a]
             N[s, a] = 0
     buf = np.empty(A)

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from bellkit.specs import check_number
-from bellkit.tabular.step import step_size
 
 __all__ = ["ConstantStep", "CountStep", "StepSize", "as_step_size"]
 
@@ -25,6 +24,8 @@ class ConstantStep:
 
     def value(self, n: int) -> float:
         """The step size at the ``n``-th visit of a pair (``n >= 1``)."""
+        from bellkit.tabular.step import step_size  # the one formula (numba loads on first use)
+
         return float(step_size(*self.params(), n))
 
     def params(self) -> tuple[int, float]:
@@ -50,6 +51,8 @@ class CountStep:
 
     def value(self, n: int) -> float:
         """The step size at the ``n``-th visit of a pair (``n >= 1``)."""
+        from bellkit.tabular.step import step_size  # the one formula (numba loads on first use)
+
         return float(step_size(*self.params(), n))
 
     def params(self) -> tuple[int, float]:
