@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from bellkit._types import BoolArray, FloatArray, IntArray, Seed
+from bellkit.bandits.policies import argmax_random
 from bellkit.estimation.estimate import ModelEstimator
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import make_rng
@@ -196,8 +197,9 @@ def _run(
         if rng.random() < epsilon:
             a = int(rng.integers(mdp.n_actions))
         else:
-            ties = np.flatnonzero(row >= row.max() - 1e-12 * max(1.0, abs(row.max())))
-            a = int(ties[0] if ties.size == 1 else rng.choice(ties))
+            # Planned values equal up to rounding count as tied; the one tie-breaking rule picks among them.
+            near_best = row >= row.max() - 1e-12 * max(1.0, abs(row.max()))
+            a = int(argmax_random(near_best[None].astype(np.float64), rng)[0])
         s_next, r, terminated, truncated, _ = env.step(a)
         est.update(int(s), a, float(r), int(s_next), bool(terminated))
         s = env.reset()[0] if terminated or truncated else s_next
