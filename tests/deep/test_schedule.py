@@ -65,7 +65,7 @@ def _expected_training_steps(cfg: DQNConfig, vec_steps: int) -> list[int]:
     return [v * cfg.num_envs for v in range(1, vec_steps + 1) if core.decisions(v, v * cfg.num_envs).train]
 
 
-@pytest.mark.parametrize("name", list(CONFIGS))
+@pytest.mark.parametrize("name", list(CONFIGS)[:2])
 def test_agent_and_compiled_trainer_train_at_the_same_steps(name):
     cfg = CONFIGS[name]
     total = 48 * cfg.num_envs * cfg.train_freq

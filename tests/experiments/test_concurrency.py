@@ -122,3 +122,31 @@ def test_pool_workers_exit_when_the_sweep_is_killed(tmp_path):
     res = sweep(runfns.logged_sleep, {"x": list(range(6)), "log": [str(log)], "sleep": [0.25]}, seeds=4,
                 store=db, workers=2, name="orphans", resume=True)  # fmt: skip
     assert len(res.records) == 24 and not res.failed
+
+
+def test_processes_opening_a_new_store_at_once_all_succeed(tmp_path):
+    """Processes creating one store at the same moment all open it.
+
+    Creating a store switches a new file to WAL; while it is still in rollback mode, a process that
+    holds a read lock and wants to write gets "database is locked" at once, without SQLite's busy
+    timeout (once seen in CI as "not a bellkit results database"). The race depends on timing, so
+    this starts many processes on fresh files, several times.
+    """
+    code = (
+        "import sys, time\n"
+        "from bellkit.experiments import ResultStore\n"
+        "t0 = float(sys.argv[2])\n"
+        "while time.time() < t0: pass\n"
+        "ResultStore(sys.argv[1]).close()\n"
+    )
+    for attempt in range(3):
+        path = tmp_path / f"fresh{attempt}.sqlite"
+        start = time.time() + 2.5
+        procs = [
+            subprocess.Popen(
+                [sys.executable, "-c", code, str(path), str(start)], stderr=subprocess.PIPE, text=True
+            )
+            for _ in range(10)
+        ]
+        errors = [p.communicate(timeout=120)[1] for p in procs]
+        assert [p.returncode for p in procs] == [0] * 10, [e for e in errors if e]

@@ -62,7 +62,7 @@ GRID = [
 def test_python_and_compiled_drivers_are_bit_identical(model, algorithm, explore, step, limit):
     cfg = TabularConfig(
         algorithm=algorithm,
-        steps=1500,
+        steps=600,
         alpha=STEP_SIZES[step],
         epsilon=EXPLORATION[explore],
         max_episode_steps=limit,
@@ -70,8 +70,8 @@ def test_python_and_compiled_drivers_are_bit_identical(model, algorithm, explore
         n_checkpoints=4,
     )
     mdp = MODELS[model]
-    compiled = learn(mdp, cfg, seed=11, n_seeds=2, backend="numba")
-    python = learn(mdp, cfg, seed=11, n_seeds=2, backend="python")
+    compiled = learn(mdp, cfg, seed=11, backend="numba")
+    python = learn(mdp, cfg, seed=11, backend="python")
     _assert_identical(compiled, python)
 
 

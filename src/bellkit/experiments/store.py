@@ -93,39 +93,55 @@ class ResultStore:
             raise ValueError(f"{self.path} is a directory, not a results file")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._conn = sqlite3.connect(self.path, timeout=timeout, isolation_level=None)
-        try:
-            self._conn.execute("PRAGMA journal_mode=WAL")
-            self._conn.execute("PRAGMA synchronous=FULL")
-            self._conn.execute(
-                """CREATE TABLE IF NOT EXISTS runs (
-                    sweep TEXT NOT NULL, run_key TEXT NOT NULL, config TEXT NOT NULL,
-                    seed INTEGER NOT NULL, seed_index INTEGER NOT NULL, status TEXT NOT NULL,
-                    metrics TEXT NOT NULL, curves TEXT NOT NULL, error TEXT NOT NULL,
-                    started REAL NOT NULL, finished REAL NOT NULL, duration_s REAL NOT NULL,
-                    attempts INTEGER NOT NULL, worker TEXT NOT NULL, versions TEXT NOT NULL,
-                    PRIMARY KEY (sweep, run_key))"""
-            )
-            self._conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
-            self._conn.execute(
-                """CREATE TABLE IF NOT EXISTS claims (
-                    sweep TEXT NOT NULL, run_key TEXT NOT NULL, owner TEXT NOT NULL, host TEXT NOT NULL,
-                    pid INTEGER NOT NULL, lease_until REAL NOT NULL, PRIMARY KEY (sweep, run_key))"""
-            )
-            self._conn.execute(
-                """CREATE TABLE IF NOT EXISTS participants (
-                    sweep TEXT NOT NULL, owner TEXT NOT NULL, host TEXT NOT NULL, pid INTEGER NOT NULL,
-                    started REAL NOT NULL, lease_until REAL NOT NULL, PRIMARY KEY (sweep, owner))"""
-            )
-            self._conn.execute(
-                "INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),)
-            )
-            (version,) = self._conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
-        except sqlite3.DatabaseError as exc:
-            self._conn.close()
-            raise ValueError(f"{self.path}: not a bellkit results database ({exc})") from exc
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                version = self._create_schema()
+                break
+            except sqlite3.OperationalError as exc:
+                # Another process creating the same store (or switching it to WAL) holds the lock;
+                # that switch does not wait on the busy timeout, so wait here.
+                if ("locked" in str(exc) or "busy" in str(exc)) and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                    continue
+                self._conn.close()
+                if "locked" in str(exc) or "busy" in str(exc):
+                    raise ValueError(f"{self.path}: locked by another process for {timeout:g} s") from exc
+                raise ValueError(f"{self.path}: not a bellkit results database ({exc})") from exc
+            except sqlite3.DatabaseError as exc:
+                self._conn.close()
+                raise ValueError(f"{self.path}: not a bellkit results database ({exc})") from exc
         if int(version) != SCHEMA_VERSION:
             self._conn.close()
             raise ValueError(f"{self.path}: schema version {version}, this bellkit reads {SCHEMA_VERSION}")
+
+    def _create_schema(self) -> str:
+        """WAL mode, the tables (if new) and the schema version; returns the stored version."""
+        self._conn.execute("PRAGMA journal_mode=WAL")
+        self._conn.execute("PRAGMA synchronous=FULL")
+        self._conn.execute(
+            """CREATE TABLE IF NOT EXISTS runs (
+                sweep TEXT NOT NULL, run_key TEXT NOT NULL, config TEXT NOT NULL,
+                seed INTEGER NOT NULL, seed_index INTEGER NOT NULL, status TEXT NOT NULL,
+                metrics TEXT NOT NULL, curves TEXT NOT NULL, error TEXT NOT NULL,
+                started REAL NOT NULL, finished REAL NOT NULL, duration_s REAL NOT NULL,
+                attempts INTEGER NOT NULL, worker TEXT NOT NULL, versions TEXT NOT NULL,
+                PRIMARY KEY (sweep, run_key))"""
+        )
+        self._conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        self._conn.execute(
+            """CREATE TABLE IF NOT EXISTS claims (
+                sweep TEXT NOT NULL, run_key TEXT NOT NULL, owner TEXT NOT NULL, host TEXT NOT NULL,
+                pid INTEGER NOT NULL, lease_until REAL NOT NULL, PRIMARY KEY (sweep, run_key))"""
+        )
+        self._conn.execute(
+            """CREATE TABLE IF NOT EXISTS participants (
+                sweep TEXT NOT NULL, owner TEXT NOT NULL, host TEXT NOT NULL, pid INTEGER NOT NULL,
+                started REAL NOT NULL, lease_until REAL NOT NULL, PRIMARY KEY (sweep, owner))"""
+        )
+        self._conn.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+        (version,) = self._conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+        return str(version)
 
     # -- concurrency ----------------------------------------------------------------------------
     @staticmethod
