@@ -331,14 +331,14 @@ def _run_python(
     Q is a list of lists so that each step costs a few list reads. ``seed_env``: the first
     ``env.reset`` gets a seed drawn from the stream (a Gymnasium env has its own generator).
     """
-    from bellkit.tabular.step import SARSA, act, update
+    from bellkit.tabular.step import DOUBLE_Q, SARSA, act, update
 
     # Disallowed actions (a model's `allowed` mask) carry Q = -inf: never greedy, never a target.
     start = [
         [run.q_init if allowed is None or allowed[s, a] else -math.inf for a in range(A)] for s in range(S)
     ]
     Q = [row[:] for row in start]
-    Q2 = [row[:] for row in start] if learner.algorithm == 3 else None
+    Q2 = [row[:] for row in start] if learner.algorithm == DOUBLE_Q else None
     N = [[0] * A for _ in range(S)]
     buf, tmp, probs = [0.0] * A, [0.0] * A, [0.0] * A
     snapshots = np.zeros((len(run.checkpoints), S, A))

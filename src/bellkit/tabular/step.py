@@ -38,14 +38,17 @@ __all__ = [
     "argmax_random",
     "as_stream",
     "double_q_target",
+    "epsilon_greedy",
     "expected_sarsa_target",
     "q_learning_target",
+    "random_allowed",
     "run_many",
     "sample_index",
     "sarsa_target",
     "schedule_value",
     "seed_state",
     "select_action",
+    "softmax_draw",
     "step_size",
     "stream",
     "td_update",
@@ -362,9 +365,9 @@ def select_action(q: Row, explore: int, value: float, counts: Row, stream: Any, 
     """
     # Each rule is its own small function: compiled, small functions inline into the loop, and a
     # call that passes an array costs a reference count that inlining removes.
-    if explore == 0:
+    if explore == EPSILON_GREEDY:
         return epsilon_greedy(q, value, stream)
-    if explore == 1:
+    if explore == SOFTMAX:
         return softmax_draw(q, value, stream, tmp)
     return argmax_random(ucb_scores(q, counts, value, tmp), stream)
 
@@ -394,12 +397,12 @@ def softmax_draw(q: Row, temperature: float, stream: Any, tmp: Row) -> int:
 def action_probabilities(q: Row, explore: int, value: float, counts: Row, out: Row, tmp: Row) -> Row:
     """The probabilities with which :func:`select_action` picks each action, into ``out``."""
     A = len(q)
-    if explore == 1:
+    if explore == SOFTMAX:
         total = softmax_weights(q, value, out)
         for a in range(A):
             out[a] /= total
         return out
-    vals = q if explore == 0 else ucb_scores(q, counts, value, tmp)
+    vals = q if explore == EPSILON_GREEDY else ucb_scores(q, counts, value, tmp)
     best = max(vals)
     n_tied = 0
     n_allowed = 0
@@ -410,7 +413,7 @@ def action_probabilities(q: Row, explore: int, value: float, counts: Row, out: R
             n_allowed += 1
     for a in range(A):
         greedy = (1.0 / n_tied) if vals[a] == best else 0.0
-        if explore == 0:
+        if explore == EPSILON_GREEDY:
             spread = value / n_allowed if q[a] != NEG_INF else 0.0
             out[a] = spread + (1.0 - value) * greedy
         else:
@@ -427,7 +430,7 @@ def act(
     value = schedule_value(
         learner.schedule_kind, learner.schedule_start, learner.schedule_end, learner.schedule_rate, t
     )
-    if learner.algorithm == 3:  # Double Q acts on Q_A + Q_B
+    if learner.algorithm == DOUBLE_Q:  # Double Q acts on Q_A + Q_B
         for b in range(len(buf)):
             buf[b] = Q[s][b] + Q2[s][b]
         return select_action(buf, learner.explore, value, N[s], stream, tmp)
@@ -463,12 +466,12 @@ def update(
     alpha = step_size(learner.step_kind, learner.step_param, N[s][a])
     gamma = learner.gamma
     a_next = -1
-    if learner.algorithm == 0:
+    if learner.algorithm == Q_LEARNING:
         target = q_learning_target(r, Q[s2], gamma, terminated)
-    elif learner.algorithm == 1:
+    elif learner.algorithm == SARSA:
         a_next = act(Q, Q2, N, s2, t + 1, learner, stream, buf, tmp)
         target = sarsa_target(r, Q[s2], a_next, gamma, terminated)
-    elif learner.algorithm == 2:
+    elif learner.algorithm == EXPECTED_SARSA:
         value = schedule_value(
             learner.schedule_kind, learner.schedule_start, learner.schedule_end, learner.schedule_rate, t + 1
         )
@@ -517,7 +520,7 @@ def run_seed(
     # Locals, not bundle fields, in the loop: reading an array out of a tuple costs a reference count.
     indptr, indices, cum, R, terminal, init_cdf, allowed = model
     checkpoints, max_len = run.checkpoints, run.max_len
-    double = learner.algorithm == 3
+    double = learner.algorithm == DOUBLE_Q
     for s in range(S):
         for a in range(A):
             Q[s, a] = run.q_init if allowed[s, a] else NEG_INF  # disallowed: never greedy nor a target
