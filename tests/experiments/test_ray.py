@@ -38,7 +38,8 @@ def test_ray_sweep_retries_a_killed_worker_and_leaves_nothing_behind(tmp_path):
     assert failing.failed and "ValueError: bad config x=5" in failing.failed[0].error
     assert failing.failed[0].attempts == 2
     assert not ray.is_initialized()
+    # Ours are gone; Ray processes that were already running (another user's) may end meanwhile.
     deadline = time.time() + 20
-    while len(ray_processes()) > len(before) and time.time() < deadline:
+    while set(ray_processes()) - set(before) and time.time() < deadline:
         time.sleep(0.5)
-    assert ray_processes() == before
+    assert set(ray_processes()) <= set(before)
