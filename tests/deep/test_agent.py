@@ -1,6 +1,7 @@
 """The Gymnasium agent: learning, determinism, files, checkpoints, bad input."""
 
 import csv
+import hashlib
 import os
 import signal
 import subprocess
@@ -268,3 +269,30 @@ def test_files_are_not_pickles(tmp_path):
         head = path.read_bytes()[:2]
         assert head != b"\x80\x04" and head != b"\x80\x05"  # pickle protocol markers
         assert Path(str(path) + ".tmp").exists() is False
+
+
+def _digest(tree):
+    h = hashlib.sha256()
+    for leaf in jax.tree.leaves(tree):
+        h.update(as_numpy(leaf).tobytes())
+    return h.hexdigest()[:16]
+
+
+def test_lean_loop_gives_the_numbers_of_stepping_the_device_every_step():
+    """Figures recorded from the agent before the lean host loop (commit caae033), which called one
+    jitted function per env.step: the whole training state (buffer, weights, Adam, key, counters),
+    the episodes and the losses are the same bit for bit (2 envs, 3-step returns, Polyak target,
+    Double DQN, dueling head, squared loss)."""
+    cfg = DQNConfig(
+        hidden_sizes=(16, 16), batch_size=16, buffer_size=600, learning_starts=50, train_freq=3,
+        gradient_steps=2, target_update_interval=30, tau=0.5, n_step=3, num_envs=2, double_dqn=True,
+        dueling=True, loss="squared", exploration_fraction=0.5,
+    )  # fmt: skip
+    agent = DQN("CartPole-v1", cfg, seed=3).learn(1_200)
+    assert (len(agent.episode_returns), sum(agent.episode_returns)) == (96, 1180.0)
+    assert len(agent.losses) == 192
+    assert [(s, float(v).hex()) for s, v in agent.losses[-3:]] == [
+        (1188, "0x1.4a03160000000p+2"), (1194, "0x1.973b220000000p+1"), (1200, "0x1.85640c0000000p+2"),
+    ]  # fmt: skip
+    assert _digest(agent.state) == "3eb9554bbbd03446"
+    assert agent._action.tolist() == [1, 1]

@@ -15,10 +15,14 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
         f"bellkit.deep needs JAX, optax and equinox ({exc.name} is missing): pip install 'bellkit[deep]'"
     ) from exc
 
-from bellkit.deep.agent import DQN
-from bellkit.deep.compiled import ManyResult, train_many
-from bellkit.deep.config import RL_ZOO, DQNConfig
-from bellkit.deep.envs import CartPole, make_jax_env
-from bellkit.deep.hooks import StepInfo
+from bellkit.deep import xla_cache
+
+xla_cache.enable()
+
+from bellkit.deep.agent import DQN  # noqa: E402
+from bellkit.deep.compiled import ManyResult, train_many  # noqa: E402
+from bellkit.deep.config import RL_ZOO, DQNConfig  # noqa: E402
+from bellkit.deep.envs import CartPole, make_jax_env  # noqa: E402
+from bellkit.deep.hooks import StepInfo  # noqa: E402
 
 __all__ = ["DQN", "RL_ZOO", "CartPole", "DQNConfig", "ManyResult", "StepInfo", "make_jax_env", "train_many"]

@@ -1,11 +1,17 @@
 """``DQN``: the agent on Gymnasium environments (one env or a vector env stepped in Python).
 
-Each call of ``env.step`` is followed by one jitted function that stores the transition, updates
-the target network and trains when due, and picks the next actions, so the per-step cost outside
-the environment is one dispatch. Saving writes safetensors (weights) with the configuration as JSON
-in the file's header; nothing is pickled. A checkpoint holds the whole run (buffer, optimizer,
-counters, PRNG key and the environments' RNG states and actions since their last reset), and a
-resumed run continues bit for bit where the checkpoint stopped.
+The loop between training phases runs on the host: the steps wait in a small numpy staging area,
+actions come from epsilon-greedy coin flips drawn ahead of time on the device
+(:meth:`~bellkit.deep.updates.DQNCore.exploration_draws`, the same key splits as acting there) and a
+numpy forward pass of the current weights. At each training phase one jitted call stores the
+staged steps in the replay buffer, refreshes the target, runs the phase's gradient steps in
+``lax.scan`` and draws the next flips, so the device is called once per ``train_freq`` steps, not
+once per step, and the numbers are those of acting and storing one step at a time.
+
+Saving writes safetensors (weights) with the configuration as JSON in the file's header; nothing
+is pickled. A checkpoint holds the whole run (buffer, optimizer, counters, PRNG key and the
+environments' RNG states and actions since their last reset), and a resumed run continues bit for
+bit where the checkpoint stopped.
 """
 
 from __future__ import annotations
@@ -15,20 +21,23 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import equinox as eqx
 import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
-from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
+from gymnasium.vector import AutoresetMode, VectorEnv
 from safetensors import safe_open
 from safetensors.numpy import save_file
 
+from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.hooks import Callback, StepInfo, make_hooks
-from bellkit.deep.updates import DQNCore, Params, TrainState
+from bellkit.deep.host_envs import HostEnvs
+from bellkit.deep.networks import MLPWeights, mlp_q
+from bellkit.deep.updates import DQNCore, Draws, Params, TrainState
 from bellkit.gym_make import check_env_id, make_env
 
 MODEL_FORMAT = "bellkit-dqn-model"
@@ -97,13 +106,16 @@ class _Replayable(gym.Wrapper[Any, Any, Any, Any]):
         return obs
 
 
-def _make_vec_env(env: EnvLike, num_envs: int) -> tuple[VectorEnv[Any, Any, Any], str | None]:
-    """A SAME_STEP-autoreset Gymnasium vector env and the env id when known."""
+def _make_envs(env: EnvLike, num_envs: int) -> tuple[HostEnvs | VectorEnv[Any, Any, Any], str | None]:
+    """The envs to train on and the env id when known.
+
+    Envs bellkit makes (from an id) or is given alone are stepped by :class:`HostEnvs`; a Gymnasium
+    vector env is used as it is and must reset in the same step (``AutoresetMode.SAME_STEP``).
+    """
     if isinstance(env, str):
         env_id = env
         check_env_id(env_id)  # unknown ids fail here, named
-        fns = [lambda: _Replayable(make_env(env_id)) for _ in range(num_envs)]
-        return SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP), env_id
+        return HostEnvs([_Replayable(make_env(env_id)) for _ in range(num_envs)]), env_id
     if isinstance(env, VectorEnv):
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         if mode != AutoresetMode.SAME_STEP:
@@ -117,13 +129,11 @@ def _make_vec_env(env: EnvLike, num_envs: int) -> tuple[VectorEnv[Any, Any, Any]
     if isinstance(env, gym.Env):
         if num_envs != 1:
             raise ValueError(f"a single env was given but DQNConfig.num_envs is {num_envs}; pass an env id")
-        single = env
-        spec_id = env.spec.id if env.spec is not None else None
-        return SyncVectorEnv([lambda: _Replayable(single)], autoreset_mode=AutoresetMode.SAME_STEP), spec_id
+        return HostEnvs([_Replayable(env)]), (env.spec.id if env.spec is not None else None)
     raise TypeError(f"env must be a Gymnasium env id, Env or VectorEnv, got {type(env).__name__}")
 
 
-def _spaces(vec: VectorEnv[Any, Any, Any]) -> tuple[tuple[int, ...], int]:
+def _spaces(vec: HostEnvs | VectorEnv[Any, Any, Any]) -> tuple[tuple[int, ...], int]:
     obs_space, act_space = vec.single_observation_space, vec.single_action_space
     if not isinstance(act_space, gym.spaces.Discrete) or int(act_space.start) != 0:
         raise ValueError(f"DQN needs a Discrete action space starting at 0, got {act_space}")
@@ -223,35 +233,46 @@ def _write(path: Path, arrays: dict[str, np.ndarray], fmt: str, meta: dict[str, 
 # Jitted once per DQNCore (a frozen, hashable dataclass): agents with equal configurations and
 # spaces share the compiled code. The training state is donated, so the buffer is updated in place.
 @functools.partial(jax.jit, static_argnames=("core",), donate_argnames=("state",))
-def _fused_step(
+def _catch_up(
     core: DQNCore,
     state: TrainState,
-    obs: jax.Array,
-    action: jax.Array,
-    reward: jax.Array,
-    next_obs: jax.Array,
-    terminated: jax.Array,
-    done: jax.Array,
-    new_obs: jax.Array,
+    keys: jax.Array,
+    used: jax.Array,
+    steps: rb.Step,
+    count: jax.Array,
+    target_updates: jax.Array,
+    train: jax.Array,
+    next_act_steps: jax.Array,
     horizon: jax.Array,
-) -> tuple[TrainState, jax.Array, jax.Array, jax.Array]:
-    """Store the step, update the target / train when due, and pick the next actions: one dispatch."""
-    state, loss = core.observe(state, obs, action, reward, next_obs, terminated, done)
-    eps = core.behaviour_epsilon(state, horizon)
-    state, new_action = core.act(state, new_obs, horizon)
-    return state, new_action, loss, eps
+) -> tuple[TrainState, jax.Array, Draws]:
+    """The device's part of the steps since the last call, in one dispatch.
+
+    The run's key is ``keys[used]`` (the draws taken since the last call advanced it). Store the
+    steps, refresh the target and train when due, then draw the coin flips of the next
+    ``train_freq`` actions (the first acts after ``next_act_steps`` environment steps).
+    """
+    state, loss = core.catch_up(state._replace(key=keys[used]), steps, count, target_updates, train)
+    draws = core.exploration_draws(state.key, next_act_steps, horizon, core.config.train_freq)
+    return state, loss, draws
 
 
 @functools.partial(jax.jit, static_argnames=("core",))
-def _act(
-    core: DQNCore, state: TrainState, obs: jax.Array, horizon: jax.Array
-) -> tuple[TrainState, jax.Array]:
-    return core.act(state, obs, horizon)
+def _init(core: DQNCore, seed: jax.Array) -> TrainState:
+    """A fresh run for ``seed``, built in one compiled call (eagerly it is dozens of small ones)."""
+    return core.init(jax.random.key(seed))
 
 
 @functools.partial(jax.jit, static_argnames=("core",))
 def _greedy(core: DQNCore, params: Params, obs: jax.Array) -> jax.Array:
     return core.greedy(params, obs)
+
+
+class _HostDraws(NamedTuple):
+    """Host copies of :class:`~bellkit.deep.updates.Draws`' coin flips and epsilons."""
+
+    explore: np.ndarray
+    random_actions: np.ndarray
+    epsilon: np.ndarray
 
 
 class DQN:
@@ -270,10 +291,9 @@ class DQN:
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
         self.seed = int(seed)
-        self.env, self.env_id = _make_vec_env(env, self.config.num_envs)
+        self.env, self.env_id = _make_envs(env, self.config.num_envs)
         self.obs_shape, self.num_actions = _spaces(self.env)
         self.core = DQNCore(self.config, self.obs_shape, jnp.float32, self.num_actions)
-        self.state: TrainState = self.core.init(jax.random.key(self.seed))
         self.total_steps: int | None = None
         self.episode_returns: list[float] = []
         self.episode_ends: list[int] = []
@@ -284,6 +304,68 @@ class DQN:
         self._env_steps = 0
         self._vec_steps = 0
         self._predict_rng = np.random.default_rng(self.seed)
+        self._horizon = np.int32(1)
+        self.state = _init(self.core, np.uint32(self.seed))
+
+    # -- the training state, and what waits on the host to join it -------------------------------
+    @property
+    def state(self) -> TrainState:
+        """The whole training state, exactly as after acting and storing one step at a time."""
+        if self._staged_count or self._pending_targets or self._used:
+            self._catch_up(train=False, next_act=self._vec_steps + 1)
+        return self._state
+
+    @state.setter
+    def state(self, value: TrainState) -> None:
+        self._state = value
+        n, f = self.config.num_envs, self.config.train_freq
+        self._staged = rb.Step(  # at most train_freq + 1 steps wait between calls of _catch_up
+            obs=np.zeros((f + 1, n, *self.obs_shape), np.float32),
+            action=np.zeros((f + 1, n), np.int32),
+            reward=np.zeros((f + 1, n), np.float32),
+            next_obs=np.zeros((f + 1, n, *self.obs_shape), np.float32),
+            terminated=np.zeros((f + 1, n), np.bool_),
+            done=np.zeros((f + 1, n), np.bool_),
+        )
+        self._staged_count = 0
+        self._pending_targets = 0
+        self._draws: _HostDraws | None = None
+        self._keys = value.key[None]  # the keys around the current draws (on the device)
+        self._block_start = 0  # vector-step count of the act the first draw is for
+        self._used = 0  # draws taken so far: the run's key is _keys[_used]
+        self._host_net: MLPWeights | None = None
+
+    def _catch_up(self, train: bool, next_act: int) -> jax.Array:
+        """Hand the staged steps to the device (and train if ``train``); draw flips from act ``next_act``."""
+        state, loss, draws = _catch_up(
+            self.core, self._state, self._keys, np.int32(self._used), self._staged,
+            np.int32(self._staged_count), np.int32(self._pending_targets), np.bool_(train),
+            np.int32(next_act * self.config.num_envs), self._horizon,
+        )  # fmt: skip
+        self._state, self._keys = state, draws.keys
+        self._draws = _HostDraws(*jax.device_get((draws.explore, draws.random_actions, draws.epsilon)))
+        self._block_start, self._used = next_act, 0
+        self._staged_count = self._pending_targets = 0
+        if train:
+            self._host_net = None
+        return jnp.asarray(loss)
+
+    def _choose(self, obs: np.ndarray) -> tuple[np.ndarray, float]:
+        """Epsilon-greedy actions for the act after ``_vec_steps`` steps, and its epsilon."""
+        i = self._vec_steps - self._block_start
+        if self._draws is None or i >= len(self._draws.epsilon):
+            self._catch_up(train=False, next_act=self._vec_steps)
+            i = 0
+        assert self._draws is not None
+        explore, random_actions = self._draws.explore[i], self._draws.random_actions[i]
+        epsilon = float(self._draws.epsilon[i])
+        self._used = i + 1
+        if explore.all():
+            return np.array(random_actions), epsilon
+        if self._host_net is None:
+            self._host_net = self.core.host_weights(np.asarray(self._state.params))
+        greedy = np.argmax(mlp_q(self._host_net, obs.reshape(len(obs), -1), np), axis=1)
+        return np.where(explore, random_actions, greedy).astype(np.int32), epsilon
 
     # -- the loop -----------------------------------------------------------------------------------
     @property
@@ -339,12 +421,12 @@ class DQN:
             eval_episodes=eval_episodes, checkpoint=checkpoint, checkpoint_every=checkpoint_every,
         )  # fmt: skip
         self.total_steps = total_steps
-        horizon = jnp.int32(self.core.exploration_horizon(total_steps))
+        self._horizon = np.int32(self.core.exploration_horizon(total_steps))
         try:
             if self._obs is None:
-                self._start(horizon)
+                self._start()
             while self._env_steps < total_steps:
-                info = self._step(horizon, read_epsilon=bool(hooks))
+                info = self._step()
                 if not hooks.after_step(self, info):
                     break
             if checkpoint is not None:
@@ -365,19 +447,14 @@ class DQN:
                 f"on it); continue it with the same value, not {total_steps}"
             )
 
-    def _start(self, horizon: jax.Array) -> None:
+    def _start(self) -> None:
         """Reset the envs (seeded) and pick the first actions."""
         obs, _ = self.env.reset(seed=self.seed)
         self._obs = np.asarray(obs, np.float32)
-        self.state, action = _act(self.core, self.state, self._obs, horizon)
-        self._action = np.asarray(action)
+        self._action, _ = self._choose(self._obs)
 
-    def _step(self, horizon: jax.Array, read_epsilon: bool) -> StepInfo:
-        """One ``env.step`` of every env, then one jitted call for the rest of the step.
-
-        That call stores the step, trains and refreshes the target when due, and picks the next actions.
-        ``read_epsilon``: fetch epsilon from the device for the hooks (NaN otherwise, saving a sync).
-        """
+    def _step(self) -> StepInfo:
+        """One ``env.step`` of every env, staged; a training phase when due; the next actions."""
         obs, action = self._obs, self._action
         assert obs is not None and action is not None
         next_obs, reward, terminated, truncated, info = self.env.step(action)
@@ -388,18 +465,22 @@ class DQN:
             stored = next_obs.copy()
             for i in np.flatnonzero(done):
                 stored[i] = info["final_obs"][i]
-        self.state, new_action, loss, eps = _fused_step(
-            self.core, self.state, obs, action, reward, stored, terminated, done, next_obs, horizon
-        )
+        row = self._staged_count
+        for buffer, value in zip(self._staged, (obs, action, reward, stored, terminated, done), strict=True):
+            buffer[row] = value
+        self._staged_count += 1
         self._vec_steps += 1
         self._env_steps += self.config.num_envs
         ended = self._end_episodes(reward, done)
+        due = self.core.decisions(self._vec_steps, self._env_steps)
+        self._pending_targets += bool(due.update_target)
         step_loss = math.nan
-        if self.core.decisions(self._vec_steps, self._env_steps).train:
-            step_loss = float(loss)
+        if due.train:
+            step_loss = float(self._catch_up(train=True, next_act=self._vec_steps))
             self.losses.append((self._env_steps, step_loss))
-        self._obs, self._action = next_obs, np.asarray(new_action)
-        return StepInfo(self._env_steps, ended, step_loss, float(eps) if read_epsilon else math.nan)
+        self._obs = next_obs
+        self._action, epsilon = self._choose(next_obs)
+        return StepInfo(self._env_steps, ended, step_loss, epsilon)
 
     def _end_episodes(self, reward: np.ndarray, done: np.ndarray) -> tuple[float, ...]:
         """Add the rewards to the running returns; record and reset those of the envs that are done."""
@@ -416,14 +497,14 @@ class DQN:
     @property
     def params(self) -> Params:
         """The online network's weights."""
-        return self.state.params
+        return self._state.params  # the weights change only in training phases, never staged
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """``Q(s, .)`` for one observation or a batch."""
         arr = np.asarray(obs, np.float32)
         single = arr.shape == self.obs_shape
         batch = arr[None] if single else arr
-        q = np.asarray(jax.vmap(self.core.model(self.state.params))(jnp.asarray(batch)))
+        q = np.asarray(jax.vmap(self.core.model(self.params))(jnp.asarray(batch)))
         return q[0] if single else q
 
     def predict(self, obs: np.ndarray, deterministic: bool = True) -> int | np.ndarray:
@@ -433,7 +514,7 @@ class DQN:
         if not single and arr.shape[1:] != self.obs_shape:
             raise ValueError(f"observation shape {arr.shape} does not match the env's {self.obs_shape}")
         batch = arr[None] if single else arr
-        actions = np.asarray(_greedy(self.core, self.state.params, batch))
+        actions = np.asarray(_greedy(self.core, self.params, batch))
         if not deterministic:
             explore = self._predict_rng.random(len(batch)) < self.config.exploration_final_eps
             actions = np.where(

@@ -74,11 +74,7 @@ def _run_fn(core: DQNCore, env: CartPole, total_steps: int, eval_episodes: int) 
         state, action = core.act(state, obs, horizon)
         env_state, ts = jax.vmap(env.step)(env_state, action)
         done = ts.terminated | ts.truncated
-        state = state._replace(
-            replay=rb.add(state.replay, obs, action, ts.reward, ts.final_obs, ts.terminated, done),
-            env_steps=state.env_steps + n_envs,
-            vec_steps=state.vec_steps + 1,
-        )
+        state = core.store(state, rb.Step(obs, action, ts.reward, ts.final_obs, ts.terminated, done))
         state = core.maybe_update_target(
             state, core.decisions(state.vec_steps, state.env_steps).update_target
         )

@@ -1,16 +1,65 @@
-"""The Q-network: a multilayer perceptron with a plain or a dueling head (equinox)."""
+"""The Q-network: a multilayer perceptron with a plain or a dueling head (equinox).
+
+The forward pass is written once, :func:`mlp_q`, over the array module it is given: ``jax.numpy``
+when training, ``numpy`` when the Gymnasium agent acts on the host with a copy of the weights.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from bellkit.deep.config import DQNConfig
 
 _ACTIVATIONS: dict[str, Callable[[jax.Array], jax.Array]] = {"relu": jax.nn.relu, "tanh": jnp.tanh}
+_NUMPY_ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "relu": lambda h: np.maximum(h, np.float32(0.0)),
+    "tanh": np.tanh,
+}
+
+
+class MLPWeights(NamedTuple):
+    """A Q-network's weights as plain arrays: ``(W, b)`` per layer, ``W`` of shape ``(out, in)``.
+
+    Attributes:
+        hidden: The hidden layers, input first.
+        advantage: The output layer (the advantage stream of a dueling head).
+        value: The dueling head's value stream, or None.
+        activation: ``"relu"`` or ``"tanh"``.
+    """
+
+    hidden: tuple[tuple[Any, Any], ...]
+    advantage: tuple[Any, Any]
+    value: tuple[Any, Any] | None
+    activation: str
+
+
+def _linear(layer: tuple[Any, Any], h: Any) -> Any:
+    """``W h + b`` for one feature vector ``(in,)`` or a batch of rows ``(batch, in)``."""
+    weight, bias = layer
+    return (weight @ h.T).T + bias
+
+
+def mlp_q(weights: MLPWeights, h: Any, xp: Any) -> Any:
+    """``Q(s, .)`` for a flat observation ``(obs_dim,)`` or a batch ``(batch, obs_dim)``.
+
+    Args:
+        weights: The network's weights (jax or numpy arrays, as ``xp``).
+        h: The observation(s), float32.
+        xp: ``jax.numpy`` or ``numpy``.
+    """
+    act = _ACTIVATIONS[weights.activation] if xp is jnp else _NUMPY_ACTIVATIONS[weights.activation]
+    for layer in weights.hidden:
+        h = act(_linear(layer, h))
+    advantage = _linear(weights.advantage, h)
+    if weights.value is None:
+        return advantage
+    return _linear(weights.value, h) + advantage - xp.mean(advantage, axis=-1, keepdims=True)
 
 
 class QNetwork(eqx.Module):
@@ -42,16 +91,21 @@ class QNetwork(eqx.Module):
         self.value_head = eqx.nn.Linear(sizes[-1], 1, key=keys[-1]) if config.dueling else None
         self.activation = config.activation
 
+    @property
+    def weights(self) -> MLPWeights:
+        """The weights as :class:`MLPWeights`."""
+        value = self.value_head
+        return MLPWeights(
+            hidden=tuple((layer.weight, layer.bias) for layer in self.layers),
+            advantage=(self.advantage_head.weight, self.advantage_head.bias),
+            value=None if value is None else (value.weight, value.bias),
+            activation=self.activation,
+        )
+
     def __call__(self, obs: jax.Array) -> jax.Array:
         """Action values for one observation, shape ``(num_actions,)``."""
-        act = _ACTIVATIONS[self.activation]
-        h = jnp.ravel(obs).astype(jnp.float32)
-        for layer in self.layers:
-            h = act(layer(h))
-        advantage = self.advantage_head(h)
-        if self.value_head is None:
-            return advantage
-        return self.value_head(h) + advantage - jnp.mean(advantage)
+        q: jax.Array = mlp_q(self.weights, jnp.ravel(obs).astype(jnp.float32), jnp)
+        return q
 
 
 def batched_q(network: QNetwork, obs: jax.Array) -> jax.Array:

@@ -8,7 +8,7 @@ Gymnasium agent and the compiled trainer share them.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -55,6 +55,29 @@ class Batch(NamedTuple):
     reward: jax.Array
     next_obs: jax.Array
     discount: jax.Array
+
+
+class Step(NamedTuple):
+    """One call of ``env.step`` on the vector env, as the buffer stores it (leading axis ``num_envs``).
+
+    The fields are numpy arrays on the host (the agent stages steps in them) and jax arrays on the
+    device.
+
+    Attributes:
+        obs: The observations acted on.
+        action: The actions taken.
+        reward: The rewards received.
+        next_obs: The observations reached (the final ones where an episode ended).
+        terminated: Whether each env reached a terminal state.
+        done: Whether each env's episode ended (terminated or truncated).
+    """
+
+    obs: Any
+    action: Any
+    reward: Any
+    next_obs: Any
+    terminated: Any
+    done: Any
 
 
 def init_replay(capacity: int, num_envs: int, obs_shape: tuple[int, ...], obs_dtype: jnp.dtype) -> Replay:

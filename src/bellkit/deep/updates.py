@@ -14,12 +14,13 @@ from typing import Any, NamedTuple
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 from jax.flatten_util import ravel_pytree
 
 from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
-from bellkit.deep.networks import QNetwork, batched_q
+from bellkit.deep.networks import MLPWeights, QNetwork, batched_q
 
 Params = jax.Array  # a QNetwork's weights raveled into one float32 vector (``ravel_pytree`` order)
 
@@ -58,6 +59,22 @@ class Decisions(NamedTuple):
 
     train: Any
     update_target: Any
+
+
+class Draws(NamedTuple):
+    """Epsilon-greedy's random numbers for several consecutive calls of :meth:`DQNCore.act`.
+
+    Attributes:
+        explore: Whether each env acts at random, ``(calls, num_envs)``.
+        random_actions: The uniform random action of each env, ``(calls, num_envs)``.
+        epsilon: The exploration rate of each call, ``(calls,)``.
+        keys: The PRNG key before each call and after the last, ``(calls + 1,)``.
+    """
+
+    explore: jax.Array
+    random_actions: jax.Array
+    epsilon: jax.Array
+    keys: jax.Array
 
 
 def td_target(batch: rb.Batch, q_next_target: jax.Array, q_next_online: jax.Array | None = None) -> jax.Array:
@@ -129,6 +146,23 @@ class DQNCore:
         unravel, static = self._structure
         net: QNetwork = eqx.combine(unravel(params), static)
         return net
+
+    def host_weights(self, params: np.ndarray) -> MLPWeights:
+        """The weights of a flat parameter vector as numpy arrays, for :func:`mlp_q` on the host."""
+        leaves, treedef = self._host_layout
+        parts, start = [], 0
+        for shape in leaves:
+            size = int(np.prod(shape))
+            parts.append(params[start : start + size].reshape(shape))
+            start += size
+        net: QNetwork = eqx.combine(jax.tree.unflatten(treedef, parts), self._structure[1])
+        return net.weights
+
+    @cached_property
+    def _host_layout(self) -> tuple[list[tuple[int, ...]], Any]:
+        arrays = eqx.filter(self.network(jax.random.key(0)), eqx.is_array)
+        leaves, treedef = jax.tree.flatten(arrays)
+        return [tuple(leaf.shape) for leaf in leaves], treedef
 
     def init(self, key: jax.Array) -> TrainState:
         """A fresh run: new weights (target = online), empty buffer, zero counters."""
@@ -222,26 +256,52 @@ class DQNCore:
         """``argmax_a Q(s, a)`` for a batch of observations (lowest index on ties)."""
         return jnp.argmax(batched_q(self.model(params), obs), axis=-1).astype(jnp.int32)
 
+    def exploration(self, key: jax.Array, epsilon: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
+        """Epsilon-greedy's coin flips for ``n`` envs: whether each explores, and its random action."""
+        k_explore, k_action = jax.random.split(key)
+        explore = jax.random.uniform(k_explore, (n,)) < epsilon
+        random_actions = jax.random.randint(k_action, (n,), 0, self.num_actions).astype(jnp.int32)
+        return explore, random_actions
+
     def epsilon_greedy(self, params: Params, obs: jax.Array, epsilon: jax.Array, key: jax.Array) -> jax.Array:
         """Uniform random action with probability epsilon, else greedy, for each observation."""
-        k_explore, k_action = jax.random.split(key)
-        n = obs.shape[0]
-        explore = jax.random.uniform(k_explore, (n,)) < epsilon
-        random_actions = jax.random.randint(k_action, (n,), 0, self.num_actions)
+        explore, random_actions = self.exploration(key, epsilon, obs.shape[0])
         return jnp.where(explore, random_actions, self.greedy(params, obs)).astype(jnp.int32)
 
-    def behaviour_epsilon(self, state: TrainState, horizon: jax.Array | int) -> jax.Array:
-        """Epsilon used to act now: 1 (uniform actions) before ``learning_starts``, as in SB3."""
-        eps = self.epsilon(state.env_steps, horizon)
-        return jnp.where(state.env_steps < self.config.learning_starts, 1.0, eps)
+    def behaviour_epsilon(self, env_steps: jax.Array, horizon: jax.Array | int) -> jax.Array:
+        """Epsilon to act with after ``env_steps``: 1 (uniform) before ``learning_starts``, as in SB3."""
+        eps = self.epsilon(env_steps, horizon)
+        return jnp.where(env_steps < self.config.learning_starts, 1.0, eps)
 
     def act(
         self, state: TrainState, obs: jax.Array, horizon: jax.Array | int
     ) -> tuple[TrainState, jax.Array]:
         """Behaviour actions for a batch of observations; advances the key."""
         key, k_act = jax.random.split(state.key)
-        actions = self.epsilon_greedy(state.params, obs, self.behaviour_epsilon(state, horizon), k_act)
-        return state._replace(key=key), actions
+        eps = self.behaviour_epsilon(state.env_steps, horizon)
+        return state._replace(key=key), self.epsilon_greedy(state.params, obs, eps, k_act)
+
+    def exploration_draws(
+        self, key: jax.Array, env_steps: jax.Array, horizon: jax.Array | int, length: int
+    ) -> Draws:
+        """The coin flips of the next ``length`` calls of :meth:`act`, made ahead of time.
+
+        The ``i``-th call acts after ``env_steps + i * num_envs`` environment steps and splits the key
+        as :meth:`act` does, so an agent that takes ``explore[i]`` / ``random_actions[i]`` and the greedy
+        action elsewhere acts exactly as :meth:`act` would.
+
+        Returns:
+            The flips, the epsilons and the keys before each call and after the last.
+        """
+        n = self.config.num_envs
+
+        def one(k: jax.Array, i: jax.Array) -> tuple[jax.Array, Any]:
+            k_next, k_act = jax.random.split(k)
+            eps = self.behaviour_epsilon(env_steps + i * n, horizon)
+            return k_next, (k, eps, *self.exploration(k_act, eps, n))
+
+        last, (keys, eps, explore, random_actions) = jax.lax.scan(one, key, jnp.arange(length))
+        return Draws(explore, random_actions, eps, jnp.concatenate([keys, last[None]]))
 
     def maybe_update_target(self, state: TrainState, due: jax.Array) -> TrainState:
         """``update_target`` when ``due``.
@@ -266,27 +326,32 @@ class DQNCore:
         (params, opt_state, key, updates), loss = jax.lax.cond(due, train, skip, state)
         return state._replace(params=params, opt_state=opt_state, key=key, updates=updates), loss
 
-    # -- one environment step, fused --------------------------------------------------------------
-    def observe(
-        self,
-        state: TrainState,
-        obs: jax.Array,
-        action: jax.Array,
-        reward: jax.Array,
-        next_obs: jax.Array,
-        terminated: jax.Array,
-        done: jax.Array,
-    ) -> tuple[TrainState, jax.Array]:
-        """Store one vector step, update the target and train when due; returns the phase's loss.
-
-        The loss is NaN on steps without a training phase.
-        """
-        cfg = self.config
-        state = state._replace(
-            replay=rb.add(state.replay, obs, action, reward, next_obs, terminated, done),
-            env_steps=state.env_steps + cfg.num_envs,
+    # -- storing ---------------------------------------------------------------------------------
+    def store(self, state: TrainState, step: rb.Step) -> TrainState:
+        """Write one vector step to the buffer and count it."""
+        return state._replace(
+            replay=rb.add(state.replay, *step),
+            env_steps=state.env_steps + self.config.num_envs,
             vec_steps=state.vec_steps + 1,
         )
-        due = self.decisions(state.vec_steps, state.env_steps)
-        state = self.maybe_update_target(state, due.update_target)
-        return self.maybe_train(state, due.train)
+
+    def catch_up(
+        self, state: TrainState, steps: rb.Step, count: jax.Array, target_updates: jax.Array, train: jax.Array
+    ) -> tuple[TrainState, jax.Array]:
+        """Store the first ``count`` of several vector steps, refresh the target and train when due.
+
+        ``target_updates`` is how many of those steps refreshed the target and ``train`` whether the
+        last one trains (:meth:`decisions` says). The weights do not change between training phases,
+        so refreshing the target ``k`` times in a row, then training, is what stepping one at a time
+        would have done.
+        """
+
+        def add(i: jax.Array, s: TrainState) -> TrainState:
+            return self.store(s, rb.Step(*(x[i] for x in steps)))
+
+        state = jax.lax.fori_loop(0, count, add, state)
+        target = jax.lax.fori_loop(
+            0, target_updates, lambda _, t: self.update_target(state._replace(target_params=t)).target_params,
+            state.target_params,
+        )  # fmt: skip
+        return self.maybe_train(state._replace(target_params=target), train)

@@ -1,0 +1,78 @@
+"""Several Gymnasium envs stepped in a plain Python loop, for the DQN agent.
+
+``HostEnvs`` does what ``gymnasium.vector.SyncVectorEnv`` does with ``AutoresetMode.SAME_STEP``
+(step every env, reset those whose episode ended in the same call, keep the final observations),
+with the same seeds and the same calls on each env, so the numbers are the same. It skips the
+vector env's generic machinery (space batching, info merging, deep copies), which costs about
+twice CartPole's own step; the agent uses it for the envs it makes itself.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+
+class HostEnvs:
+    """``num_envs`` envs stepped one after the other; an env whose episode ends is reset at once.
+
+    Args:
+        envs: The environments (each a ``gymnasium.Env``), all with the same spaces.
+
+    Attributes:
+        envs: The environments.
+        num_envs: How many.
+        single_observation_space: One env's observation space.
+        single_action_space: One env's action space.
+        spec: The first env's spec (None if it has none).
+    """
+
+    def __init__(self, envs: list[gym.Env[Any, Any]]) -> None:
+        self.envs = envs
+        self.num_envs = len(envs)
+        self.single_observation_space = envs[0].observation_space
+        self.single_action_space = envs[0].action_space
+        self.spec = envs[0].spec
+
+    def reset(self, *, seed: int | None = None) -> tuple[np.ndarray, list[dict[str, Any]]]:
+        """Reset every env; env ``i`` gets ``seed + i`` (as a Gymnasium vector env seeds them)."""
+        obs, infos = [], []
+        for i, env in enumerate(self.envs):
+            o, info = env.reset(seed=None if seed is None else seed + i)
+            obs.append(o)
+            infos.append(info)
+        return np.stack(obs), infos
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every env with its action; returns the vector env's five values.
+
+        The info holds ``final_obs`` (the observation each ended episode reached, None for the others)
+        and ``infos`` (each env's own info: its reset's where the episode ended, with the step's
+        under ``final_info``).
+        """
+        n = self.num_envs
+        obs = []
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, np.bool_)
+        truncated = np.zeros(n, np.bool_)
+        final_obs: list[Any] = [None] * n
+        infos = []
+        for i, (env, action) in enumerate(zip(self.envs, actions, strict=True)):
+            o, r, term, trunc, info = env.step(action)
+            rewards[i], terminated[i], truncated[i] = r, term, trunc
+            if term or trunc:
+                final_obs[i] = o
+                o, reset_info = env.reset()
+                info = {**reset_info, "final_info": info}
+            obs.append(o)
+            infos.append(info)
+        return np.stack(obs), rewards, terminated, truncated, {"final_obs": final_obs, "infos": infos}
+
+    def close(self) -> None:
+        """Close every env."""
+        for env in self.envs:
+            env.close()
