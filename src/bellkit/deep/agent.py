@@ -37,7 +37,7 @@ from bellkit.deep.config import DQNConfig
 from bellkit.deep.hooks import Callback, StepInfo, make_hooks
 from bellkit.deep.host_envs import HostEnvs
 from bellkit.deep.networks import MLPWeights, mlp_q
-from bellkit.deep.updates import DQNCore, Draws, Params, TrainState
+from bellkit.deep.updates import DQNCore, Draws, Params, TrainState, allowed_action, masked_greedy
 from bellkit.gym_make import check_env_id, make_env
 
 MODEL_FORMAT = "bellkit-dqn-model"
@@ -82,13 +82,21 @@ class _Replayable(gym.Wrapper[Any, Any, Any, Any]):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
         rng = None if seed is not None else self.env.unwrapped.np_random.bit_generator.state
-        out = self.env.reset(seed=seed, options=options)
+        obs, info = self.env.reset(seed=seed, options=options)
         self.record = {"seed": seed, "rng": rng, "options": options, "actions": []}
-        return out
+        return obs, self._with_mask(info)
 
     def step(self, action: Any) -> Any:
         self.record["actions"].append(int(action))
-        return self.env.step(action)
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated, self._with_mask(info)
+
+    def _with_mask(self, info: dict[str, Any]) -> dict[str, Any]:
+        """The info with ``action_mask`` from ``env.action_masks()`` where the env has that method."""
+        masks = getattr(self.env.unwrapped, "action_masks", None)
+        if "action_mask" in info or not callable(masks):
+            return info
+        return {**info, "action_mask": np.asarray(masks(), np.bool_)}
 
     def restore(self, record: dict[str, Any]) -> Any:
         """Put the env back in the state the record describes; returns the current observation."""
@@ -131,6 +139,26 @@ def _make_envs(env: EnvLike, num_envs: int) -> tuple[HostEnvs | VectorEnv[Any, A
             raise ValueError(f"a single env was given but DQNConfig.num_envs is {num_envs}; pass an env id")
         return HostEnvs([_Replayable(env)]), (env.spec.id if env.spec is not None else None)
     raise TypeError(f"env must be a Gymnasium env id, Env or VectorEnv, got {type(env).__name__}")
+
+
+def _masks(infos: Any) -> np.ndarray:
+    """The ``action_mask`` of each env's info, stacked; an env that gives none is an error."""
+    try:
+        return np.stack([np.asarray(info["action_mask"], np.bool_) for info in infos])
+    except KeyError:
+        raise ValueError("the env gave an action mask before but not in this info") from None
+
+
+def _has_masks(envs: HostEnvs | VectorEnv[Any, Any, Any], seed: int) -> bool:
+    """Whether the envs give action masks (``info["action_mask"]`` or ``env.action_masks()``).
+
+    A Gymnasium vector env is used without masks. Looking resets the first env (seeded); the run
+    resets it again with the same seed before its first step.
+    """
+    if not isinstance(envs, HostEnvs):
+        return False
+    _, info = envs.envs[0].reset(seed=seed)
+    return "action_mask" in info
 
 
 def _spaces(vec: HostEnvs | VectorEnv[Any, Any, Any]) -> tuple[tuple[int, ...], int]:
@@ -293,13 +321,15 @@ class DQN:
         self.seed = int(seed)
         self.env, self.env_id = _make_envs(env, self.config.num_envs)
         self.obs_shape, self.num_actions = _spaces(self.env)
-        self.core = DQNCore(self.config, self.obs_shape, jnp.float32, self.num_actions)
+        masked = _has_masks(self.env, self.seed)
+        self.core = DQNCore(self.config, self.obs_shape, jnp.float32, self.num_actions, masked)
         self.total_steps: int | None = None
         self.episode_returns: list[float] = []
         self.episode_ends: list[int] = []
         self.losses: list[tuple[int, float]] = []
         self._obs: np.ndarray | None = None
         self._action: np.ndarray | None = None
+        self._mask: np.ndarray | None = None  # the actions allowed in _obs (envs with action masks)
         self._running = np.zeros(self.config.num_envs)
         self._env_steps = 0
         self._vec_steps = 0
@@ -326,6 +356,7 @@ class DQN:
             next_obs=np.zeros((f + 1, n, *self.obs_shape), np.float32),
             terminated=np.zeros((f + 1, n), np.bool_),
             done=np.zeros((f + 1, n), np.bool_),
+            next_mask=np.zeros((f + 1, n, self.num_actions), np.bool_) if self.core.masked else None,
         )
         self._staged_count = 0
         self._pending_targets = 0
@@ -350,8 +381,12 @@ class DQN:
             self._host_net = None
         return jnp.asarray(loss)
 
-    def _choose(self, obs: np.ndarray) -> tuple[np.ndarray, float]:
-        """Epsilon-greedy actions for the act after ``_vec_steps`` steps, and its epsilon."""
+    def _choose(self, obs: np.ndarray, mask: np.ndarray | None) -> tuple[np.ndarray, float]:
+        """Epsilon-greedy actions for the act after ``_vec_steps`` steps, and its epsilon.
+
+        With action masks (``mask``, the allowed actions of each env) both the random and the greedy
+        actions are among the allowed ones.
+        """
         i = self._vec_steps - self._block_start
         if self._draws is None or i >= len(self._draws.epsilon):
             self._catch_up(train=False, next_act=self._vec_steps)
@@ -360,11 +395,13 @@ class DQN:
         explore, random_actions = self._draws.explore[i], self._draws.random_actions[i]
         epsilon = float(self._draws.epsilon[i])
         self._used = i + 1
+        if mask is not None:
+            random_actions = allowed_action(mask, random_actions)
         if explore.all():
-            return np.array(random_actions), epsilon
+            return np.array(random_actions, np.int32), epsilon
         if self._host_net is None:
             self._host_net = self.core.host_weights(np.asarray(self._state.params))
-        greedy = np.argmax(mlp_q(self._host_net, obs.reshape(len(obs), -1), np), axis=1)
+        greedy = masked_greedy(mlp_q(self._host_net, obs.reshape(len(obs), -1), np), mask)
         return np.where(explore, random_actions, greedy).astype(np.int32), epsilon
 
     # -- the loop -----------------------------------------------------------------------------------
@@ -449,9 +486,10 @@ class DQN:
 
     def _start(self) -> None:
         """Reset the envs (seeded) and pick the first actions."""
-        obs, _ = self.env.reset(seed=self.seed)
+        obs, info = self.env.reset(seed=self.seed)
         self._obs = np.asarray(obs, np.float32)
-        self._action, _ = self._choose(self._obs)
+        self._mask = _masks(info) if self.core.masked else None
+        self._action, _ = self._choose(self._obs, self._mask)
 
     def _step(self) -> StepInfo:
         """One ``env.step`` of every env, staged; a training phase when due; the next actions."""
@@ -465,9 +503,18 @@ class DQN:
             stored = next_obs.copy()
             for i in np.flatnonzero(done):
                 stored[i] = info["final_obs"][i]
+        mask = next_mask = None
+        if self.core.masked:
+            mask = next_mask = _masks(info["infos"])
+            if done.any():  # the final state's mask, not the next episode's first
+                next_mask = mask.copy()
+                for i in np.flatnonzero(done):
+                    next_mask[i] = _masks([info["infos"][i]["final_info"]])[0]
         row = self._staged_count
-        for buffer, value in zip(self._staged, (obs, action, reward, stored, terminated, done), strict=True):
-            buffer[row] = value
+        values = (obs, action, reward, stored, terminated, done, next_mask)
+        for buffer, value in zip(self._staged, values, strict=True):
+            if buffer is not None:
+                buffer[row] = value
         self._staged_count += 1
         self._vec_steps += 1
         self._env_steps += self.config.num_envs
@@ -478,8 +525,8 @@ class DQN:
         if due.train:
             step_loss = float(self._catch_up(train=True, next_act=self._vec_steps))
             self.losses.append((self._env_steps, step_loss))
-        self._obs = next_obs
-        self._action, epsilon = self._choose(next_obs)
+        self._obs, self._mask = next_obs, mask
+        self._action, epsilon = self._choose(next_obs, mask)
         return StepInfo(self._env_steps, ended, step_loss, epsilon)
 
     def _end_episodes(self, reward: np.ndarray, done: np.ndarray) -> tuple[float, ...]:
@@ -507,19 +554,30 @@ class DQN:
         q = np.asarray(jax.vmap(self.core.model(self.params))(jnp.asarray(batch)))
         return q[0] if single else q
 
-    def predict(self, obs: np.ndarray, deterministic: bool = True) -> int | np.ndarray:
-        """The greedy action (or epsilon-greedy with the final epsilon) for one observation or a batch."""
+    def predict(
+        self, obs: np.ndarray, deterministic: bool = True, action_mask: np.ndarray | None = None
+    ) -> int | np.ndarray:
+        """The greedy action (or epsilon-greedy with the final epsilon) for one observation or a batch.
+
+        ``action_mask``: the allowed actions (one row per observation), for envs with action masks.
+        """
         arr = np.asarray(obs, np.float32)
         single = arr.shape == self.obs_shape
         if not single and arr.shape[1:] != self.obs_shape:
             raise ValueError(f"observation shape {arr.shape} does not match the env's {self.obs_shape}")
         batch = arr[None] if single else arr
-        actions = np.asarray(_greedy(self.core, self.params, batch))
+        mask = None if action_mask is None else np.asarray(action_mask, np.bool_).reshape(len(batch), -1)
+        if mask is None:
+            actions = np.asarray(_greedy(self.core, self.params, batch))
+        else:
+            actions = masked_greedy(self.q_values(batch), mask)
         if not deterministic:
             explore = self._predict_rng.random(len(batch)) < self.config.exploration_final_eps
-            actions = np.where(
-                explore, self._predict_rng.integers(self.num_actions, size=len(batch)), actions
-            )
+            if mask is None:
+                random_actions = self._predict_rng.integers(self.num_actions, size=len(batch))
+            else:
+                random_actions = allowed_action(mask, self._predict_rng.random(len(batch)))
+            actions = np.where(explore, random_actions, actions)
         return int(actions[0]) if single else actions
 
     def evaluate(
@@ -530,14 +588,16 @@ class DQN:
         if target is None:
             raise ValueError("evaluate needs env (the training env has no id to copy)")
         made = isinstance(target, str)
-        eval_env = make_env(target) if isinstance(target, str) else target
+        eval_env = _Replayable(make_env(target) if isinstance(target, str) else target)
         returns = np.zeros(episodes)
         try:
             for ep in range(episodes):
-                obs, _ = eval_env.reset(seed=seed + ep)
+                obs, info = eval_env.reset(seed=seed + ep)
                 done = False
                 while not done:
-                    obs, reward, terminated, truncated, _ = eval_env.step(self.predict(obs))
+                    mask = info.get("action_mask") if self.core.masked else None
+                    action = self.predict(obs, action_mask=mask)
+                    obs, reward, terminated, truncated, info = eval_env.step(action)
                     returns[ep] += float(reward)
                     done = bool(terminated or truncated)
         finally:
@@ -615,6 +675,8 @@ class DQN:
         if self._obs is not None and self._action is not None:
             arrays["obs"] = np.asarray(self._obs)
             arrays["action"] = np.asarray(self._action)
+            if self._mask is not None:
+                arrays["mask"] = np.asarray(self._mask)
         out = Path(path)
         _write(out, arrays, CHECKPOINT_FORMAT, meta)
         return out
@@ -662,6 +724,7 @@ class DQN:
         if "obs" in arrays:
             agent._obs = arrays["obs"].astype(np.float32)
             agent._action = arrays["action"]
+            agent._mask = arrays["mask"].astype(np.bool_) if "mask" in arrays else None
             records = meta["env_records"]
             envs = getattr(agent.env, "envs", None)
             if records is None or envs is None or not all(isinstance(e, _Replayable) for e in envs):

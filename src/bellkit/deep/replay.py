@@ -27,6 +27,8 @@ class Replay(NamedTuple):
         done: The step ended the episode, by termination or truncation (n-step sums stop there).
         pos: Next slot to write.
         size: Filled slots per env (at most the capacity).
+        next_mask: The actions allowed in ``next_obs`` (``(capacity, num_envs, num_actions)``), or
+            None for an env without action masks.
     """
 
     obs: jax.Array
@@ -37,6 +39,7 @@ class Replay(NamedTuple):
     done: jax.Array
     pos: jax.Array
     size: jax.Array
+    next_mask: jax.Array | None = None
 
 
 class Batch(NamedTuple):
@@ -48,6 +51,7 @@ class Batch(NamedTuple):
         reward: Discounted reward sum ``sum_k gamma^k r_{t+k+1}`` up to ``n`` steps or the episode's end.
         next_obs: Observation to bootstrap from (``s_{t+m}``, ``m <= n``).
         discount: ``gamma^m`` times 0 if the episode terminated within the window, else 1.
+        next_mask: The actions allowed in ``next_obs``, or None without action masks.
     """
 
     obs: jax.Array
@@ -55,6 +59,7 @@ class Batch(NamedTuple):
     reward: jax.Array
     next_obs: jax.Array
     discount: jax.Array
+    next_mask: jax.Array | None = None
 
 
 class Step(NamedTuple):
@@ -70,6 +75,7 @@ class Step(NamedTuple):
         next_obs: The observations reached (the final ones where an episode ended).
         terminated: Whether each env reached a terminal state.
         done: Whether each env's episode ended (terminated or truncated).
+        next_mask: The actions allowed in ``next_obs``, or None without action masks.
     """
 
     obs: Any
@@ -78,10 +84,16 @@ class Step(NamedTuple):
     next_obs: Any
     terminated: Any
     done: Any
+    next_mask: Any = None
 
 
-def init_replay(capacity: int, num_envs: int, obs_shape: tuple[int, ...], obs_dtype: jnp.dtype) -> Replay:
-    """An empty buffer with ``capacity`` slots for each of ``num_envs`` envs."""
+def init_replay(
+    capacity: int, num_envs: int, obs_shape: tuple[int, ...], obs_dtype: jnp.dtype, mask_actions: int = 0
+) -> Replay:
+    """An empty buffer with ``capacity`` slots for each of ``num_envs`` envs.
+
+    ``mask_actions``: the number of actions when the env has action masks (0: no masks stored).
+    """
     lead = (capacity, num_envs)
     return Replay(
         obs=jnp.zeros((*lead, *obs_shape), obs_dtype),
@@ -92,6 +104,7 @@ def init_replay(capacity: int, num_envs: int, obs_shape: tuple[int, ...], obs_dt
         done=jnp.zeros(lead, jnp.bool_),
         pos=jnp.zeros((), jnp.int32),
         size=jnp.zeros((), jnp.int32),
+        next_mask=jnp.zeros((*lead, mask_actions), jnp.bool_) if mask_actions else None,
     )
 
 
@@ -103,6 +116,7 @@ def add(
     next_obs: jax.Array,
     terminated: jax.Array,
     done: jax.Array,
+    next_mask: jax.Array | None = None,
 ) -> Replay:
     """Write one step of every env (arrays with leading axis ``num_envs``) at the write position."""
     capacity = replay.action.shape[0]
@@ -116,6 +130,7 @@ def add(
         done=replay.done.at[i].set(done.astype(jnp.bool_)),
         pos=(i + 1) % capacity,
         size=jnp.minimum(replay.size + 1, capacity),
+        next_mask=None if replay.next_mask is None else replay.next_mask.at[i].set(next_mask),
     )
 
 
@@ -166,4 +181,5 @@ def nstep_batch(replay: Replay, start: jax.Array, env: jax.Array, n_step: int, g
         reward=reward,
         next_obs=replay.next_obs[last_slot, env],
         discount=discount.astype(jnp.float32),
+        next_mask=None if replay.next_mask is None else replay.next_mask[last_slot, env],
     )

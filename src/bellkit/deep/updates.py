@@ -66,7 +66,8 @@ class Draws(NamedTuple):
 
     Attributes:
         explore: Whether each env acts at random, ``(calls, num_envs)``.
-        random_actions: The uniform random action of each env, ``(calls, num_envs)``.
+        random_actions: The uniform random action of each env, ``(calls, num_envs)`` (with action
+            masks, the uniform numbers that pick one, see :meth:`DQNCore.exploration`).
         epsilon: The exploration rate of each call, ``(calls,)``.
         keys: The PRNG key before each call and after the last, ``(calls + 1,)``.
     """
@@ -77,13 +78,37 @@ class Draws(NamedTuple):
     keys: jax.Array
 
 
+def allowed_action(mask: np.ndarray, uniform: np.ndarray) -> np.ndarray:
+    """A uniform choice among each row's allowed actions: the k-th, ``k = floor(uniform * allowed)``.
+
+    Args:
+        mask: Allowed actions, ``(n, num_actions)`` booleans (at least one per row).
+        uniform: One number in [0, 1) per row.
+    """
+    counts = mask.sum(axis=1)
+    k = np.minimum((uniform * counts).astype(np.int64), counts - 1)
+    chosen: np.ndarray = np.argmax(np.cumsum(mask, axis=1) > k[:, None], axis=1).astype(np.int32)
+    return chosen
+
+
+def masked_greedy(q: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+    """``argmax_a Q(s, a)`` per row over the allowed actions (all of them without a mask)."""
+    if mask is not None:
+        q = np.where(mask, q, -np.inf)
+    greedy: np.ndarray = np.argmax(q, axis=1).astype(np.int32)
+    return greedy
+
+
 def td_target(batch: rb.Batch, q_next_target: jax.Array, q_next_online: jax.Array | None = None) -> jax.Array:
     """The (n-step) Bellman target ``y = R + discount * Q_target(s', a')``.
 
     ``a' = argmax Q_target(s', .)`` (DQN), or ``argmax Q_online(s', .)`` when ``q_next_online`` is given
-    (Double DQN). ``batch.discount`` already holds ``gamma^m`` and the zero for terminal states.
+    (Double DQN). ``batch.discount`` already holds ``gamma^m`` and the zero for terminal states. With
+    action masks (``batch.next_mask``) the argmax runs over the actions allowed in ``s'`` only.
     """
     chooser = q_next_target if q_next_online is None else q_next_online
+    if batch.next_mask is not None:
+        chooser = jnp.where(batch.next_mask, chooser, -jnp.inf)
     a_next = jnp.argmax(chooser, axis=-1)
     q_next = jnp.take_along_axis(q_next_target, a_next[:, None], axis=-1)[:, 0]
     return batch.reward + batch.discount * q_next
@@ -104,12 +129,15 @@ class DQNCore:
         obs_shape: Shape of one observation.
         obs_dtype: Dtype observations are stored with.
         num_actions: Number of discrete actions.
+        masked: The env has action masks: the buffer keeps each next state's mask and the target's
+            max runs over allowed actions.
     """
 
     config: DQNConfig
     obs_shape: tuple[int, ...]
     obs_dtype: Any
     num_actions: int
+    masked: bool = False
 
     # -- construction ---------------------------------------------------------------------------
     @property
@@ -173,7 +201,13 @@ class DQNCore:
             params=params,
             target_params=jnp.copy(params),  # a separate buffer: the state is donated to jitted calls
             opt_state=self.optimizer.init(params),
-            replay=rb.init_replay(cfg.capacity_per_env, cfg.num_envs, self.obs_shape, self.obs_dtype),
+            replay=rb.init_replay(
+                cfg.capacity_per_env,
+                cfg.num_envs,
+                self.obs_shape,
+                self.obs_dtype,
+                self.num_actions if self.masked else 0,
+            ),
             key=k_run,
             env_steps=jnp.zeros((), jnp.int32),
             vec_steps=jnp.zeros((), jnp.int32),
@@ -257,14 +291,22 @@ class DQNCore:
         return jnp.argmax(batched_q(self.model(params), obs), axis=-1).astype(jnp.int32)
 
     def exploration(self, key: jax.Array, epsilon: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
-        """Epsilon-greedy's coin flips for ``n`` envs: whether each explores, and its random action."""
+        """Epsilon-greedy's coin flips for ``n`` envs: whether each explores, and its random action.
+
+        With action masks the second value is a uniform number in [0, 1) per env instead, which
+        :func:`allowed_action` turns into a uniform choice among the actions allowed then.
+        """
         k_explore, k_action = jax.random.split(key)
         explore = jax.random.uniform(k_explore, (n,)) < epsilon
+        if self.masked:
+            return explore, jax.random.uniform(k_action, (n,))
         random_actions = jax.random.randint(k_action, (n,), 0, self.num_actions).astype(jnp.int32)
         return explore, random_actions
 
     def epsilon_greedy(self, params: Params, obs: jax.Array, epsilon: jax.Array, key: jax.Array) -> jax.Array:
         """Uniform random action with probability epsilon, else greedy, for each observation."""
+        if self.masked:
+            raise NotImplementedError("masked epsilon-greedy runs on the host (DQN), not in JAX envs")
         explore, random_actions = self.exploration(key, epsilon, obs.shape[0])
         return jnp.where(explore, random_actions, self.greedy(params, obs)).astype(jnp.int32)
 
@@ -347,7 +389,8 @@ class DQNCore:
         """
 
         def add(i: jax.Array, s: TrainState) -> TrainState:
-            return self.store(s, rb.Step(*(x[i] for x in steps)))
+            step: rb.Step = jax.tree.map(lambda x: x[i], steps)
+            return self.store(s, step)
 
         state = jax.lax.fori_loop(0, count, add, state)
         target = jax.lax.fori_loop(
