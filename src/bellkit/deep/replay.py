@@ -119,18 +119,37 @@ def add(
     next_mask: jax.Array | None = None,
 ) -> Replay:
     """Write one step of every env (arrays with leading axis ``num_envs``) at the write position."""
+    step = Step(obs, action, reward, next_obs, terminated, done, next_mask)
+    rows: Step = jax.tree.map(lambda x: jnp.asarray(x)[None], step)
+    return add_many(replay, rows, jnp.int32(1))
+
+
+def add_many(replay: Replay, rows: Step, count: jax.Array) -> Replay:
+    """Write the first ``count`` of several steps (leading axes ``(rows, num_envs)``) in order.
+
+    The same as ``count`` calls of :func:`add`: row ``j`` goes to slot ``pos + j`` modulo the
+    capacity (later rows overwrite earlier ones if they wrap all the way round); the other rows are
+    dropped.
+    """
     capacity = replay.action.shape[0]
-    i = replay.pos
+    j = jnp.arange(rows.action.shape[0])
+    slots = jnp.where(j < count, (replay.pos + j) % capacity, capacity)  # out of range: dropped
+
+    def write(store: jax.Array | None, new: Any) -> jax.Array | None:
+        if store is None:
+            return None
+        return store.at[slots].set(jnp.asarray(new).astype(store.dtype), mode="drop")
+
     return Replay(
-        obs=replay.obs.at[i].set(obs.astype(replay.obs.dtype)),
-        action=replay.action.at[i].set(action.astype(jnp.int32)),
-        reward=replay.reward.at[i].set(reward.astype(jnp.float32)),
-        next_obs=replay.next_obs.at[i].set(next_obs.astype(replay.next_obs.dtype)),
-        terminated=replay.terminated.at[i].set(terminated.astype(jnp.bool_)),
-        done=replay.done.at[i].set(done.astype(jnp.bool_)),
-        pos=(i + 1) % capacity,
-        size=jnp.minimum(replay.size + 1, capacity),
-        next_mask=None if replay.next_mask is None else replay.next_mask.at[i].set(next_mask),
+        obs=write(replay.obs, rows.obs),
+        action=write(replay.action, rows.action),
+        reward=write(replay.reward, rows.reward),
+        next_obs=write(replay.next_obs, rows.next_obs),
+        terminated=write(replay.terminated, rows.terminated),
+        done=write(replay.done, rows.done),
+        pos=(replay.pos + count) % capacity,
+        size=jnp.minimum(replay.size + count, capacity),
+        next_mask=write(replay.next_mask, rows.next_mask),
     )
 
 

@@ -337,12 +337,13 @@ class DQNCore:
         """
         n = self.config.num_envs
 
-        def one(k: jax.Array, i: jax.Array) -> tuple[jax.Array, Any]:
+        def split(k: jax.Array, _: None) -> tuple[jax.Array, tuple[jax.Array, jax.Array]]:
             k_next, k_act = jax.random.split(k)
-            eps = self.behaviour_epsilon(env_steps + i * n, horizon)
-            return k_next, (k, eps, *self.exploration(k_act, eps, n))
+            return k_next, (k, k_act)
 
-        last, (keys, eps, explore, random_actions) = jax.lax.scan(one, key, jnp.arange(length))
+        last, (keys, act_keys) = jax.lax.scan(split, key, None, length=length)
+        eps = self.behaviour_epsilon(env_steps + jnp.arange(length) * n, horizon)
+        explore, random_actions = jax.vmap(lambda k, e: self.exploration(k, e, n))(act_keys, eps)
         return Draws(explore, random_actions, eps, jnp.concatenate([keys, last[None]]))
 
     def maybe_update_target(self, state: TrainState, due: jax.Array) -> TrainState:
@@ -371,10 +372,15 @@ class DQNCore:
     # -- storing ---------------------------------------------------------------------------------
     def store(self, state: TrainState, step: rb.Step) -> TrainState:
         """Write one vector step to the buffer and count it."""
+        rows: rb.Step = jax.tree.map(lambda x: jnp.asarray(x)[None], step)
+        return self.store_many(state, rows, jnp.int32(1))
+
+    def store_many(self, state: TrainState, rows: rb.Step, count: jax.Array) -> TrainState:
+        """Write the first ``count`` of several vector steps to the buffer and count them."""
         return state._replace(
-            replay=rb.add(state.replay, *step),
-            env_steps=state.env_steps + self.config.num_envs,
-            vec_steps=state.vec_steps + 1,
+            replay=rb.add_many(state.replay, rows, count),
+            env_steps=state.env_steps + count * self.config.num_envs,
+            vec_steps=state.vec_steps + count,
         )
 
     def catch_up(
@@ -387,12 +393,7 @@ class DQNCore:
         so refreshing the target ``k`` times in a row, then training, is what stepping one at a time
         would have done.
         """
-
-        def add(i: jax.Array, s: TrainState) -> TrainState:
-            step: rb.Step = jax.tree.map(lambda x: x[i], steps)
-            return self.store(s, step)
-
-        state = jax.lax.fori_loop(0, count, add, state)
+        state = self.store_many(state, steps, count)
         target = jax.lax.fori_loop(
             0, target_updates, lambda _, t: self.update_target(state._replace(target_params=t)).target_params,
             state.target_params,
