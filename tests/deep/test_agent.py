@@ -296,3 +296,16 @@ def test_lean_loop_gives_the_numbers_of_stepping_the_device_every_step():
     ]  # fmt: skip
     assert _digest(agent.state) == "3eb9554bbbd03446"
     assert agent._action.tolist() == [1, 1]
+
+
+def test_a_buffer_smaller_than_a_training_phase_keeps_the_newest_steps():
+    cfg = DQNConfig(
+        hidden_sizes=(8,), batch_size=8, buffer_size=40, learning_starts=20, train_freq=64, gradient_steps=2
+    )
+    agent = DQN("CartPole-v1", cfg, seed=0).learn(300)
+    replay = agent.state.replay
+    assert int(replay.size) == 40 and int(agent.state.env_steps) == 300
+    newest = (int(replay.pos) - 1) % 40
+    if not bool(replay.done[newest, 0]):
+        np.testing.assert_array_equal(np.asarray(replay.next_obs[newest, 0]), agent._obs[0])
+    assert [s for s, _ in agent.losses] == [64, 128, 192, 256]

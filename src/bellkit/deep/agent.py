@@ -79,6 +79,8 @@ class _Replayable(gym.Wrapper[Any, Any, Any, Any]):
     def __init__(self, env: gym.Env[Any, Any]) -> None:
         super().__init__(env)
         self.record: dict[str, Any] = {"seed": None, "rng": None, "actions": []}
+        masks = getattr(env.unwrapped, "action_masks", None)
+        self._action_masks = masks if callable(masks) else None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
         rng = None if seed is not None else self.env.unwrapped.np_random.bit_generator.state
@@ -93,10 +95,9 @@ class _Replayable(gym.Wrapper[Any, Any, Any, Any]):
 
     def _with_mask(self, info: dict[str, Any]) -> dict[str, Any]:
         """The info with ``action_mask`` from ``env.action_masks()`` where the env has that method."""
-        masks = getattr(self.env.unwrapped, "action_masks", None)
-        if "action_mask" in info or not callable(masks):
+        if self._action_masks is None or "action_mask" in info:
             return info
-        return {**info, "action_mask": np.asarray(masks(), np.bool_)}
+        return {**info, "action_mask": np.asarray(self._action_masks(), np.bool_)}
 
     def restore(self, record: dict[str, Any]) -> Any:
         """Put the env back in the state the record describes; returns the current observation."""
@@ -348,15 +349,18 @@ class DQN:
     @state.setter
     def state(self, value: TrainState) -> None:
         self._state = value
-        n, f = self.config.num_envs, self.config.train_freq
-        self._staged = rb.Step(  # at most train_freq + 1 steps wait between calls of _catch_up
-            obs=np.zeros((f + 1, n, *self.obs_shape), np.float32),
-            action=np.zeros((f + 1, n), np.int32),
-            reward=np.zeros((f + 1, n), np.float32),
-            next_obs=np.zeros((f + 1, n, *self.obs_shape), np.float32),
-            terminated=np.zeros((f + 1, n), np.bool_),
-            done=np.zeros((f + 1, n), np.bool_),
-            next_mask=np.zeros((f + 1, n, self.num_actions), np.bool_) if self.core.masked else None,
+        n = self.config.num_envs
+        # train_freq + 1 steps at most wait between calls of _catch_up, and never more than the
+        # buffer holds (a smaller buffer is caught up with when the staging area is full)
+        rows = min(self.config.train_freq + 1, self.config.capacity_per_env)
+        self._staged = rb.Step(
+            obs=np.zeros((rows, n, *self.obs_shape), np.float32),
+            action=np.zeros((rows, n), np.int32),
+            reward=np.zeros((rows, n), np.float32),
+            next_obs=np.zeros((rows, n, *self.obs_shape), np.float32),
+            terminated=np.zeros((rows, n), np.bool_),
+            done=np.zeros((rows, n), np.bool_),
+            next_mask=np.zeros((rows, n, self.num_actions), np.bool_) if self.core.masked else None,
         )
         self._staged_count = 0
         self._pending_targets = 0
@@ -497,18 +501,19 @@ class DQN:
         assert obs is not None and action is not None
         next_obs, reward, terminated, truncated, info = self.env.step(action)
         next_obs = np.asarray(next_obs, np.float32)
-        done = np.logical_or(terminated, truncated)
+        done = terminated | truncated
+        ended_envs = np.flatnonzero(done).tolist()
         stored = next_obs
-        if done.any():  # store the true last observation, not the next episode's first
+        if ended_envs:  # store the true last observation, not the next episode's first
             stored = next_obs.copy()
-            for i in np.flatnonzero(done):
+            for i in ended_envs:
                 stored[i] = info["final_obs"][i]
         mask = next_mask = None
         if self.core.masked:
             mask = next_mask = _masks(info["infos"])
-            if done.any():  # the final state's mask, not the next episode's first
+            if ended_envs:  # the final state's mask, not the next episode's first
                 next_mask = mask.copy()
-                for i in np.flatnonzero(done):
+                for i in ended_envs:
                     next_mask[i] = _masks([info["infos"][i]["final_info"]])[0]
         row = self._staged_count
         values = (obs, action, reward, stored, terminated, done, next_mask)
@@ -518,22 +523,26 @@ class DQN:
         self._staged_count += 1
         self._vec_steps += 1
         self._env_steps += self.config.num_envs
-        ended = self._end_episodes(reward, done)
+        ended = self._end_episodes(reward, ended_envs)
         due = self.core.decisions(self._vec_steps, self._env_steps)
         self._pending_targets += bool(due.update_target)
         step_loss = math.nan
         if due.train:
             step_loss = float(self._catch_up(train=True, next_act=self._vec_steps))
             self.losses.append((self._env_steps, step_loss))
+        elif self._staged_count == len(self._staged.action):
+            self._catch_up(train=False, next_act=self._vec_steps)
         self._obs, self._mask = next_obs, mask
         self._action, epsilon = self._choose(next_obs, mask)
         return StepInfo(self._env_steps, ended, step_loss, epsilon)
 
-    def _end_episodes(self, reward: np.ndarray, done: np.ndarray) -> tuple[float, ...]:
-        """Add the rewards to the running returns; record and reset those of the envs that are done."""
+    def _end_episodes(self, reward: np.ndarray, ended_envs: list[int]) -> tuple[float, ...]:
+        """Add the rewards to the running returns; record and reset those of the envs whose episode ended."""
         self._running += reward
+        if not ended_envs:
+            return ()
         ended = []
-        for i in np.flatnonzero(done):
+        for i in ended_envs:
             ended.append(float(self._running[i]))
             self.episode_returns.append(float(self._running[i]))
             self.episode_ends.append(self._env_steps)

@@ -54,23 +54,27 @@ class HostEnvs:
         and ``infos`` (each env's own info: its reset's where the episode ended, with the step's
         under ``final_info``).
         """
-        n = self.num_envs
-        obs = []
-        rewards = np.zeros(n)
-        terminated = np.zeros(n, np.bool_)
-        truncated = np.zeros(n, np.bool_)
-        final_obs: list[Any] = [None] * n
-        infos = []
-        for i, (env, action) in enumerate(zip(self.envs, actions, strict=True)):
+        obs, rewards, terminated, truncated, final_obs, infos = [], [], [], [], [], []
+        for env, action in zip(self.envs, actions, strict=True):
             o, r, term, trunc, info = env.step(action)
-            rewards[i], terminated[i], truncated[i] = r, term, trunc
+            final = None
             if term or trunc:
-                final_obs[i] = o
+                final = o
                 o, reset_info = env.reset()
                 info = {**reset_info, "final_info": info}
             obs.append(o)
+            rewards.append(r)
+            terminated.append(term)
+            truncated.append(trunc)
+            final_obs.append(final)
             infos.append(info)
-        return np.stack(obs), rewards, terminated, truncated, {"final_obs": final_obs, "infos": infos}
+        return (
+            np.array(obs[0])[None] if len(obs) == 1 else np.stack(obs),  # copies: envs may reuse buffers
+            np.array(rewards, np.float64),
+            np.array(terminated, np.bool_),
+            np.array(truncated, np.bool_),
+            {"final_obs": final_obs, "infos": infos},
+        )
 
     def close(self) -> None:
         """Close every env."""

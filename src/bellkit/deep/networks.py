@@ -42,7 +42,7 @@ class MLPWeights(NamedTuple):
 def _linear(layer: tuple[Any, Any], h: Any) -> Any:
     """``W h + b`` for one feature vector ``(in,)`` or a batch of rows ``(batch, in)``."""
     weight, bias = layer
-    return (weight @ h.T).T + bias
+    return h @ weight.T + bias
 
 
 def mlp_q(weights: MLPWeights, h: Any, xp: Any) -> Any:

@@ -128,16 +128,13 @@ def add_many(replay: Replay, rows: Step, count: jax.Array) -> Replay:
     """Write the first ``count`` of several steps (leading axes ``(rows, num_envs)``) in order.
 
     The same as ``count`` calls of :func:`add`: row ``j`` goes to slot ``pos + j`` modulo the
-    capacity (later rows overwrite earlier ones if they wrap all the way round); the other rows are
-    dropped.
+    capacity; the other rows are dropped. At most ``capacity`` rows, so that no two share a slot.
     """
     capacity = replay.action.shape[0]
     j = jnp.arange(rows.action.shape[0])
     slots = jnp.where(j < count, (replay.pos + j) % capacity, capacity)  # out of range: dropped
 
-    def write(store: jax.Array | None, new: Any) -> jax.Array | None:
-        if store is None:
-            return None
+    def write(store: jax.Array, new: Any) -> jax.Array:
         return store.at[slots].set(jnp.asarray(new).astype(store.dtype), mode="drop")
 
     return Replay(
@@ -149,7 +146,7 @@ def add_many(replay: Replay, rows: Step, count: jax.Array) -> Replay:
         done=write(replay.done, rows.done),
         pos=(replay.pos + count) % capacity,
         size=jnp.minimum(replay.size + count, capacity),
-        next_mask=write(replay.next_mask, rows.next_mask),
+        next_mask=None if replay.next_mask is None else write(replay.next_mask, rows.next_mask),
     )
 
 
