@@ -69,7 +69,7 @@ $(DEEP_BENCH)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(DEEP_BENCH)
 	$(DEEP_BENCH)/bin/python -m pip install --quiet --upgrade pip
 	$(DEEP_BENCH)/bin/python -m pip install --quiet torch==2.13.0
-	$(DEEP_BENCH)/bin/python -m pip install --quiet -e ".[deep]" stable-baselines3
+	$(DEEP_BENCH)/bin/python -m pip install --quiet -e ".[deep]" stable-baselines3 flax tyro tensorboard
 	@touch $@
 
 bench-dqn: $(DEEP_BENCH)/.installed

@@ -147,7 +147,8 @@ def train_many(
         eval_episodes: Greedy evaluation episodes per seed after training.
 
     Returns:
-        A :class:`ManyResult`; seed ``s`` gives the same numbers whatever other seeds it trains with.
+        A :class:`ManyResult`. Seed ``s`` gives the same numbers whatever other seeds it trains with
+        on short runs; over long ones XLA's batched matmuls may round differently (docs/dqn.md).
     """
     jax_env = make_jax_env(env) if isinstance(env, str) else env
     if isinstance(seeds, int):
