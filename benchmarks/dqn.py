@@ -51,7 +51,23 @@ row = {"wall_s": wall, "cpu_s": cpu, "eval_mean": float(returns.mean()), "eval_s
 print(json.dumps(row))
 """
 
-CHILD_SB3 = """
+# The trained SB3 model's greedy returns over 20 seeded episodes (both SB3 children).
+SB3_GREEDY_EVAL = """
+env = gym.make(sys.argv[1])
+returns = []
+for ep in range(20):
+    obs, _ = env.reset(seed=10_000 + ep)
+    done, total = False, 0.0
+    while not done:
+        action, _ = model.predict(obs, deterministic=True)
+        obs, r, term, trunc, _ = env.step(int(action))
+        total += r
+        done = term or trunc
+    returns.append(total)
+"""
+
+CHILD_SB3 = (
+    """
 import json, sys, time
 t0, c0 = time.perf_counter(), time.process_time()
 import gymnasium as gym
@@ -64,21 +80,13 @@ model = DQN("MlpPolicy", sys.argv[1], learning_rate=2.3e-3, batch_size=64, buffe
             seed=seed, device="cpu")
 model.learn(50_000)
 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-env = gym.make(sys.argv[1])
-returns = []
-for ep in range(20):
-    obs, _ = env.reset(seed=10_000 + ep)
-    done, total = False, 0.0
-    while not done:
-        action, _ = model.predict(obs, deterministic=True)
-        obs, r, term, trunc, _ = env.step(int(action))
-        total += r
-        done = term or trunc
-    returns.append(total)
-import torch
+"""
+    + SB3_GREEDY_EVAL
+    + """import torch
 row = {"wall_s": wall, "cpu_s": cpu, "eval_mean": float(np.mean(returns)), "eval_std": float(np.std(returns))}
 print(json.dumps({**row, "torch": torch.__version__, "torch_threads": torch.get_num_threads()}))
 """
+)
 
 
 # CleanRL's dqn_jax.py CartPole defaults (its Args dataclass); 100k steps.
@@ -105,7 +113,8 @@ last20 = sum(agent.episode_returns[-20:]) / len(agent.episode_returns[-20:])
 print(json.dumps({"wall_s": wall, "cpu_s": cpu, "last20": last20, "eval_mean": float(returns.mean())}))
 """
 
-CHILD_SB3_CLEANRL = """
+CHILD_SB3_CLEANRL = (
+    """
 import json, resource, sys, time
 t0 = time.perf_counter()
 import gymnasium as gym
@@ -124,20 +133,12 @@ model.learn(int(sys.argv[4]))
 ru = resource.getrusage(resource.RUSAGE_SELF)
 wall, cpu = time.perf_counter() - t0, ru.ru_utime + ru.ru_stime
 episodes = [ep["r"] for ep in model.ep_info_buffer][-20:]
-env = gym.make(sys.argv[1])
-returns = []
-for ep in range(20):
-    obs, _ = env.reset(seed=10_000 + ep)
-    done, total = False, 0.0
-    while not done:
-        action, _ = model.predict(obs, deterministic=True)
-        obs, r, term, trunc, _ = env.step(int(action))
-        total += r
-        done = term or trunc
-    returns.append(total)
-row = {"wall_s": wall, "cpu_s": cpu, "last20": float(np.mean(episodes)), "eval_mean": float(np.mean(returns))}
-print(json.dumps(row))
 """
+    + SB3_GREEDY_EVAL
+    + """row = {"wall_s": wall, "cpu_s": cpu, "last20": float(np.mean(episodes))}
+print(json.dumps({**row, "eval_mean": float(np.mean(returns))}))
+"""
+)
 
 # CleanRL's script targets gymnasium 0.29; these edits let it run on gymnasium 1.x unchanged otherwise
 # (the vector env resets in the same step and names the final observation "final_obs"; the per-episode
