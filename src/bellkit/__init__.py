@@ -15,6 +15,8 @@ _EXPORTS = {
     "FiniteMDP": "bellkit.mdp.model",
     "Solution": "bellkit.planning.solution",
     "evaluate_policy": "bellkit.planning.evaluation",
+    "iterative_policy_evaluation": "bellkit.planning.evaluation",
+    "inexact_policy_iteration": "bellkit.planning.policy_iteration",
     "value_iteration": "bellkit.planning.value_iteration",
     "gauss_seidel_value_iteration": "bellkit.planning.value_iteration",
     "policy_iteration": "bellkit.planning.policy_iteration",
@@ -81,6 +83,12 @@ if TYPE_CHECKING:
     )
     from bellkit.planning import (
         greedy as greedy,
+    )
+    from bellkit.planning import (
+        inexact_policy_iteration as inexact_policy_iteration,
+    )
+    from bellkit.planning import (
+        iterative_policy_evaluation as iterative_policy_evaluation,
     )
     from bellkit.planning import (
         linear_programming as linear_programming,

@@ -22,6 +22,7 @@ def test_all_solvers_agree(mdp):
         lambda m: bk.value_iteration(m, tol=1e-8, stopping="sup"),
         lambda m: bk.gauss_seidel_value_iteration(m, tol=1e-8),
         lambda m: bk.modified_policy_iteration(m, tol=1e-8),
+        lambda m: bk.planning.inexact_policy_iteration(m, tol=1e-8),
         bk.linear_programming,
     ):
         sol = solve(mdp)

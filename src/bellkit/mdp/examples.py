@@ -23,6 +23,7 @@ __all__ = [
     "gridworld_5x5",
     "random_mdp",
     "robot_line",
+    "slow_grid",
 ]
 
 
@@ -291,6 +292,47 @@ def random_mdp(
     del w, indices
     R = rng.random((n_states, n_actions))
     return FiniteMDP(T, R, gamma)
+
+
+def slow_grid(n: int, gamma: float = 0.999, success: float = 0.9) -> FiniteMDP:
+    """An ``n x n`` grid that mixes slowly: the standard test of planners as ``gamma -> 1``.
+
+    States ``r * n + c`` row by row; actions up, down, left, right. A move succeeds with
+    probability ``success`` and otherwise leaves the state unchanged; a move off the grid leaves
+    it unchanged. Every step costs 1 (reward -1) until the absorbing goal in the corner
+    ``(n - 1, n - 1)`` (a terminal state) is entered, so ``-V*(s)`` is the discounted expected
+    time to reach the goal, about ``(manhattan distance) / success`` steps.
+
+    Args:
+        n: Grid side (``n * n`` states), at least 2.
+        gamma: Discount factor.
+        success: Probability that a move happens.
+
+    Raises:
+        ValueError: If ``n < 2`` or ``success`` is not in ``(0, 1]``.
+    """
+    if not isinstance(n, (int, np.integer)) or n < 2:
+        raise ValueError(f"n must be an integer >= 2, got {n!r}")
+    if not 0 < success <= 1:
+        raise ValueError(f"success must be in (0, 1], got {success!r}")
+    S, A = n * n, 4
+    r, c = np.divmod(np.arange(S), n)
+    moves = (
+        np.where(r > 0, np.arange(S) - n, np.arange(S)),
+        np.where(r < n - 1, np.arange(S) + n, np.arange(S)),
+        np.where(c > 0, np.arange(S) - 1, np.arange(S)),
+        np.where(c < n - 1, np.arange(S) + 1, np.arange(S)),
+    )
+    target = np.stack(moves, axis=1).ravel()  # row s*A + a
+    stay = np.repeat(np.arange(S), A)
+    rows = np.arange(S * A)
+    T = sp.csr_array(
+        (np.concatenate([np.full(S * A, success), np.full(S * A, 1 - success)]),
+         (np.concatenate([rows, rows]), np.concatenate([target, stay]))),
+        shape=(S * A, S),
+    )  # fmt: skip
+    R = np.full((S, A), -1.0)
+    return FiniteMDP(T, R, gamma, terminal=[S - 1])
 
 
 #: Built-in models by the names the command line accepts.

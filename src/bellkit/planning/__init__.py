@@ -2,9 +2,13 @@
 
 from bellkit.planning.backward_induction import backward_induction
 from bellkit.planning.bellman import bellman_optimality, greedy, q_backup
-from bellkit.planning.evaluation import evaluate_policy
+from bellkit.planning.evaluation import evaluate_policy, iterative_policy_evaluation
 from bellkit.planning.linear_programming import linear_programming
-from bellkit.planning.policy_iteration import modified_policy_iteration, policy_iteration
+from bellkit.planning.policy_iteration import (
+    inexact_policy_iteration,
+    modified_policy_iteration,
+    policy_iteration,
+)
 from bellkit.planning.solution import Solution
 from bellkit.planning.value_iteration import gauss_seidel_value_iteration, value_iteration
 
@@ -15,6 +19,8 @@ __all__ = [
     "evaluate_policy",
     "gauss_seidel_value_iteration",
     "greedy",
+    "inexact_policy_iteration",
+    "iterative_policy_evaluation",
     "linear_programming",
     "modified_policy_iteration",
     "policy_iteration",

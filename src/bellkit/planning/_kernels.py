@@ -94,3 +94,67 @@ def policy_sweep_csr(  # type: ignore[no-untyped-def]
         if spread:
             acc += uniform[row] * mean_v
         out[s] = R_flat[row] + gamma * acc
+
+
+@njit(cache=True, nogil=True)
+def acyclic_policy_solve(indptr, indices, data, rows, b, gamma, fixed, out):  # type: ignore[no-untyped-def]
+    """Solve ``(I - gamma T) x = b`` by substitution when ``T``'s graph has no cycle but self-loops.
+
+    Row ``s`` of ``T`` (a policy's transition matrix) is row ``rows[s]`` of the CSR arrays (for a
+    deterministic policy, ``s * A + pi(s)`` of the model's ``T``); states in ``fixed`` have ``x = 0``
+    (terminal states) and their rows are ignored. A depth-first search solves each state after
+    all its successors (post-order), ``x[s] = (b[s] + gamma sum_{s' != s} T[s, s'] x[s']) /
+    (1 - gamma T[s, s])``: O(nnz), no fill, exact however close ``gamma`` is to 1.
+
+    Returns:
+        ``True`` if every state was solved; ``False`` if the graph has a cycle (``out`` is then
+        incomplete).
+    """
+    n = b.shape[0]
+    state = np.zeros(n, dtype=np.int8)  # 0 unvisited, 1 on the search path, 2 solved
+    stack = np.empty(n, dtype=np.int64)
+    edge = np.empty(n, dtype=np.int64)  # next entry of the row to look at, per stack level
+    for s in range(n):
+        if fixed[s]:
+            out[s] = 0.0
+            state[s] = 2
+    for root in range(n):
+        if state[root] != 0:
+            continue
+        depth = 0
+        stack[0] = root
+        edge[0] = indptr[rows[root]]
+        state[root] = 1
+        while depth >= 0:
+            s = stack[depth]
+            end = indptr[rows[s] + 1]
+            k = edge[depth]
+            descended = False
+            while k < end:
+                j = indices[k]
+                k += 1
+                if j == s or data[k - 1] == 0.0 or state[j] == 2:
+                    continue
+                if state[j] == 1:
+                    return False  # a cycle
+                edge[depth] = k
+                depth += 1
+                stack[depth] = j
+                edge[depth] = indptr[rows[j]]
+                state[j] = 1
+                descended = True
+                break
+            if descended:
+                continue
+            acc = b[s]
+            diag = 0.0
+            for kk in range(indptr[rows[s]], end):
+                j = indices[kk]
+                if j == s:
+                    diag += data[kk]
+                elif not fixed[j]:
+                    acc += gamma * data[kk] * out[j]
+            out[s] = acc / (1.0 - gamma * diag)
+            state[s] = 2
+            depth -= 1
+    return True

@@ -4,21 +4,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from bellkit._types import FloatArray
 from bellkit.mdp.model import FiniteMDP
-from bellkit.planning.bellman import greedy, q_backup
+from bellkit.planning.bellman import greedy, q_backup, row_max
 from bellkit.planning.solution import Solution
 
 
-def backward_induction(mdp: FiniteMDP, horizon: int) -> Solution:
+def backward_induction(mdp: FiniteMDP, horizon: int, terminal_reward: FloatArray | None = None) -> Solution:
     """Optimal values and policies for a horizon of ``horizon`` steps.
 
-    ``Q_0 = 0`` and ``Q_k = R + gamma T max_a Q_{k-1}`` is the optimal ``Q`` with ``k`` steps to
-    go: the same recursion as the lecture's Algorithm 1, stopped after exactly ``horizon`` steps.
-    Exact for any ``gamma`` in ``[0, 1]``, including 1.
+    ``V_0 = h`` (the terminal reward collected in the state reached at the horizon, 0 by default)
+    and ``Q_k = R + gamma T V_{k-1}``, ``V_k = max_a Q_k``, is the optimal ``Q`` with ``k`` steps
+    to go: the same recursion as the lecture's Algorithm 1, stopped after exactly ``horizon``
+    steps. Exact for any ``gamma`` in ``[0, 1]``, including 1.
 
     Args:
         mdp: The model.
         horizon: Number of decisions ``H >= 1``.
+        terminal_reward: ``h`` of shape ``(S,)``, finite; 0 at terminal states (an episode that
+            ended before the horizon collects nothing more).
 
     Returns:
         A :class:`Solution` with ``V``, ``Q``, ``policy`` for time 0 (``H`` steps to go) and
@@ -26,17 +30,20 @@ def backward_induction(mdp: FiniteMDP, horizon: int) -> Solution:
         ``solution.policy_at(t)`` for the action at time ``t``.
 
     Raises:
-        ValueError: If ``horizon`` is not a positive integer.
+        ValueError: If ``horizon`` is not a positive integer, or ``terminal_reward`` has the wrong
+            shape, a non-finite entry or a non-zero entry at a terminal state.
     """
-    if not isinstance(horizon, (int, np.integer)) or horizon < 1:
+    if not isinstance(horizon, (int, np.integer)) or isinstance(horizon, bool) or horizon < 1:
         raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
-    Q = np.zeros((mdp.n_states, mdp.n_actions))
+    V = np.zeros(mdp.n_states) if terminal_reward is None else _check_terminal_reward(mdp, terminal_reward)
+    Q = np.repeat(V[:, None], mdp.n_actions, axis=1)  # with no step to go, every action is worth h
     history = [Q]
     for _ in range(horizon):
-        Q = q_backup(mdp, Q.max(axis=1))
+        Q = q_backup(mdp, V)
+        V = row_max(Q)
         history.append(Q)
     return Solution(
-        V=Q.max(axis=1),
+        V=V,
         Q=Q,
         policy=greedy(Q),
         iterations=int(horizon),
@@ -48,3 +55,20 @@ def backward_induction(mdp: FiniteMDP, horizon: int) -> Solution:
         policy_gap_bound=0.0,
         history=np.stack(history),
     )
+
+
+def _check_terminal_reward(mdp: FiniteMDP, h: FloatArray) -> FloatArray:
+    arr = np.array(h, dtype=np.float64)
+    if arr.shape != (mdp.n_states,):
+        raise ValueError(f"terminal_reward must have shape ({mdp.n_states},), got {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise ValueError(f"terminal_reward[{int(bad[0])}] is {arr[bad[0]]}; values must be finite")
+    at_terminal = np.flatnonzero(mdp.terminal & (arr != 0))
+    if at_terminal.size:
+        s = int(at_terminal[0])
+        raise ValueError(
+            f"terminal_reward is {arr[s]:g} at terminal state {mdp.state_label(s)}; it must be 0 there "
+            "(an episode that ends early collects nothing at the horizon)"
+        )
+    return arr

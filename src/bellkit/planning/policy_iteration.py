@@ -11,19 +11,20 @@ from bellkit._types import FloatArray, IntArray
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import COMPILED_MIN_NNZ, check_args, finish, stopping_test, uniform_or_empty
 from bellkit.planning.bellman import (
-    TIE_TOLERANCE,
     check_policy,
     greedy,
+    improve,
     masked_rewards,
     policy_model,
     policy_uniform,
     q_backup,
+    state_values,
 )
 from bellkit.planning.checks import DIVERGENCE_CHECKS, raise_if_diverging, require_finite_values
-from bellkit.planning.evaluation import evaluate_policy
+from bellkit.planning.evaluation import PolicyEvaluator, policy_sweeps
 from bellkit.planning.solution import Solution
 
-__all__ = ["modified_policy_iteration", "policy_iteration", "proper_policy"]
+__all__ = ["inexact_policy_iteration", "modified_policy_iteration", "policy_iteration", "proper_policy"]
 
 
 def policy_iteration(
@@ -65,16 +66,13 @@ def policy_iteration(
         if det is None:
             raise ValueError("initial_policy must be deterministic, shape (S,)")
         policy = det
-    rows = np.arange(mdp.n_states)
     changes: list[float] = []
     converged, k = False, 0
     V = np.zeros(mdp.n_states)
+    evaluate = PolicyEvaluator(mdp)
     for k in range(1, max_iterations + 1):
-        V = evaluate_policy(mdp, policy)
-        Q = q_backup(mdp, V)
-        best = Q.max(axis=1)
-        keep = Q[rows, policy] >= best - TIE_TOLERANCE * np.maximum(1.0, np.abs(best))
-        improved = np.where(keep, policy, greedy(Q))
+        V = evaluate(policy)
+        improved = improve(q_backup(mdp, V), policy)
         n_changed = int((improved != policy).sum())
         changes.append(float(n_changed))
         policy = improved
@@ -150,6 +148,67 @@ def modified_policy_iteration(
     return finish(mdp, V_cert, bound, k, converged, residuals, rule, "modified_policy_iteration", None)
 
 
+def inexact_policy_iteration(
+    mdp: FiniteMDP,
+    tol: float = 1e-6,
+    forcing: float = 0.1,
+    max_iterations: int = 10_000,
+    callback: Callable[[int, float], None] | None = None,
+) -> Solution:
+    """Inexact policy iteration: each policy evaluated only as accurately as the step needs.
+
+    Step ``k`` forms ``L V_k`` and its greedy policy (keeping the current action among ties), tests
+    the MacQueen span bound of :func:`~bellkit.planning.value_iteration` on ``L V_k - V_k`` (valid
+    for any ``V_k``), and then solves the policy's equations ``(I - gamma T_pi) V = R_pi`` from
+    ``V_k`` only until their residual is at most ``forcing * ||L V_k - V_k||_2`` (iterative solves;
+    the structured and direct solves of :class:`~bellkit.planning.evaluation.PolicyEvaluator` are
+    exact anyway). Far from the optimum the evaluations are rough and cheap; near it they tighten,
+    and the answer carries the same certificate as value iteration: ``error_bound <= gamma tol``.
+
+    Args:
+        mdp: The model.
+        tol: Requested accuracy of ``V``.
+        forcing: Inner tolerance relative to the Bellman residual, in ``(0, 1)``.
+        max_iterations: Limit on improvement steps.
+        callback: Called as ``callback(k, residual)`` after every improvement step.
+
+    Returns:
+        A :class:`Solution` with ``method="inexact_policy_iteration"``.
+
+    References:
+        Puterman (1994), Section 6.5; Gargiani, Sieber, Balta, Liao-McPherson and Lygeros,
+        "Inexact policy iteration methods for large-scale Markov decision processes" (2024), the
+        method of madupite.
+    """
+    check_args(tol, max_iterations, "span")
+    if not (isinstance(forcing, (int, float)) and 0 < forcing < 1):
+        raise ValueError(f"forcing must be a number in (0, 1), got {forcing!r}")
+    require_finite_values(mdp)
+    gamma = mdp.gamma
+    R = masked_rewards(mdp)
+    policy = greedy(R) if gamma < 1 else proper_policy(mdp)
+    evaluate = PolicyEvaluator(mdp)
+    V = evaluate(policy)
+    residuals: list[float] = []
+    bound, shift, converged, k = np.inf, 0.0, False, 0
+    for k in range(1, max_iterations + 1):
+        Q = q_backup(mdp, V, R)
+        policy = improve(Q, policy)
+        d = state_values(Q) - V
+        residual, bound, shift = stopping_test(d, gamma, "span")
+        residuals.append(residual)
+        V = V + d
+        if callback is not None:
+            callback(k, residual)
+        if bound <= tol:
+            converged = True
+            break
+        V = evaluate(policy, atol=forcing * float(np.linalg.norm(d)))
+    rule = ("span" if gamma < 1 else "sup") if converged else "max-iterations"
+    V_cert = np.where(mdp.terminal, 0.0, V + shift) if shift else V
+    return finish(mdp, V_cert, bound, k, converged, residuals, rule, "inexact_policy_iteration", None)
+
+
 def proper_policy(mdp: FiniteMDP) -> IntArray:
     """A deterministic policy that reaches a terminal state with probability 1 where possible.
 
@@ -222,10 +281,6 @@ def _policy_sweeper(mdp: FiniteMDP) -> Callable[[IntArray, FloatArray, int], Flo
         if m == 0:
             return V
         T_pi, R_pi = policy_model(mdp, policy)
-        u_pi = policy_uniform(mdp, policy)
-        R_pi = np.where(terminal, 0.0, R_pi)
-        for _ in range(m):
-            V = np.where(terminal, 0.0, R_pi + gamma * (T_pi @ V + u_pi * V.mean()))
-        return V
+        return policy_sweeps(mdp, T_pi, R_pi, policy_uniform(mdp, policy), V, m)
 
     return reference

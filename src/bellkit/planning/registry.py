@@ -59,6 +59,10 @@ PLANNERS: dict[str, Planner] = {
             "bellkit.planning.policy_iteration:policy_iteration", ("max_iterations", "callback"),
         ),
         Planner(
+            "ipi", "inexact_policy_iteration", "inexact policy iteration (evaluations as accurate as needed)",
+            "bellkit.planning.policy_iteration:inexact_policy_iteration", _ITERATIVE,
+        ),
+        Planner(
             "mpi", "modified_policy_iteration", "modified policy iteration",
             "bellkit.planning.policy_iteration:modified_policy_iteration", _ITERATIVE,
         ),
