@@ -22,6 +22,7 @@ _EXPORTS = {
     "policy_iteration": "bellkit.planning.policy_iteration",
     "modified_policy_iteration": "bellkit.planning.policy_iteration",
     "linear_programming": "bellkit.planning.linear_programming",
+    "relative_value_iteration": "bellkit.planning.average_reward",
     "backward_induction": "bellkit.planning.backward_induction",
     "q_backup": "bellkit.planning.bellman",
     "greedy": "bellkit.planning.bellman",
@@ -101,6 +102,9 @@ if TYPE_CHECKING:
     )
     from bellkit.planning import (
         q_backup as q_backup,
+    )
+    from bellkit.planning import (
+        relative_value_iteration as relative_value_iteration,
     )
     from bellkit.planning import (
         value_iteration as value_iteration,

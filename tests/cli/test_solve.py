@@ -42,7 +42,7 @@ def test_json_output_is_complete(cli):
     assert round(data["Q"][0][1], 2) == 306.75
 
 
-@pytest.mark.parametrize("method", ["vi", "gs", "pi", "mpi", "lp"])
+@pytest.mark.parametrize("method", ["vi", "gs", "pi", "ipi", "mpi", "lp"])
 def test_every_method_solves_gridworld(cli, method):
     code, out, _ = cli("solve", "gridworld-5x5", "--method", method, "--format", "json")
     assert code == 0
@@ -106,3 +106,25 @@ def test_help_lists_options():
     assert out.returncode == 0
     for opt in ("--method", "--gamma", "--tol", "--iterations", "--format", "--plot", "--seed"):
         assert opt in out.stdout
+
+
+def test_average_reward_criterion(cli):
+    code, out, _ = cli(
+        "solve", "mdptoolbox-small", "--criterion", "average", "--format", "json", "--tol", "1e-9"
+    )
+    data = json.loads(out)
+    assert code == 0 and data["method"] == "relative_value_iteration" and data["criterion"] == "average"
+    assert abs(data["gain"] - 35 / 9) <= data["gain_bound"] <= 1e-9 and data["policy_index"] == [1, 0]
+    code, out, _ = cli("solve", "mdptoolbox-small", "--method", "pi", "--criterion", "average")
+    assert code == 0 and "gain (average reward per step) = 3.88889" in out and "h (bias)" in out
+    code, _, err = cli("solve", "mdptoolbox-small", "--method", "mpi", "--criterion", "average")
+    assert code == 2 and "--method mpi does not solve --criterion average; methods that do: pi, rvi" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_slow_grid_by_name(cli):
+    code, out, _ = cli("solve", "slow-grid:12", "--method", "pi", "--gamma", "0.9999", "--format", "json")
+    data = json.loads(out)
+    assert code == 0 and data["n_states"] == 144 and data["V"][-1] == 0.0
+    code, _, err = cli("solve", "slow-grid:1")
+    assert code == 2 and "expected the grid side N, an integer >= 2, got '1'" in err

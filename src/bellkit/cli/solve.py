@@ -48,7 +48,19 @@ def add_parser(sub: Any) -> None:
         "a saved .npz model, or a Gymnasium toy-text id (FrozenLake-v1, CliffWalking-v1, Taxi-v4).",
     )
     p.add_argument("mdp", metavar="MDP", help="model name, .npz file, or Gymnasium id")
-    p.add_argument("--method", choices=list(METHODS), default="vi", help="planner (default: vi)")
+    p.add_argument(
+        "--method",
+        choices=list(METHODS),
+        default=None,
+        help="planner (default: vi; rvi with --criterion average)",
+    )
+    p.add_argument(
+        "--criterion",
+        choices=["discounted", "average"],
+        default=None,
+        help="optimality criterion: discounted (gamma) or average reward per step (pi, rvi); "
+        "default: the method's own",
+    )
     p.add_argument("--gamma", type=float, default=None, help="discount (default: the model's own)")
     p.add_argument("--tol", type=float, default=1e-6, help="accuracy of V in the sup norm (default 1e-6)")
     p.add_argument("--iterations", type=int, default=100_000, help="iteration limit (default 100000)")
@@ -80,9 +92,12 @@ def solve(
     iterations: int,
     record: bool,
     callback: Callable[[int, float], None] | None = None,
+    criterion: str | None = None,
 ) -> Solution:
     """Run the chosen planner (see :data:`bellkit.planning.registry.PLANNERS`)."""
-    return plan(mdp, method, tol=tol, max_iterations=iterations, record=record, callback=callback)
+    return plan(
+        mdp, method, tol=tol, max_iterations=iterations, record=record, callback=callback, criterion=criterion
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,6 +108,14 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--decimals must be >= 0, got {args.decimals}")
     check_output(args.out, "--out")
     check_output(args.plot, "--plot")
+    if args.method is None:
+        args.method = "rvi" if args.criterion == "average" else "vi"
+    criterion = args.criterion or PLANNERS[args.method].criteria[0]
+    if criterion not in PLANNERS[args.method].criteria:
+        able = ", ".join(p.code for p in PLANNERS.values() if criterion in p.criteria)
+        raise ValueError(
+            f"--method {args.method} does not solve --criterion {criterion}; methods that do: {able}"
+        )
     named = resolve(args.mdp, gamma=args.gamma, seed=args.seed, **parse_kwargs(args.gym_kwargs))
     mdp = named.mdp
     n_iterates = args.show_iterates
@@ -104,7 +127,15 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--show-iterates applies to --method vi only")
     start = time.perf_counter()
     with _progress(args.method, show_progress(args.progress)) as callback:
-        sol = solve(mdp, args.method, args.tol, args.iterations, record=n_iterates > 0, callback=callback)
+        sol = solve(
+            mdp,
+            args.method,
+            args.tol,
+            args.iterations,
+            record=n_iterates > 0,
+            callback=callback,
+            criterion=criterion,
+        )
     seconds = time.perf_counter() - start
     iterates = sol.history[:n_iterates] if sol.history is not None and n_iterates else None
     if args.out:
@@ -209,15 +240,24 @@ def _print_tables(
             for j, a in enumerate(actions)
         }
 
-    out.print(f"[bold]{name}[/bold]: {mdp.n_states} states, {mdp.n_actions} actions, gamma = {mdp.gamma:g}")
+    discount = "average reward" if sol.criterion == "average" else f"gamma = {mdp.gamma:g}"
+    out.print(f"[bold]{name}[/bold]: {mdp.n_states} states, {mdp.n_actions} actions, {discount}")
     if iterates is not None:
         for t, Q in enumerate(iterates, start=1):
             title = f"Q^{t}" + (" (initial)" if t == 1 else f" (after {t - 1} sweep{'s' if t > 2 else ''})")
             out.print(table(title, q_rows(Q, lambda x: fmt_number(x, 4))))
     rows = q_rows(sol.Q, lambda x: f"{x:.{decimals}f}") if mdp.n_actions <= 6 else {}
-    rows["V*"] = [f"{sol.V[s]:.{decimals}f}" for s in shown]
+    average = sol.criterion == "average"
+    value = "h (bias)" if average else "V*"
+    rows[value] = [f"{sol.V[s]:.{decimals}f}" for s in shown]
     rows["pi*"] = ["(end)" if mdp.terminal[s] else actions[sol.policy[s]] for s in shown]
-    title = "Q, V* and pi*" if mdp.n_actions <= 6 else "V* and pi*"
+    title = ("Q, " if mdp.n_actions <= 6 else "") + (
+        "h and pi* (average reward)" if average else "V* and pi*"
+    )
+    if average:
+        out.print(
+            f"gain (average reward per step) = {sol.gain:.{max(decimals, 6)}g} +/- {sol.gain_bound:.2g}"
+        )
     out.print(table(title + ("" if sol.converged else " (NOT converged)"), rows))
     bound = "" if math.isnan(sol.error_bound) else f", |V - V*| <= {sol.error_bound:.2g}"
     out.print(
@@ -247,6 +287,9 @@ def _as_json(
         "states": states,
         "actions": actions,
         "method": sol.method,
+        "criterion": sol.criterion,
+        "gain": None if math.isnan(sol.gain) else sol.gain,
+        "gain_bound": None if math.isnan(sol.gain_bound) else sol.gain_bound,
         "iterations": sol.iterations,
         "converged": sol.converged,
         "stopping_rule": sol.stopping_rule,

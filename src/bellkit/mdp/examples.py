@@ -21,6 +21,7 @@ __all__ = [
     "gambler",
     "gridworld_4x4",
     "gridworld_5x5",
+    "mdptoolbox_small",
     "random_mdp",
     "robot_line",
     "slow_grid",
@@ -335,6 +336,26 @@ def slow_grid(n: int, gamma: float = 0.999, success: float = 0.9) -> FiniteMDP:
     return FiniteMDP(T, R, gamma, terminal=[S - 1])
 
 
+def mdptoolbox_small(gamma: float = 0.9) -> FiniteMDP:
+    """Pymdptoolbox's ``example.small()``: two states, two actions.
+
+    ``P[a, s, s']`` = ``[[[0.5, 0.5], [0.8, 0.2]], [[0, 1], [0.1, 0.9]]]`` and
+    ``R[s, a]`` = ``[[5, 10], [-1, 2]]`` in its layout. At ``gamma = 0.9`` its policy iteration
+    gives ``V* = (42.4418604651163, 36.0465116279070)`` and policy ``(1, 0)``. Undiscounted, the
+    optimal policy ``(1, 0)`` alternates ``0 -> 1`` (reward 10) and stays in 1 w.p. 0.2 (reward -1):
+    stationary distribution ``(4/9, 5/9)``, gain ``35/9 = 3.8888...``. (pymdptoolbox's suite
+    expects ``3.88523524641183`` from its ``RelativeValueIteration`` at its default
+    ``epsilon = 0.01``: within that tolerance of 35/9.)
+
+    References:
+        Cordwell, Chadès et al., pymdptoolbox, ``mdptoolbox.example.small`` and
+        ``src/tests/test_RelativeValueIteration.py``.
+    """
+    P = np.array([[[0.5, 0.5], [0.8, 0.2]], [[0.0, 1.0], [0.1, 0.9]]])
+    R = np.array([[5.0, 10.0], [-1.0, 2.0]])
+    return FiniteMDP(P.transpose(1, 0, 2), R, gamma)
+
+
 #: Built-in models by the names the command line accepts.
 BUILTIN: dict[str, Callable[..., FiniteMDP]] = {
     "robot-line": robot_line,
@@ -342,4 +363,5 @@ BUILTIN: dict[str, Callable[..., FiniteMDP]] = {
     "gridworld-4x4": gridworld_4x4,
     "gambler": gambler,
     "car-rental": car_rental,
+    "mdptoolbox-small": mdptoolbox_small,
 }

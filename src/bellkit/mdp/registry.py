@@ -26,6 +26,16 @@ def _dims(text: str) -> tuple[int, int, int]:
 RANDOM = Registry("random model", (Form("random", (Param("SxAxK", _dims),), lambda dims: dims),))
 """``random:SxAxK``: ``random_mdp(S, A, K)`` (S states, A actions, K successors per pair)."""
 
+
+def _side(text: str) -> int:
+    if not text.isdigit() or int(text) < 2:
+        raise ValueError(f"expected the grid side N, an integer >= 2, got {text!r}")
+    return int(text)
+
+
+SLOW_GRID = Registry("slow grid", (Form("slow-grid", (Param("N", _side),), lambda n: n),))
+"""``slow-grid:N``: ``slow_grid(N)``, the N x N grid that mixes slowly (gamma near 1)."""
+
 #: Default discount for Gymnasium envs, which carry none of their own.
 GYM_DEFAULT_GAMMA = 0.99
 
@@ -49,7 +59,7 @@ class NamedMDP:
 
 def known_names() -> list[str]:
     """Names ``resolve`` accepts besides Gymnasium ids and files."""
-    return [*examples.BUILTIN, "random:SxAxK"]
+    return [*examples.BUILTIN, "random:SxAxK", "slow-grid:N"]
 
 
 def resolve(spec: str, gamma: float | None = None, seed: Seed = None, **gym_kwargs: Any) -> NamedMDP:
@@ -57,7 +67,8 @@ def resolve(spec: str, gamma: float | None = None, seed: Seed = None, **gym_kwar
 
     Args:
         spec: A built-in name (``robot-line``, ``gridworld-5x5``, ``gridworld-4x4``, ``gambler``,
-            ``car-rental``), ``random:SxAxK`` (``random_mdp(S, A, K)``), a saved ``.npz`` file,
+            ``car-rental``, ``mdptoolbox-small``), ``random:SxAxK`` (``random_mdp(S, A, K)``),
+            ``slow-grid:N`` (``slow_grid(N)``), a saved ``.npz`` file,
             or a Gymnasium toy-text id such as ``FrozenLake-v1``.
         gamma: Discount; ``None`` keeps the model's own (0.99 for Gymnasium envs).
         seed: Seed for ``random:`` models.
@@ -75,6 +86,10 @@ def resolve(spec: str, gamma: float | None = None, seed: Seed = None, **gym_kwar
         S, A, K = RANDOM.parse(spec)
         mdp = examples.random_mdp(S, A, K, seed=seed, gamma=0.9 if gamma is None else gamma)
         return NamedMDP(mdp, spec)
+    if spec.startswith("slow-grid"):
+        n = SLOW_GRID.parse(spec)
+        mdp = examples.slow_grid(n, **({} if gamma is None else {"gamma": gamma}))
+        return NamedMDP(mdp, spec, (n, n))
     if spec.endswith(".npz"):
         if not Path(spec).exists():
             raise FileNotFoundError(f"no such model file: {spec}")

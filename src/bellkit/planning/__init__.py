@@ -1,5 +1,6 @@
-"""Exact planning: policy evaluation, value iteration, policy iteration, MPI, LP, backward induction."""
+"""Exact planning: policy evaluation, value and policy iteration (and variants), LP, backward induction, gain."""
 
+from bellkit.planning.average_reward import relative_value_iteration
 from bellkit.planning.backward_induction import backward_induction
 from bellkit.planning.bellman import bellman_optimality, greedy, q_backup
 from bellkit.planning.evaluation import evaluate_policy, iterative_policy_evaluation
@@ -25,5 +26,6 @@ __all__ = [
     "modified_policy_iteration",
     "policy_iteration",
     "q_backup",
+    "relative_value_iteration",
     "value_iteration",
 ]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -32,6 +32,7 @@ def policy_iteration(
     initial_policy: Any = None,
     max_iterations: int = 10_000,
     callback: Callable[[int, float], None] | None = None,
+    criterion: Literal["discounted", "average"] = "discounted",
 ) -> Solution:
     """Howard's policy iteration: exact evaluation, then greedy improvement, until stable.
 
@@ -50,14 +51,27 @@ def policy_iteration(
             with probability 1 from every state that can), see :func:`proper_policy`.
         max_iterations: Limit on improvement steps.
         callback: Called as ``callback(k, states_changed)`` after every improvement step.
+        criterion: ``"discounted"``, or ``"average"`` for the long-run reward per step of a
+            unichain model (``gamma`` ignored; see
+            :func:`~bellkit.planning.average_reward.policy_iteration_average`).
 
     Returns:
         A :class:`Solution` with ``method="policy_iteration"``; ``residuals[k]`` is the number of
         states whose action changed at step ``k``.
 
+    Raises:
+        ValueError: For an unknown ``criterion``, a malformed ``initial_policy``, or (average
+            criterion) a multichain model.
+
     References:
         Howard, Dynamic Programming and Markov Processes (1960); Puterman (1994), Section 6.4.
     """
+    if criterion == "average":
+        from bellkit.planning.average_reward import policy_iteration_average
+
+        return policy_iteration_average(mdp, initial_policy, max_iterations, callback=callback)
+    if criterion != "discounted":
+        raise ValueError(f"criterion must be 'discounted' or 'average', got {criterion!r}")
     require_finite_values(mdp)
     if initial_policy is None:
         policy = proper_policy(mdp) if mdp.gamma == 1 else greedy(masked_rewards(mdp))

@@ -23,7 +23,7 @@ class Planner:
     """One planner: its short code, the name its :class:`Solution` carries, and what it accepts."""
 
     code: str
-    """Short name (``vi``, ``gs``, ``pi``, ``mpi``, ``lp``)."""
+    """Short name (``vi``, ``gs``, ``pi``, ``ipi``, ``mpi``, ``rvi``, ``lp``)."""
     method: str
     """``Solution.method`` of its results."""
     description: str
@@ -32,6 +32,8 @@ class Planner:
     """``module:function`` of the planning function."""
     options: tuple[str, ...]
     """Which of ``tol``, ``max_iterations``, ``record``, ``callback`` it takes."""
+    criteria: tuple[str, ...] = ("discounted",)
+    """The optimality criteria it solves (``discounted``, ``average``); the first is its own."""
 
     @property
     def function(self) -> Callable[..., Solution]:
@@ -57,6 +59,7 @@ PLANNERS: dict[str, Planner] = {
         Planner(
             "pi", "policy_iteration", "policy iteration (Howard, exact evaluation)",
             "bellkit.planning.policy_iteration:policy_iteration", ("max_iterations", "callback"),
+            ("discounted", "average"),
         ),
         Planner(
             "ipi", "inexact_policy_iteration", "inexact policy iteration (evaluations as accurate as needed)",
@@ -65,6 +68,10 @@ PLANNERS: dict[str, Planner] = {
         Planner(
             "mpi", "modified_policy_iteration", "modified policy iteration",
             "bellkit.planning.policy_iteration:modified_policy_iteration", _ITERATIVE,
+        ),
+        Planner(
+            "rvi", "relative_value_iteration", "relative value iteration (average reward)",
+            "bellkit.planning.average_reward:relative_value_iteration", _ITERATIVE, ("average",),
         ),
         Planner(
             "lp", "linear_programming", "linear programming (HiGHS)",
@@ -78,19 +85,30 @@ def plan(mdp: FiniteMDP, method: str = "vi", **options: Any) -> Solution:
     """Solve ``mdp`` with the planner ``method`` (a code of :data:`PLANNERS`).
 
     Options a planner does not take are dropped (``tol`` means nothing to exact policy iteration);
-    ``None`` values leave the planner's default.
+    ``None`` values leave the planner's default. ``criterion`` (``"discounted"`` or
+    ``"average"``; default: the planner's own) must be one the planner solves.
 
     Raises:
-        ValueError: For an unknown method or an unknown option name.
+        ValueError: For an unknown method, option name or criterion, or one the method does not solve.
     """
     if method not in PLANNERS:
         raise ValueError(f"unknown planning method {method!r}; known: {', '.join(PLANNERS)}")
-    known = {"tol", "max_iterations", "record", "callback"}
+    known = {"tol", "max_iterations", "record", "callback", "criterion"}
     unknown = set(options) - known
     if unknown:
         raise ValueError(f"unknown planner option(s) {sorted(unknown)}; known: {sorted(known)}")
     planner = PLANNERS[method]
+    criterion = options.pop("criterion", None) or planner.criteria[0]
+    if criterion not in ("discounted", "average"):
+        raise ValueError(f"criterion must be 'discounted' or 'average', got {criterion!r}")
+    if criterion not in planner.criteria:
+        able = ", ".join(p.code for p in PLANNERS.values() if criterion in p.criteria)
+        raise ValueError(
+            f"method {method!r} does not solve the {criterion} criterion; methods that do: {able}"
+        )
     kwargs = {k: v for k, v in options.items() if k in planner.options and v is not None}
+    if criterion != planner.criteria[0]:
+        kwargs["criterion"] = criterion
     return planner.function(mdp, **kwargs)
 
 

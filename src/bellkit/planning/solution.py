@@ -26,6 +26,10 @@ class Solution:
         error_bound: A guaranteed bound on ``||V - V*||_inf`` (``nan`` where none is known, e.g.
             value iteration at ``gamma = 1``; ``0`` for the exact methods up to round-off).
         policy_gap_bound: A guaranteed bound on ``||V^policy - V*||_inf`` (``nan`` if unknown).
+        criterion: ``"discounted"`` (``V`` approximates ``V*``) or ``"average"`` (the
+            average-reward planners: ``V`` is the bias ``h``, 0 at the reference state).
+        gain: Average reward per step ``g`` of the policy (``criterion="average"``; else ``nan``).
+        gain_bound: A guaranteed bound on ``|gain - g*|`` (``nan`` if unknown).
         history: With ``record=True``, the iterates ``Q^1, Q^2, ...`` stacked ``(K, S, A)``
             (``history[0]`` is the lecture's ``Q^1 = 0``); for backward induction, ``history[k]``
             is the optimal ``Q`` with ``k`` steps to go.
@@ -42,6 +46,20 @@ class Solution:
     error_bound: float = float("nan")
     policy_gap_bound: float = float("nan")
     history: FloatArray | None = field(default=None, repr=False)
+    criterion: str = "discounted"
+    gain: float = float("nan")
+    gain_bound: float = float("nan")
+
+    @property
+    def bias(self) -> FloatArray:
+        """The bias ``h`` of an average-reward solution (``h + g = max_a [R + T h]``).
+
+        Raises:
+            ValueError: For a discounted solution (its ``V`` is a value, not a bias).
+        """
+        if self.criterion != "average":
+            raise ValueError("bias is defined for average-reward solutions; this one is discounted (use V)")
+        return self.V
 
     def __post_init__(self) -> None:
         for name in ("V", "Q", "policy", "residuals", "history"):
