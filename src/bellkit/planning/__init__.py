@@ -1,4 +1,4 @@
-"""Exact planning: policy evaluation, value and policy iteration (and variants), LP, backward induction, gain."""
+"""Exact planning: evaluation, value and policy iteration and their variants, LP, backward induction."""
 
 from bellkit.planning.average_reward import relative_value_iteration
 from bellkit.planning.backward_induction import backward_induction
