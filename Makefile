@@ -25,7 +25,7 @@ typecheck: $(STAMP)
 	$(BIN)/mypy
 
 pytest: $(STAMP)
-	$(BIN)/pytest -n 2
+	$(BIN)/pytest -n 2 --dist loadgroup
 
 # The documentation site (mkdocs + Material + mkdocstrings), built with --strict: a warning fails it.
 docs: $(STAMP)

@@ -128,3 +128,23 @@ def test_slow_grid_by_name(cli):
     assert code == 0 and data["n_states"] == 144 and data["V"][-1] == 0.0
     code, _, err = cli("solve", "slow-grid:1")
     assert code == 2 and "expected the grid side N, an integer >= 2, got '1'" in err
+
+
+def test_backend_ray_only_for_value_iteration(cli):
+    code, _, err = cli("solve", "random:200x3x5", "--method", "pi", "--backend", "ray")
+    assert code == 2 and "method 'pi' runs in this process only; ['backend'] apply to: vi" in err
+
+
+@pytest.mark.ray
+@pytest.mark.xdist_group("ray")
+@pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")
+def test_backend_ray_solves_like_the_local_sweep(cli):
+    pytest.importorskip("ray", reason="the Ray backend needs Ray: pip install 'bellkit[ray]'")
+    args = ("solve", "random:3000x3x5", "--seed", "4", "--format", "json", "--tol", "1e-9")
+    code, out, _ = cli(*args, "--backend", "ray", "--workers", "2")
+    assert code == 0
+    on_ray = json.loads(out)
+    code, out, _ = cli(*args)
+    local = json.loads(out)
+    assert on_ray["policy_index"] == local["policy_index"] and on_ray["iterations"] == local["iterations"]
+    np.testing.assert_allclose(on_ray["V"], local["V"], atol=1e-9)

@@ -10,7 +10,13 @@ ray = pytest.importorskip("ray", reason="the Ray backend needs Ray: pip install 
 from bellkit.experiments import ResultStore, sweep  # noqa: E402
 from tests.experiments import runfns  # noqa: E402
 
-pytestmark = [pytest.mark.ray, pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")]  # pgrep
+pytestmark = [
+    pytest.mark.ray,
+    pytest.mark.xdist_group(
+        "ray"
+    ),  # with the other Ray tests: one cluster at a time (make test: --dist loadgroup)
+    pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning"),  # pgrep
+]
 
 
 def ray_processes():

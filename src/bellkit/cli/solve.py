@@ -61,6 +61,18 @@ def add_parser(sub: Any) -> None:
         help="optimality criterion: discounted (gamma) or average reward per step (pi, rvi); "
         "default: the method's own",
     )
+    p.add_argument(
+        "--backend",
+        choices=["auto", "numpy", "numba", "ray"],
+        default="auto",
+        help="where value iteration sweeps; ray: on Ray actors holding blocks of rows (default: auto)",
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="Ray actors for --backend ray (default: one per CPU)"
+    )
+    p.add_argument(
+        "--address", default=None, help="Ray cluster address for --backend ray (default: a local one)"
+    )
     p.add_argument("--gamma", type=float, default=None, help="discount (default: the model's own)")
     p.add_argument("--tol", type=float, default=1e-6, help="accuracy of V in the sup norm (default 1e-6)")
     p.add_argument("--iterations", type=int, default=100_000, help="iteration limit (default 100000)")
@@ -93,11 +105,14 @@ def solve(
     record: bool,
     callback: Callable[[int, float], None] | None = None,
     criterion: str | None = None,
+    **where: Any,
 ) -> Solution:
-    """Run the chosen planner (see :data:`bellkit.planning.registry.PLANNERS`)."""
-    return plan(
-        mdp, method, tol=tol, max_iterations=iterations, record=record, callback=callback, criterion=criterion
-    )
+    """Run the chosen planner (see :data:`bellkit.planning.registry.PLANNERS`).
+
+    ``where`` holds ``backend``, ``workers`` and ``address`` (value iteration on Ray).
+    """
+    options = {"tol": tol, "max_iterations": iterations, "record": record, "callback": callback}
+    return plan(mdp, method, criterion=criterion, **options, **where)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -135,6 +150,9 @@ def run(args: argparse.Namespace) -> int:
             record=n_iterates > 0,
             callback=callback,
             criterion=criterion,
+            backend=args.backend,
+            workers=args.workers,
+            address=args.address,
         )
     seconds = time.perf_counter() - start
     iterates = sol.history[:n_iterates] if sol.history is not None and n_iterates else None

@@ -13,7 +13,7 @@ import scipy.sparse as sp
 
 from bellkit._types import FloatArray, Seed
 from bellkit.mdp.model import FiniteMDP
-from bellkit.seeding import make_rng
+from bellkit.seeding import seed_sequence
 
 __all__ = [
     "BUILTIN",
@@ -240,6 +240,15 @@ def car_rental(
     )
 
 
+#: States generated together by :func:`random_mdp`. Each chunk draws from its own stream (child
+#: ``c`` of the seed's ``SeedSequence``), so any block of states can be generated alone and comes
+#: out the same (``ShardedMDP.random`` builds the model block by block on its workers).
+RANDOM_CHUNK_STATES = 1 << 15
+
+#: Above this many cells per chunk the distinct-successor draw by sorting keys runs in pieces.
+_KEY_CELLS = 1 << 22
+
+
 def random_mdp(
     n_states: int,
     n_actions: int,
@@ -251,7 +260,10 @@ def random_mdp(
 
     Each pair ``(s, a)`` has ``n_successors`` distinct next states drawn uniformly, with
     probabilities drawn from a flat Dirichlet; rewards are uniform on ``[0, 1)``. ``T`` is sparse
-    CSR with ``S*A*n_successors`` entries, so any size that fits in memory works.
+    CSR with ``S*A*n_successors`` entries, so any size that fits in memory works: the arrays are
+    allocated once at their final size and filled chunk by chunk (no dense or per-entry Python
+    intermediate, and the model takes them without a copy). At ``S = 10^7``, ``A = 4``, ten
+    successors, that is 4.8 GB of ``T``.
 
     References:
         Archibald, McKinnon and Thomas, "On the generation of Markov decision processes",
@@ -260,39 +272,76 @@ def random_mdp(
     Raises:
         ValueError: If a size is not positive or ``n_successors > n_states``.
     """
+    root = _check_random_args(n_states, n_actions, n_successors, seed)
+    S, A, k = int(n_states), int(n_actions), int(n_successors)
+    rows = S * A
+    index_dtype = np.int32 if S < 2**31 else np.int64
+    indices = np.empty(rows * k, dtype=index_dtype)
+    data = np.empty(rows * k, dtype=np.float64)
+    R = np.empty((S, A), dtype=np.float64)
+    for c in range(-(-S // RANDOM_CHUNK_STATES)):
+        lo = c * RANDOM_CHUNK_STATES
+        hi = min(S, lo + RANDOM_CHUNK_STATES)
+        idx, w, r = random_chunk(S, A, k, root, c)
+        indices[lo * A * k : hi * A * k] = idx.ravel()
+        data[lo * A * k : hi * A * k] = w.ravel()
+        R[lo:hi] = r
+        del idx, w, r
+    indptr = np.arange(0, rows * k + 1, k, dtype=np.int64 if rows * k >= 2**31 else index_dtype)
+    for arr in (indices, data, indptr, R):
+        arr.flags.writeable = False  # read-only arrays are taken by the model as they are
+    T = sp.csr_array((data, indices, indptr), shape=(rows, S))
+    return FiniteMDP(T, R, gamma)
+
+
+def _check_random_args(
+    n_states: int, n_actions: int, n_successors: int, seed: Seed
+) -> np.random.SeedSequence:
     for name, v in (
         ("n_states", n_states),
         ("n_actions", n_actions),
         ("n_successors", n_successors),
     ):
-        if not isinstance(v, (int, np.integer)) or v < 1:
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
             raise ValueError(f"{name} must be a positive integer, got {v!r}")
     if n_successors > n_states:
         raise ValueError(f"n_successors ({n_successors}) cannot exceed n_states ({n_states})")
-    rng = make_rng(seed)
-    rows, k = n_states * n_actions, n_successors
-    if rows * n_states <= 10_000_000:
-        idx = np.argsort(rng.random((rows, n_states)), axis=1)[:, :k]
+    return seed_sequence(seed)
+
+
+def random_chunk(
+    n_states: int, n_actions: int, n_successors: int, root: np.random.SeedSequence, c: int
+) -> tuple[np.ndarray, FloatArray, FloatArray]:
+    """Chunk ``c`` of :func:`random_mdp`: successors ``(n, k)``, probabilities ``(n, k)``, rewards.
+
+    ``n`` is the chunk's number of pairs (``A`` per state); the rewards have shape
+    ``(states in the chunk, A)``.
+    """
+    S, A, k = n_states, n_actions, n_successors
+    lo = c * RANDOM_CHUNK_STATES
+    hi = min(S, lo + RANDOM_CHUNK_STATES)
+    rows = (hi - lo) * A
+    rng = np.random.default_rng(np.random.SeedSequence(root.entropy, spawn_key=(*root.spawn_key, c)))
+    if k * k > S:
+        # Many successors for few states: the first k of a random permutation (sorted keys).
+        idx = np.empty((rows, k), dtype=np.int64)
+        step = max(1, _KEY_CELLS // S)
+        for i in range(0, rows, step):
+            idx[i : i + step] = np.argsort(rng.random((min(step, rows - i), S)), axis=1)[:, :k]
         idx.sort(axis=1)
     else:
-        idx = rng.integers(0, n_states, size=(rows, k))
+        # Few successors for many states: draw with replacement and redraw the rows with a repeat.
+        idx = rng.integers(0, S, size=(rows, k))
         idx.sort(axis=1)
-        dup = np.flatnonzero((np.diff(idx, axis=1) == 0).any(axis=1))
+        dup = np.flatnonzero((idx[:, 1:] == idx[:, :-1]).any(axis=1))
         while dup.size:
-            redraw = rng.integers(0, n_states, size=(dup.size, k))
+            redraw = rng.integers(0, S, size=(dup.size, k))
             redraw.sort(axis=1)
             idx[dup] = redraw
-            dup = dup[(np.diff(redraw, axis=1) == 0).any(axis=1)]
-    index_dtype = np.int32 if n_states < 2**31 else np.int64
-    indices = idx.astype(index_dtype).ravel()
-    del idx
+            dup = dup[(redraw[:, 1:] == redraw[:, :-1]).any(axis=1)]
     w = rng.exponential(size=(rows, k))
     w /= w.sum(axis=1, keepdims=True)
-    indptr = np.arange(0, rows * k + 1, k, dtype=np.int64 if rows * k >= 2**31 else np.int32)
-    T = sp.csr_array((w.ravel(), indices, indptr), shape=(rows, n_states))
-    del w, indices
-    R = rng.random((n_states, n_actions))
-    return FiniteMDP(T, R, gamma)
+    return idx, w, rng.random((hi - lo, A))
 
 
 def slow_grid(n: int, gamma: float = 0.999, success: float = 0.9) -> FiniteMDP:

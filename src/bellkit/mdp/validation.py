@@ -21,7 +21,10 @@ ROW_SUM_TOLERANCE = 1e-8
 
 
 def validated_T(mdp: FiniteMDP, T: Any) -> FloatArray | sp.csr_array:
-    """``T`` checked against ``mdp``: dense ``(S, A, S)`` or CSR ``(S*A, S)``, finite, >= 0, rows sum to 1."""
+    """``T`` checked against ``mdp``: dense ``(S, A, S)`` or CSR ``(S*A, S)``, finite, >= 0, rows sum to 1.
+
+    A sparse ``T`` is copied unless its arrays are read-only already (see :func:`_taken_as_is`).
+    """
     S, A = mdp.n_states, mdp.n_actions
     if sp.issparse(T):
         if T.shape != (S * A, S):
@@ -29,9 +32,16 @@ def validated_T(mdp: FiniteMDP, T: Any) -> FloatArray | sp.csr_array:
                 f"sparse T must have shape (S*A, S) = ({S * A}, {S}) to match R of shape "
                 f"({S}, {A}); got {T.shape}"
             )
-        T = sp.csr_array(T, dtype=np.float64, copy=True)
-        T.sum_duplicates()
-        T.sort_indices()
+        if _taken_as_is(T):
+            T = (
+                T
+                if isinstance(T, sp.csr_array)
+                else sp.csr_array((T.data, T.indices, T.indptr), shape=T.shape)
+            )
+        else:
+            T = sp.csr_array(T, dtype=np.float64, copy=True)
+            T.sum_duplicates()
+            T.sort_indices()
         if T.nnz and not np.isfinite(T.data).all():
             k = int(np.flatnonzero(~np.isfinite(T.data))[0])
             row = int(np.searchsorted(T.indptr, k, side="right") - 1)
@@ -69,6 +79,18 @@ def validated_T(mdp: FiniteMDP, T: Any) -> FloatArray | sp.csr_array:
         )
     check_row_sums(mdp, T_arr.sum(axis=2).ravel())
     return frozen(T_arr)
+
+
+def _taken_as_is(T: Any) -> bool:
+    """Whether a sparse ``T`` can be stored without a copy: CSR, float64, canonical, all read-only.
+
+    Read-only arrays cannot change under the model, so large generated models (``random_mdp``)
+    are not duplicated; anything else is copied, so a caller's later edits never reach the model.
+    """
+    if T.format != "csr" or T.dtype != np.float64:
+        return False
+    arrays = (T.data, T.indices, T.indptr)
+    return not any(a.flags.writeable for a in arrays) and bool(T.has_canonical_format)
 
 
 def check_row_sums(mdp: FiniteMDP, sums: np.ndarray) -> None:

@@ -10,10 +10,12 @@ from bellkit.planning.policy_iteration import (
     modified_policy_iteration,
     policy_iteration,
 )
+from bellkit.planning.sharded import ShardedMDP
 from bellkit.planning.solution import Solution
 from bellkit.planning.value_iteration import gauss_seidel_value_iteration, value_iteration
 
 __all__ = [
+    "ShardedMDP",
     "Solution",
     "backward_induction",
     "bellman_optimality",

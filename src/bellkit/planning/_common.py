@@ -32,8 +32,25 @@ def finish(
     history: list[FloatArray] | None,
 ) -> Solution:
     """One last backup of certified values ``V_cert`` (``||V_cert - V*|| <= bound``) into a Solution."""
-    gamma = mdp.gamma
     Q = q_backup(mdp, V_cert)
+    args = (V_cert, bound, iterations, converged, residuals, rule, method, history)
+    return certified_solution(mdp.gamma, mdp.terminal, Q, *args)
+
+
+def certified_solution(
+    gamma: float,
+    terminal: np.ndarray,
+    Q: FloatArray,
+    V_cert: FloatArray,
+    bound: float,
+    iterations: int,
+    converged: bool,
+    residuals: list[float],
+    rule: str,
+    method: str,
+    history: list[FloatArray] | None,
+) -> Solution:
+    """The Solution from ``Q = R + gamma T V_cert`` (computed wherever the rows live)."""
     V = state_values(Q)
     if gamma < 1:
         c = gamma / (1 - gamma)

@@ -31,7 +31,8 @@ class Planner:
     target: str
     """``module:function`` of the planning function."""
     options: tuple[str, ...]
-    """Which of ``tol``, ``max_iterations``, ``record``, ``callback`` it takes."""
+    """Which of ``tol``, ``max_iterations``, ``record``, ``callback``, ``backend``, ``workers``,
+    ``address`` it takes."""
     criteria: tuple[str, ...] = ("discounted",)
     """The optimality criteria it solves (``discounted``, ``average``); the first is its own."""
 
@@ -44,13 +45,14 @@ class Planner:
 
 
 _ITERATIVE = ("tol", "max_iterations", "callback")
+_DISTRIBUTED = ("backend", "workers", "address")
 
 PLANNERS: dict[str, Planner] = {
     p.code: p
     for p in (
         Planner(
             "vi", "value_iteration", "value iteration (the lecture's Algorithm 1)",
-            "bellkit.planning.value_iteration:value_iteration", (*_ITERATIVE, "record"),
+            "bellkit.planning.value_iteration:value_iteration", (*_ITERATIVE, "record", *_DISTRIBUTED),
         ),
         Planner(
             "gs", "gauss_seidel", "Gauss-Seidel value iteration",
@@ -93,7 +95,7 @@ def plan(mdp: FiniteMDP, method: str = "vi", **options: Any) -> Solution:
     """
     if method not in PLANNERS:
         raise ValueError(f"unknown planning method {method!r}; known: {', '.join(PLANNERS)}")
-    known = {"tol", "max_iterations", "record", "callback", "criterion"}
+    known = {"tol", "max_iterations", "record", "callback", "criterion", "backend", "workers", "address"}
     unknown = set(options) - known
     if unknown:
         raise ValueError(f"unknown planner option(s) {sorted(unknown)}; known: {sorted(known)}")
@@ -105,6 +107,12 @@ def plan(mdp: FiniteMDP, method: str = "vi", **options: Any) -> Solution:
         able = ", ".join(p.code for p in PLANNERS.values() if criterion in p.criteria)
         raise ValueError(
             f"method {method!r} does not solve the {criterion} criterion; methods that do: {able}"
+        )
+    distributed = {k for k in ("backend", "workers", "address") if options.get(k) not in (None, "auto")}
+    if distributed - set(planner.options):
+        able = ", ".join(p.code for p in PLANNERS.values() if "backend" in p.options)
+        raise ValueError(
+            f"method {method!r} runs in this process only; {sorted(distributed)} apply to: {able}"
         )
     kwargs = {k: v for k, v in options.items() if k in planner.options and v is not None}
     if criterion != planner.criteria[0]:

@@ -31,21 +31,24 @@ from bellkit.planning._common import (
 )
 from bellkit.planning.bellman import greedy, masked_rewards, q_backup, state_values
 from bellkit.planning.checks import DIVERGENCE_CHECKS, raise_if_diverging, require_finite_values
+from bellkit.planning.sharded import ShardedMDP
 from bellkit.planning.solution import Solution
 
 __all__ = ["gauss_seidel_value_iteration", "value_iteration"]
 
-Backend = Literal["auto", "numpy", "numba"]
+Backend = Literal["auto", "numpy", "numba", "ray"]
 
 
 def value_iteration(
-    mdp: FiniteMDP,
+    mdp: FiniteMDP | ShardedMDP,
     tol: float = 1e-6,
     max_iterations: int = 100_000,
     stopping: Stopping = "span",
     record: bool = False,
     backend: Backend = "auto",
     callback: Callable[[int, float], None] | None = None,
+    workers: int | None = None,
+    address: str | None = None,
 ) -> Solution:
     """Solve ``Q* = R + gamma T max Q*`` by value iteration (the lecture's Algorithm 1).
 
@@ -75,9 +78,15 @@ def value_iteration(
         stopping: ``"span"`` or ``"sup"`` (ignored at ``gamma = 1``).
         record: Keep every iterate ``Q^1, Q^2, ...`` in ``solution.history`` (``history[0]`` is
             ``Q^1 = 0``, ``history[t]`` is the lecture's ``Q^{t+1}``).
-        backend: ``"numba"`` (compiled sparse sweep), ``"numpy"``, or ``"auto"`` (numba for
-            sparse models with at least 200,000 stored probabilities, unless recording).
+        backend: ``"numba"`` (compiled sparse sweep), ``"numpy"``, ``"ray"`` (the sweep on Ray
+            actors holding blocks of rows: see :func:`~bellkit.planning.sharded.ray_value_iteration`),
+            or ``"auto"`` (numba for sparse models with at least 200,000 stored probabilities,
+            unless recording; ray for a :class:`~bellkit.planning.ShardedMDP`).
         callback: Called as ``callback(t, residual)`` after every sweep (progress bars).
+        workers: With ``backend="ray"``: how many actors (default: one per block, at most the
+            cluster's CPUs).
+        address: With ``backend="ray"``: the Ray cluster to join (default: the running one, or a
+            local one started for this call).
 
     Returns:
         A :class:`Solution` with ``method="value_iteration"``.
@@ -90,6 +99,18 @@ def value_iteration(
         MacQueen, "A modified dynamic programming method for Markovian decision problems",
         J. Math. Anal. Appl. 14 (1966).
     """
+    if backend == "ray" or isinstance(mdp, ShardedMDP):
+        if backend not in ("ray", "auto"):
+            raise ValueError(f"a ShardedMDP is solved with backend='ray', got backend={backend!r}")
+        if record:
+            raise ValueError(
+                "record=True keeps every iterate in memory; it is not available with backend='ray'"
+            )
+        from bellkit.planning.sharded import ray_value_iteration
+
+        return ray_value_iteration(mdp, tol, max_iterations, stopping, workers, address, callback)
+    if workers is not None or address is not None:
+        raise ValueError("workers and address apply to backend='ray' only")
     check_args(tol, max_iterations, stopping)
     require_finite_values(mdp)
     gamma = mdp.gamma
@@ -178,7 +199,7 @@ def gauss_seidel_value_iteration(
 def _sweeper(mdp: FiniteMDP, backend: Backend, record: bool) -> Callable[[FloatArray], FloatArray]:
     """``V -> L V`` by the chosen backend."""
     if backend not in ("auto", "numpy", "numba"):
-        raise ValueError(f"backend must be 'auto', 'numpy' or 'numba', got {backend!r}")
+        raise ValueError(f"backend must be 'auto', 'numpy', 'numba' or 'ray', got {backend!r}")
     use_numba = backend == "numba" or (
         backend == "auto" and not record and mdp.is_sparse and mdp.nnz >= COMPILED_MIN_NNZ
     )
