@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck docs serve-docs browser-deps pytest bench bench-tabular bench-bandits bench-dqn bench-sweep clean
+.PHONY: demo test lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-bandits bench-dqn bench-sweep clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -51,11 +51,19 @@ BENCH := .bench-venv
 $(BENCH)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(BENCH)
 	$(BENCH)/bin/python -m pip install --quiet --upgrade pip
-	$(BENCH)/bin/python -m pip install --quiet -e ".[datasets]" pymdptoolbox mabwiser contextualbandits SMPyBandits
+	$(BENCH)/bin/python -m pip install --quiet -e ".[datasets,ray]" pymdptoolbox mdpsolver quantecon mabwiser contextualbandits SMPyBandits
 	@touch $@
 
 bench: $(BENCH)/.installed
 	$(BENCH)/bin/python benchmarks/planning.py --json benchmarks/results/planning.json
+
+# Planning at scale: the slow grid against mdpsolver and QuantEcon, mdpsolver's own protocol,
+# 10^7 states in one process, and value iteration on a local Ray cluster (benchmarks/planning_scale.py).
+bench-planning-scale: $(BENCH)/.installed
+	for suite in grid mdpsolver big ray; do \
+		$(BENCH)/bin/python benchmarks/planning.py --suite $$suite --json benchmarks/results/planning-$$suite.json \
+			| tee benchmarks/results/planning-$$suite.txt; \
+	done
 
 bench-bandits: $(BENCH)/.installed
 	$(BENCH)/bin/python benchmarks/bandits.py --json benchmarks/results/bandits.json

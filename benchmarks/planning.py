@@ -254,8 +254,30 @@ def main() -> None:
     )
     parser.add_argument("--numpy-max", type=int, default=100_000)
     parser.add_argument("--json", default=None, help="also write the raw figures here")
+    parser.add_argument(
+        "--suite",
+        choices=["random", "grid", "grid-rerun", "mdpsolver", "big", "ray"],
+        default="random",
+        help="random: the table above; the others: see benchmarks/planning_scale.py",
+    )
     parser.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.suite != "random" and not args.worker:
+        from rich.console import Console
+
+        sys.path.insert(0, str(Path(__file__).parent))
+        import planning_scale
+
+        console = Console(width=250)
+        where = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"
+        console.print(
+            f"[bold]planning benchmark, suite {args.suite}[/bold] on {where}, "
+            f"Python {platform.python_version()}"
+        )
+        result = planning_scale.SUITES[args.suite](console)
+        if args.json:
+            Path(args.json).write_text(json.dumps(result, indent=1))
+        return
     if args.worker:
         kind, S, gamma, vpath, *rest = args.worker
         S, gamma = int(S), float(gamma)

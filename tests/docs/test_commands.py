@@ -59,7 +59,12 @@ def test_the_pages_show_commands():
 
 
 @pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # Ray starts its processes after JAX loaded
-@pytest.mark.parametrize("page", PAGES, ids=[p.name for p in PAGES])
+def _param(page: Path):  # pages that start Ray run with the other Ray tests (make test: --dist loadgroup)
+    marks = [pytest.mark.xdist_group("ray")] if "--backend ray" in page.read_text() else []
+    return pytest.param(page, id=page.name, marks=marks)
+
+
+@pytest.mark.parametrize("page", [_param(p) for p in PAGES])
 def test_every_command_on_the_page_runs(page, tmp_path, monkeypatch, capsys):
     cmds = commands(page)
     if not cmds:

@@ -230,3 +230,22 @@ def test_successor_graph():
     g = tiny().successor_graph()
     assert g.shape == (2, 2)
     assert g.toarray().tolist() == [[True, True], [False, True]]
+
+
+def test_read_only_csr_arrays_are_taken_without_a_copy_and_writeable_ones_are_copied():
+    import scipy.sparse as sp
+
+    T = sp.csr_array(np.array([[0.5, 0.5], [0.0, 1.0], [1.0, 0.0], [0.2, 0.8]]))
+    R = np.zeros((2, 2))
+    copied = bk.FiniteMDP(T, R, 0.9)
+    T.data[0] = 0.9  # the caller edits their array afterwards: the model is not affected
+    assert copied.T.data[0] == 0.5 and not np.shares_memory(copied.T.data, T.data)
+    T.data[0] = 0.5
+    for arr in (T.data, T.indices, T.indptr):
+        arr.flags.writeable = False
+    taken = bk.FiniteMDP(T, R, 0.9)
+    assert np.shares_memory(taken.T.data, T.data) and taken == copied
+    bad = sp.csr_array((np.array([0.7, 0.7]), np.array([0, 1]), np.array([0, 1, 2, 2, 2])), shape=(4, 2))
+    bad.data.flags.writeable = bad.indices.flags.writeable = bad.indptr.flags.writeable = False
+    with pytest.raises(ValueError, match="sums to 0.7"):
+        bk.FiniteMDP(bad, R, 0.9)  # taken as is, still validated

@@ -6,6 +6,7 @@ source. The published numbers for each are reproduced in ``tests/mdp/test_exampl
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 
 import numpy as np
@@ -279,14 +280,23 @@ def random_mdp(
     indices = np.empty(rows * k, dtype=index_dtype)
     data = np.empty(rows * k, dtype=np.float64)
     R = np.empty((S, A), dtype=np.float64)
-    for c in range(-(-S // RANDOM_CHUNK_STATES)):
+
+    def fill(c: int) -> None:
         lo = c * RANDOM_CHUNK_STATES
         hi = min(S, lo + RANDOM_CHUNK_STATES)
         idx, w, r = random_chunk(S, A, k, root, c)
         indices[lo * A * k : hi * A * k] = idx.ravel()
         data[lo * A * k : hi * A * k] = w.ravel()
         R[lo:hi] = r
-        del idx, w, r
+
+    n_chunks = -(-S // RANDOM_CHUNK_STATES)
+    if n_chunks == 1:
+        fill(0)
+    else:  # numpy's generators and sorts release the GIL: the chunks fill in parallel, each the same
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=min(n_chunks, os.cpu_count() or 1)) as pool:
+            list(pool.map(fill, range(n_chunks)))
     indptr = np.arange(0, rows * k + 1, k, dtype=np.int64 if rows * k >= 2**31 else index_dtype)
     for arr in (indices, data, indptr, R):
         arr.flags.writeable = False  # read-only arrays are taken by the model as they are

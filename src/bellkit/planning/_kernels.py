@@ -3,10 +3,11 @@
 Each kernel has a plain-numpy reference in :mod:`bellkit.planning.bellman`; the tests compare them.
 Compiled code is cached on disk (``cache=True``), so only the first use on a machine compiles.
 
-The kernels let LLVM reassociate each row's sum (``fastmath={"reassoc", "nsz"}``, nothing that
-touches NaN or infinity handling), which vectorises it: about 20% faster at S = 10^6, with results
-that differ from the numpy reference only in the last bit (tests compare to 1e-10). Each state's
-sum has a fixed order, so the results are deterministic on a given machine.
+Each row's sum runs in index order, as scalar code. Letting LLVM reassociate it
+(``fastmath={"reassoc"}``) vectorises the loop with gather instructions, which measured 20%
+faster on one host and 2.7x slower on another (2026-12-16, S = 10^6: 0.60 s against 0.22 s per
+sweep on 2 threads); the scalar loop is the robust choice, and its results are the sequential
+sums, deterministic everywhere.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(parallel=True, cache=True, nogil=True, fastmath={"reassoc", "nsz"})
+@njit(parallel=True, cache=True, nogil=True)
 def bellman_max_csr(indptr, indices, data, R_flat, gamma, V, terminal, n_actions, out, uniform, mean_v):  # type: ignore[no-untyped-def]
     """``out[s] = max_a R[s, a] + gamma * (sum_k T[s*A + a, k] V[k] + uniform[s*A + a] * mean_v)``.
 
@@ -43,7 +44,7 @@ def bellman_max_csr(indptr, indices, data, R_flat, gamma, V, terminal, n_actions
         out[s] = best
 
 
-@njit(cache=True, nogil=True, fastmath={"reassoc", "nsz"})
+@njit(cache=True, nogil=True)
 def gauss_seidel_sweep_csr(indptr, indices, data, R_flat, gamma, V, terminal, n_actions, uniform):  # type: ignore[no-untyped-def]
     """One in-place Gauss-Seidel sweep over states in index order; returns ``max |change|``."""
     n_states = V.shape[0]
@@ -76,7 +77,7 @@ def gauss_seidel_sweep_csr(indptr, indices, data, R_flat, gamma, V, terminal, n_
     return largest
 
 
-@njit(parallel=True, cache=True, nogil=True, fastmath={"reassoc", "nsz"})
+@njit(parallel=True, cache=True, nogil=True)
 def policy_sweep_csr(  # type: ignore[no-untyped-def]
     indptr, indices, data, R_flat, gamma, V, terminal, n_actions, policy, out, uniform, mean_v
 ):

@@ -70,10 +70,10 @@ class PolicyEvaluator:
 
     ``"auto"`` chooses, for each policy:
 
-    1. up to 2000 non-terminal states: a dense LU solve (LAPACK);
-    2. if the policy's successor graph has no cycle apart from self-loops (shortest-path and
-       grid problems, finite horizons unrolled): substitution in topological order, O(nnz) and
-       exact however close ``gamma`` is to 1;
+    1. for a sparse model whose policy's successor graph has no cycle apart from self-loops
+       (shortest-path and grid problems, finite horizons unrolled): substitution in topological
+       order, O(nnz) and exact however close ``gamma`` is to 1 (finding a cycle costs O(nnz) too);
+    2. up to 2000 non-terminal states: a dense LU solve (LAPACK);
     3. otherwise BiCGSTAB started from the previous policy's values, to a relative residual of
        1e-13 within 1000 iterations (fast-mixing models converge in a few dozen); when it fails
        (slowly mixing chains, ``gamma`` near 1) a sparse LU factorisation (SuperLU, COLAMD
@@ -167,12 +167,12 @@ class PolicyEvaluator:
     ) -> list[FloatArray]:
         """Solutions ``x`` of ``(I - gamma T_pi) x = r`` on ``idx`` (0 on ``fixed``), one per ``r``."""
         gamma, method = self.mdp.gamma, self.method
-        if method == "dense" or (method == "auto" and idx.size <= DENSE_SOLVE_LIMIT):
-            return self._used("dense", _dense(source.matrix(), idx, rhs, gamma))
-        if method in ("auto", "acyclic"):
+        if method == "acyclic" or (method == "auto" and self.mdp.is_sparse):
             xs = _acyclic(source, fixed, rhs, gamma)
             if xs is not None:
                 return self._used("acyclic", xs)
+        if method == "dense" or (method in ("auto", "acyclic") and idx.size <= DENSE_SOLVE_LIMIT):
+            return self._used("dense", _dense(source.matrix(), idx, rhs, gamma))
         T = source.matrix()
         M = sp.csc_array(sp.eye_array(idx.size) - gamma * sp.csr_array(T[idx][:, idx]))
         if method == "iterative" or (not self._factorise and gamma < 1 and method in ("auto", "acyclic")):
