@@ -35,6 +35,25 @@ def _models() -> dict[str, bk.FiniteMDP]:
 MODELS = _models()
 
 
+def _garnet_as_recorded() -> bk.FiniteMDP:
+    """``random_mdp(12, 3, 4, seed=1)`` as the generator drew it when the figures below were recorded.
+
+    ``random_mdp`` now draws each chunk of states from its own seed stream (issue 15), which gives
+    other models for the same seed; this is the earlier draw, step for step, so that the recorded
+    numbers still test the compiled path on the model they came from.
+    """
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(np.random.SeedSequence(1))
+    S, A, k = 12, 3, 4
+    idx = np.argsort(rng.random((S * A, S)), axis=1)[:, :k]
+    idx.sort(axis=1)
+    w = rng.exponential(size=(S * A, k))
+    w /= w.sum(axis=1, keepdims=True)
+    T = sp.csr_array((w.ravel(), idx.ravel(), np.arange(0, S * A * k + 1, k)), shape=(S * A, S))
+    return bk.FiniteMDP(T, rng.random((S, A)), 0.9)
+
+
 def _assert_identical(a: bk.tabular.TabularResult, b: bk.tabular.TabularResult) -> None:
     assert a.backend == "numba" and b.backend == "python"
     np.testing.assert_array_equal(a.Q_seeds, b.Q_seeds)
@@ -102,8 +121,7 @@ def test_explicit_run_seeds_are_identical_too():
         ),
         (
             lambda: bk.expected_sarsa(
-                bk.examples.random_mdp(12, 3, 4, seed=1), steps=5000, seed=4, evaluate=False, epsilon=0.3,
-                max_episode_steps=9,
+                _garnet_as_recorded(), steps=5000, seed=4, evaluate=False, epsilon=0.3, max_episode_steps=9,
             ),
             5,
             ["0x1.7ea9555760e16p+2", "0x1.06ed501cbe4e1p+2", "0x1.fd72822718133p+1"],
