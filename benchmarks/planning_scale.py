@@ -79,6 +79,18 @@ def protocol_model(S: int, seed: int = 0):
     return base.replace(R=R)
 
 
+def mdpsolver_rows(T, S: int, A: int) -> dict:
+    """mdpsolver 0.10's sparse input: per state and action, the lists of probabilities and of columns."""
+
+    def row(s: int, a: int) -> slice:
+        return slice(T.indptr[s * A + a], T.indptr[s * A + a + 1])
+
+    return {
+        "tranMatProbs": [[T.data[row(s, a)].tolist() for a in range(A)] for s in range(S)],
+        "tranMatColumns": [[T.indices[row(s, a)].tolist() for a in range(A)] for s in range(S)],
+    }
+
+
 # ------------------------------------------------------------------------------------------ workers
 def worker_bellkit_grid(n: int, gamma: float, budget: float) -> dict:
     import bellkit as bk
@@ -124,16 +136,8 @@ def worker_mdpsolver_grid(n: int, gamma: float, algorithm: str, tolerance: float
     import mdpsolver
 
     mdp, T, R = grid_arrays(n, gamma)
-    S, A = mdp.n_states, mdp.n_actions
-    probs = [
-        [list(T.data[T.indptr[s * A + a] : T.indptr[s * A + a + 1]]) for a in range(A)] for s in range(S)
-    ]
-    cols = [
-        [list(map(int, T.indices[T.indptr[s * A + a] : T.indptr[s * A + a + 1]])) for a in range(A)]
-        for s in range(S)
-    ]
     model = mdpsolver.model()
-    model.mdp(discount=gamma, rewards=R.tolist(), tranMatProbs=probs, tranMatColumns=cols)
+    model.mdp(discount=gamma, rewards=R.tolist(), **mdpsolver_rows(T, mdp.n_states, mdp.n_actions))
     t = time.perf_counter()
     model.solve(algorithm=algorithm, tolerance=tolerance, parallel=True)
     wall = time.perf_counter() - t
@@ -188,17 +192,8 @@ def worker_protocol(S: int, tol: float, who: str) -> dict:
     import mdpsolver
 
     mdp = protocol_model(S)
-    T, A = mdp.csr(), 5
-    probs = [
-        [list(T.data[T.indptr[s * A + a] : T.indptr[s * A + a + 1]]) for a in range(A)] for s in range(S)
-    ]
-    cols = [
-        [list(map(int, T.indices[T.indptr[s * A + a] : T.indptr[s * A + a + 1]])) for a in range(A)]
-        for s in range(S)
-    ]
     model = mdpsolver.model()
-    model.mdp(discount=0.9, rewards=np.asarray(mdp.R).tolist(), tranMatProbs=probs, tranMatColumns=cols)
-    del probs, cols
+    model.mdp(discount=0.9, rewards=np.asarray(mdp.R).tolist(), **mdpsolver_rows(mdp.csr(), S, 5))
     t = time.perf_counter()
     model.solve(algorithm="mpi", tolerance=tol, parallel=True)
     wall = time.perf_counter() - t

@@ -566,16 +566,15 @@ def _run_ray(
     address: str | None,
     progress: bool,
 ) -> None:
-    try:
-        import ray
-    except ImportError as exc:
-        raise ImportError("backend='ray' needs Ray: pip install 'bellkit[ray]'") from exc
-    started_here = not ray.is_initialized()
-    if started_here:
-        kwargs: dict[str, Any] = {"address": address, "include_dashboard": False, "log_to_driver": False}
-        if address is None and workers is not None:
-            kwargs["num_cpus"] = workers
-        ray.init(**kwargs)
+    from bellkit._ray import ray_session
+
+    with ray_session(address, workers) as ray:
+        _sweep_on_ray(ray, fn, jobs, claims, max_retries, progress)
+
+
+def _sweep_on_ray(
+    ray: Any, fn: Any, jobs: list[Job], claims: _Claims, max_retries: int, progress: bool
+) -> None:
     bar = _Progress(progress, sum(len(j.seeds) for j in jobs), f"sweep {claims.name} (ray)")
     try:
         remote = ray.remote(max_retries=max_retries, retry_exceptions=False)(_ray_task)
@@ -597,8 +596,6 @@ def _run_ray(
             bar.advance(len(job.seeds))
     finally:
         bar.close()
-        if started_here:
-            ray.shutdown()
 
 
 def _ray_task(fn: Any, job: Job, retries: int) -> list[dict[str, Any]]:

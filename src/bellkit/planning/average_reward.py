@@ -21,7 +21,7 @@ import scipy.sparse as sp
 from bellkit._types import FloatArray, IntArray
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import check_args, uniform_or_empty
-from bellkit.planning.bellman import check_policy, greedy, improve, masked_rewards, row_max
+from bellkit.planning.bellman import check_policy, greedy, masked_rewards, row_max
 from bellkit.planning.solution import Solution
 
 __all__ = ["evaluate_average", "policy_iteration_average", "relative_value_iteration"]
@@ -144,21 +144,17 @@ def policy_iteration_average(
         if det is None:
             raise ValueError("initial_policy must be deterministic, shape (S,)")
         policy = det
+    from bellkit.planning.policy_iteration import howard
+
     backup = _average_backup(mdp)
-    changes: list[float] = []
-    converged, k = False, 0
-    gain, h = 0.0, np.zeros(mdp.n_states)
-    for k in range(1, max_iterations + 1):
-        gain, h = evaluate_average(mdp, policy, ref)
-        improved = improve(backup(h), policy)
-        n_changed = int((improved != policy).sum())
-        changes.append(float(n_changed))
-        policy = improved
-        if callback is not None:
-            callback(k, float(n_changed))
-        if n_changed == 0:
-            converged = True
-            break
+
+    def evaluate(pi: IntArray) -> tuple[float, FloatArray]:
+        return evaluate_average(mdp, pi, ref)
+
+    values, policy, k, converged, changes = howard(
+        evaluate, lambda gh: backup(gh[1]), policy, max_iterations, callback
+    )
+    gain, h = values
     Q = backup(h)
     d = row_max(Q) - h
     bound = max(float(d.max()) - gain, gain - float(d.min()), 0.0)

@@ -80,13 +80,38 @@ def policy_iteration(
         if det is None:
             raise ValueError("initial_policy must be deterministic, shape (S,)")
         policy = det
-    changes: list[float] = []
-    converged, k = False, 0
-    V = np.zeros(mdp.n_states)
     evaluate = PolicyEvaluator(mdp)
+    V, policy, k, converged, changes = howard(
+        evaluate, lambda V: q_backup(mdp, V), policy, max_iterations, callback
+    )
+    rule = "policy-stable" if converged else "max-iterations"
+    return finish(mdp, V, exact_bound(mdp, V), k, converged, changes, rule, "policy_iteration", None)
+
+
+def howard(
+    evaluate: Callable[[IntArray], Any],
+    backup: Callable[[Any], FloatArray],
+    policy: IntArray,
+    max_iterations: int,
+    callback: Callable[[int, float], None] | None,
+) -> tuple[Any, IntArray, int, bool, list[float]]:
+    """Howard's loop, for any criterion: evaluate, improve (keeping tied actions), until no state changes.
+
+    Args:
+        evaluate: ``policy -> values`` (``V^pi``, or the average criterion's ``(g, h)``).
+        backup: ``values -> Q`` to improve on.
+        policy: The starting policy.
+        max_iterations: Limit on improvement steps.
+        callback: Called as ``callback(k, states_changed)`` after every step.
+
+    Returns:
+        ``(values of the last policy evaluated, final policy, steps, converged, states changed per step)``.
+    """
+    changes: list[float] = []
+    converged, k, values = False, 0, None
     for k in range(1, max_iterations + 1):
-        V = evaluate(policy)
-        improved = improve(q_backup(mdp, V), policy)
+        values = evaluate(policy)
+        improved = improve(backup(values), policy)
         n_changed = int((improved != policy).sum())
         changes.append(float(n_changed))
         policy = improved
@@ -95,8 +120,7 @@ def policy_iteration(
         if n_changed == 0:
             converged = True
             break
-    rule = "policy-stable" if converged else "max-iterations"
-    return finish(mdp, V, exact_bound(mdp, V), k, converged, changes, rule, "policy_iteration", None)
+    return values, policy, k, converged, changes
 
 
 def modified_policy_iteration(

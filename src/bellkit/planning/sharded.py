@@ -270,19 +270,11 @@ def ray_value_iteration(
     check_args(tol, max_iterations, stopping)
     if not isinstance(model, ShardedMDP):
         model = _shard(model, workers or 2)
-    try:
-        import ray
-    except ImportError as exc:
-        raise ImportError("backend='ray' needs Ray: pip install 'bellkit[ray]'") from exc
     if workers is not None and (not isinstance(workers, (int, np.integer)) or workers < 1):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    started_here = not ray.is_initialized()
-    if started_here:
-        kwargs: dict[str, Any] = {"address": address, "include_dashboard": False, "log_to_driver": False}
-        if address is None and workers is not None:
-            kwargs["num_cpus"] = workers
-        ray.init(**kwargs)
-    try:
+    from bellkit._ray import ray_session
+
+    with ray_session(address, workers) as ray:
         n_workers = workers or max(1, min(len(model.blocks), int(ray.cluster_resources().get("CPU", 1))))
         threads = max(1, (os.cpu_count() or 1) // n_workers) if address is None else 1
         actor: Any = ray.remote(num_cpus=1)(BlockWorker)
@@ -319,9 +311,6 @@ def ray_value_iteration(
         return certified_solution(
             gamma, terminal, Q, V_cert, bound, t, converged, residuals, rule, "value_iteration", None
         )
-    finally:
-        if started_here:
-            ray.shutdown()
 
 
 def _shard(mdp: FiniteMDP, blocks: int) -> ShardedMDP:
