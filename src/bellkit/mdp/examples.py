@@ -15,6 +15,7 @@ import scipy.sparse as sp
 from bellkit._types import FloatArray, Seed
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import seed_sequence
+from bellkit.specs import check_number
 
 __all__ = [
     "BUILTIN",
@@ -29,26 +30,32 @@ __all__ = [
 ]
 
 
-def robot_line(gamma: float = 0.9) -> FiniteMDP:
+def robot_line(gamma: float = 0.9, slip: float = 0.01) -> FiniteMDP:
     """The lecture's robot walking on a line (CIS5200 Lecture 24, Example "Robot on a line").
 
     Positions ``-1..5``; actions ``left`` and ``right`` are obeyed with probability 0.99 and
-    reversed with probability 0.01; pushing against an end of the line leaves the robot there.
-    ``R(0, left) = 1``, ``R(4, right) = 100``, all other rewards 0. The robot starts at 0.
+    reversed with probability 0.01 (``slip``); pushing against an end of the line leaves the robot
+    there. ``R(0, left) = 1``, ``R(4, right) = 100``, all other rewards 0. The robot starts at 0.
     The transition function is written exactly as the lecture's piecewise ``T(s, a, s')``.
 
     Args:
         gamma: Discount factor (the lecture uses 0.9).
+        slip: Probability that a command is reversed (the lecture's 0.01), in ``[0, 1]``.
+
+    Raises:
+        ValueError: If ``slip`` is not in ``[0, 1]``.
     """
+    slip = check_number("slip", slip, low=0.0, high=1.0)
     lo, hi = -1, 5
+    obey = 1.0 - slip
 
     def transition(s: int, a: str) -> dict[int, float]:
         def T(s_next: int) -> float:
-            obey, slip = (0.99, 0.01) if a == "left" else (0.01, 0.99)
+            to_left, to_right = (obey, slip) if a == "left" else (slip, obey)
             if s_next == s == lo or (s_next == s - 1 and s != lo):
-                return obey
+                return to_left
             if s_next == s == hi or (s_next == s + 1 and s != hi):
-                return slip
+                return to_right
             return 0.0
 
         return {s_next: T(s_next) for s_next in range(lo, hi + 1) if T(s_next) > 0}

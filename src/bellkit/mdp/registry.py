@@ -10,7 +10,7 @@ from typing import Any
 from bellkit._types import Seed
 from bellkit.mdp import examples
 from bellkit.mdp.model import FiniteMDP
-from bellkit.specs import Form, Param, Registry
+from bellkit.specs import Form, Param, Registry, check_number
 
 
 def _dims(text: str) -> tuple[int, int, int]:
@@ -62,7 +62,38 @@ def known_names() -> list[str]:
     return [*examples.BUILTIN, "random:SxAxK", "slow-grid:N"]
 
 
-def resolve(spec: str, gamma: float | None = None, seed: Seed = None, **gym_kwargs: Any) -> NamedMDP:
+#: The models with a slip probability (a move that goes astray) and its default.
+SLIP_DEFAULTS: dict[str, float] = {
+    "robot-line": 0.01,
+    "slow-grid:N": 0.1,
+    "FrozenLake-v1": 2 / 3,
+    "FrozenLake8x8-v1": 2 / 3,
+}
+
+
+def slip_default(spec: str) -> float | None:
+    """The default slip probability of the model ``spec``, or ``None`` when it has none."""
+    return SLIP_DEFAULTS.get("slow-grid:N" if spec.startswith("slow-grid") else spec)
+
+
+def _slip_options(spec: str, slip: float | None) -> dict[str, Any]:
+    """The model's own keyword arguments for ``slip`` (the probability that a move goes astray)."""
+    if slip is None:
+        return {}
+    if slip_default(spec) is None:
+        raise ValueError(f"{spec} has no slip probability; models with one: {', '.join(SLIP_DEFAULTS)}")
+    slip = check_number("slip", slip, low=0.0, high=1.0)
+    if spec == "robot-line":
+        return {"slip": slip}
+    if spec.startswith("slow-grid"):
+        check_number("slip", slip, low=0.0, high=1.0, high_open=True)
+        return {"success": 1.0 - slip}
+    return {"is_slippery": slip > 0, "success_rate": 1.0 - slip}  # FrozenLake: astray = sideways
+
+
+def resolve(
+    spec: str, gamma: float | None = None, seed: Seed = None, slip: float | None = None, **gym_kwargs: Any
+) -> NamedMDP:
     """Load a model by name.
 
     Args:
@@ -72,13 +103,18 @@ def resolve(spec: str, gamma: float | None = None, seed: Seed = None, **gym_kwar
             or a Gymnasium toy-text id such as ``FrozenLake-v1``.
         gamma: Discount; ``None`` keeps the model's own (0.99 for Gymnasium envs).
         seed: Seed for ``random:`` models.
+        slip: Probability that a move goes astray, for the models that have one
+            (:data:`SLIP_DEFAULTS`): the robot's reversed command, the slow grid's failed move,
+            FrozenLake's sideways slide (``success_rate = 1 - slip``); ``None`` keeps the default.
         **gym_kwargs: Passed to ``gymnasium.make`` for Gymnasium ids.
 
     Raises:
-        ValueError: If the name is unknown; the message lists the known names.
+        ValueError: If the name is unknown (the message lists the known names), or for a slip
+            out of ``[0, 1]`` or given to a model without one.
     """
+    model_kwargs = _slip_options(spec, slip)
     if spec in examples.BUILTIN:
-        kwargs = {} if gamma is None else {"gamma": gamma}
+        kwargs = model_kwargs if gamma is None else {"gamma": gamma, **model_kwargs}
         mdp = examples.BUILTIN[spec](**kwargs)
         grid = {"gridworld-5x5": (5, 5), "gridworld-4x4": (4, 4)}.get(spec)
         return NamedMDP(mdp, spec, grid)
@@ -88,7 +124,7 @@ def resolve(spec: str, gamma: float | None = None, seed: Seed = None, **gym_kwar
         return NamedMDP(mdp, spec)
     if spec.startswith("slow-grid"):
         n = SLOW_GRID.parse(spec)
-        mdp = examples.slow_grid(n, **({} if gamma is None else {"gamma": gamma}))
+        mdp = examples.slow_grid(n, **({} if gamma is None else {"gamma": gamma}), **model_kwargs)
         return NamedMDP(mdp, spec, (n, n))
     if spec.endswith(".npz"):
         if not Path(spec).exists():
@@ -96,7 +132,10 @@ def resolve(spec: str, gamma: float | None = None, seed: Seed = None, **gym_kwar
         mdp = FiniteMDP.load(spec)
         return NamedMDP(mdp if gamma is None else mdp.replace(gamma=gamma), spec)
     if re.match(r"^[\w/.:-]+-v\d+$", spec):
-        return _from_gym(spec, GYM_DEFAULT_GAMMA if gamma is None else gamma, gym_kwargs)
+        clash = sorted(set(model_kwargs) & set(gym_kwargs))
+        if clash:
+            raise ValueError(f"give slip or the gymnasium option(s) {', '.join(clash)}, not both")
+        return _from_gym(spec, GYM_DEFAULT_GAMMA if gamma is None else gamma, {**gym_kwargs, **model_kwargs})
     raise ValueError(
         f"unknown MDP {spec!r}; known: {', '.join(known_names())}, a saved .npz file, "
         "or a Gymnasium toy-text id (FrozenLake-v1, CliffWalking-v1, Taxi-v4)"
