@@ -58,6 +58,7 @@ def _assert_identical(a: bk.tabular.TabularResult, b: bk.tabular.TabularResult) 
     assert a.backend == "numba" and b.backend == "python"
     np.testing.assert_array_equal(a.Q_seeds, b.Q_seeds)
     np.testing.assert_array_equal(a.snapshots, b.snapshots)
+    np.testing.assert_array_equal(a.visits, b.visits)
     for x, y in zip(a.episode_returns, b.episode_returns, strict=True):
         np.testing.assert_array_equal(x, y)
     for x, y in zip(a.episode_lengths, b.episode_lengths, strict=True):

@@ -133,6 +133,10 @@ def test_checkpoint_curves(frozen):
     assert res.checkpoints.tolist() == [2000, 4000, 6000, 8000, 10000]
     assert res.q_error.shape == (1, 5) and res.greedy_value.shape == (1, 5)
     np.testing.assert_array_equal(res.snapshots[0, -1], res.Q)
+    # visit counts N(s, a) at each checkpoint: one visit per step, never decreasing
+    assert res.visits.shape == (1, 5, 16, 4)
+    assert res.visits[0].sum(axis=(1, 2)).tolist() == [2000, 4000, 6000, 8000, 10000]
+    assert (np.diff(res.visits[0], axis=0) >= 0).all()
 
 
 @pytest.mark.parametrize(

@@ -14,10 +14,30 @@ from bellkit.tabular.step_sizes import StepSize, as_step_size
 if TYPE_CHECKING:
     from bellkit.tabular.step import Learner, Run
 
-__all__ = ["ALGORITHMS", "Algorithm", "TabularConfig"]
+__all__ = ["ALGORITHMS", "Algorithm", "TabularConfig", "algorithm_name"]
 
 Algorithm = Literal["q_learning", "sarsa", "expected_sarsa", "double_q"]
 ALGORITHMS: tuple[str, ...] = ("q_learning", "sarsa", "expected_sarsa", "double_q")
+#: Other spellings the command line and the explorer accept.
+ALIASES: dict[str, str] = {
+    "q": "q_learning",
+    "q-learning": "q_learning",
+    "expected-sarsa": "expected_sarsa",
+    "double-q": "double_q",
+    "double_q_learning": "double_q",
+}
+
+
+def algorithm_name(text: str) -> Algorithm:
+    """The algorithm ``text`` names (``q-learning`` is ``q_learning``).
+
+    Raises:
+        ValueError: For an unknown name, listing the known ones.
+    """
+    algo = ALIASES.get(text, text)
+    if algo not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {text!r}; known: {', '.join(ALGORITHMS)}")
+    return algo  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)

@@ -60,7 +60,7 @@ def compiled_model(mdp: FiniteMDP) -> Model:
 
 def learn_compiled(
     mdp: FiniteMDP, config: TabularConfig, seeds: Sequence[int], checkpoints: IntArray
-) -> tuple[FloatArray, FloatArray, list[FloatArray], list[IntArray], float]:
+) -> tuple[FloatArray, FloatArray, IntArray, list[FloatArray], list[IntArray], float]:
     """Run ``config`` for every seed with the compiled driver; returns what ``learn`` assembles."""
     model = compiled_model(mdp)
     learner = config.learner(mdp.gamma)
@@ -72,6 +72,7 @@ def learn_compiled(
     Q2 = np.empty((n, S, A))
     N = np.zeros((n, S, A), dtype=np.int64)
     snaps = np.zeros((n, len(checkpoints), S, A))
+    visits = np.zeros((n, len(checkpoints), S, A), dtype=np.int64)
     ep_ret = np.zeros((n, cap))
     ep_len = np.zeros((n, cap), dtype=np.int64)
     n_eps = np.zeros(n, dtype=np.int64)
@@ -80,10 +81,11 @@ def learn_compiled(
         warm = run._replace(steps=1, checkpoints=np.array([1], dtype=np.int64))
         run_many(
             model, learner, warm, states[:1].copy(), Q[:1].copy(), Q2[:1].copy(), N[:1].copy(),
-            np.zeros((1, 1, S, A)), ep_ret[:1].copy(), ep_len[:1].copy(), n_eps[:1].copy(),
+            np.zeros((1, 1, S, A)), np.zeros((1, 1, S, A), dtype=np.int64), ep_ret[:1].copy(),
+            ep_len[:1].copy(), n_eps[:1].copy(),
         )  # fmt: skip
     start = time.perf_counter()
-    run_many(model, learner, run, states, Q, Q2, N, snaps, ep_ret, ep_len, n_eps)
+    run_many(model, learner, run, states, Q, Q2, N, snaps, visits, ep_ret, ep_len, n_eps)
     seconds = time.perf_counter() - start
     rets, lens = [], []
     for i in range(n):
@@ -95,4 +97,4 @@ def learn_compiled(
             order = (np.arange(cap) + k) % cap
             rets.append(ep_ret[i, order])
             lens.append(ep_len[i, order])
-    return Q, snaps, rets, lens, seconds
+    return Q, snaps, visits, rets, lens, seconds

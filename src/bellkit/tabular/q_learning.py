@@ -62,6 +62,7 @@ class TabularResult:
         episode_lengths: Per seed, the length of each finished episode.
         checkpoints: Steps at which Q was snapshotted ``(n_checkpoints,)``.
         snapshots: Q at each checkpoint ``(n_seeds, n_checkpoints, S, A)``.
+        visits: The visit counts ``N(s, a)`` at each checkpoint ``(n_seeds, n_checkpoints, S, A)``.
         q_error: ``||Q_t - Q*||_inf`` at the checkpoints ``(n_seeds, n_checkpoints)`` when the env's
             model is known, else ``None``.
         greedy_value: Exact value of the greedy policy from the initial distribution at the
@@ -78,6 +79,7 @@ class TabularResult:
     episode_lengths: tuple[IntArray, ...]
     checkpoints: IntArray
     snapshots: FloatArray = field(repr=False)
+    visits: IntArray = field(repr=False)
     q_error: FloatArray | None
     greedy_value: FloatArray | None
     optimal_value: float | None
@@ -176,7 +178,7 @@ def learn(
             env, model, config, gamma, seeds, checkpoints, None if mdp is None else mdp.allowed
         )
         backend_used = "python"
-    Q_seeds, snapshots, rets, lens, seconds = raw
+    Q_seeds, snapshots, visits, rets, lens, seconds = raw
     q_error = greedy_value = optimal = None
     if evaluate and mdp is not None:
         q_error, greedy_value, optimal = _evaluate(mdp.replace(gamma=gamma), snapshots)
@@ -187,6 +189,7 @@ def learn(
         episode_lengths=tuple(lens),
         checkpoints=checkpoints,
         snapshots=snapshots,
+        visits=visits,
         q_error=q_error,
         greedy_value=greedy_value,
         optimal_value=optimal,
@@ -295,25 +298,28 @@ def _learn_python(
     seeds: Sequence[int],
     checkpoints: IntArray,
     allowed: np.ndarray | None = None,
-) -> tuple[FloatArray, FloatArray, list[FloatArray], list[IntArray], float]:
+) -> tuple[FloatArray, FloatArray, IntArray, list[FloatArray], list[IntArray], float]:
     """Every seed in turn; with ``mdp`` given, transitions are sampled from it instead of ``env.step``."""
     from bellkit.tabular.step import stream
 
     S, A = int(env.observation_space.n), int(env.action_space.n)
     learner, run = config.learner(gamma), config.run(checkpoints)
-    Qs, snaps, rets, lens = [], [], [], []
+    Qs, snaps, counts, rets, lens = [], [], [], [], []
     seconds = 0.0
     for seed in seeds:
         numbers = stream(seed)
         source = env if mdp is None else _Sampler(mdp, numbers)
         start = time.perf_counter()
-        Q, snap, ep_ret, ep_len = _run_python(source, learner, run, numbers, S, A, allowed, mdp is None)
+        Q, snap, visits, ep_ret, ep_len = _run_python(
+            source, learner, run, numbers, S, A, allowed, mdp is None
+        )
         seconds += time.perf_counter() - start
         Qs.append(Q)
         snaps.append(snap)
+        counts.append(visits)
         rets.append(np.asarray(ep_ret, dtype=np.float64))
         lens.append(np.asarray(ep_len, dtype=np.int64))
-    return np.stack(Qs), np.stack(snaps), rets, lens, seconds
+    return np.stack(Qs), np.stack(snaps), np.stack(counts), rets, lens, seconds
 
 
 def _run_python(
@@ -325,7 +331,7 @@ def _run_python(
     A: int,
     allowed: np.ndarray | None,
     seed_env: bool,
-) -> tuple[FloatArray, FloatArray, list[float], list[int]]:
+) -> tuple[FloatArray, FloatArray, IntArray, list[float], list[int]]:
     """One run: the loop of the compiled :func:`~bellkit.tabular.step.run_seed`, on ``env.step``.
 
     Q is a list of lists so that each step costs a few list reads. ``seed_env``: the first
@@ -342,6 +348,7 @@ def _run_python(
     N = [[0] * A for _ in range(S)]
     buf, tmp, probs = [0.0] * A, [0.0] * A, [0.0] * A
     snapshots = np.zeros((len(run.checkpoints), S, A))
+    visits = np.zeros((len(run.checkpoints), S, A), dtype=np.int64)
     ck_steps = [int(c) for c in run.checkpoints] + [-1]
     ck, next_ck = 0, ck_steps[0]
     returns: list[float] = []
@@ -362,6 +369,7 @@ def _run_python(
         ep_return += r
         if t + 1 == next_ck:
             snapshots[ck] = _table(Q, Q2)
+            visits[ck] = N
             ck += 1
             next_ck = ck_steps[ck]
         if terminated or truncated:
@@ -374,7 +382,7 @@ def _run_python(
         else:
             s = s_next
             a = a_next if is_sarsa else act(Q, Q2, N, s, t + 1, learner, numbers, buf, tmp)
-    return _table(Q, Q2), snapshots, returns, lengths
+    return _table(Q, Q2), snapshots, visits, returns, lengths
 
 
 class _Sampler:

@@ -506,6 +506,7 @@ def run_seed(
     Q2: Table,
     N: Table,
     snaps: Any,
+    visits: Any,
     ep_ret: Any,
     ep_len: Any,
 ) -> int:
@@ -513,8 +514,8 @@ def run_seed(
 
     The loop of :func:`bellkit.tabular.q_learning._run_python`, with ``env.step`` replaced by a draw
     from ``T``. ``st`` is the stream's state (advanced in place); ``Q`` receives the final table
-    (``Q2`` and ``N`` are work space), ``snaps`` the snapshots, and ``ep_ret`` and ``ep_len`` are
-    rings holding the most recent episodes.
+    (``Q2`` is work space, ``N`` the visit counts), ``snaps`` and ``visits`` the snapshots of Q and
+    N, and ``ep_ret`` and ``ep_len`` are rings holding the most recent episodes.
     """
     S, A = Q.shape
     # Locals, not bundle fields, in the loop: reading an array out of a tuple costs a reference count.
@@ -550,6 +551,7 @@ def run_seed(
         ret += r
         if ck < n_ck and t + 1 == checkpoints[ck]:
             _snapshot(Q, Q2, double, snaps[ck])
+            visits[ck] = N
             ck += 1
         if terminated or truncated:
             ep_ret[n_eps % cap] = ret
@@ -577,10 +579,13 @@ def run_many(
     Q2: Any,
     N: Any,
     snaps: Any,
+    visits: Any,
     ep_ret: Any,
     ep_len: Any,
     n_eps: Any,
 ) -> None:
     """:func:`run_seed` for every seed (row of ``states``), in parallel over seeds."""
     for i in prange(states.shape[0]):
-        n_eps[i] = run_seed(model, learner, run, states[i], Q[i], Q2[i], N[i], snaps[i], ep_ret[i], ep_len[i])
+        n_eps[i] = run_seed(
+            model, learner, run, states[i], Q[i], Q2[i], N[i], snaps[i], visits[i], ep_ret[i], ep_len[i]
+        )
