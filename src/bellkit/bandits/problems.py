@@ -16,7 +16,7 @@ from bellkit._types import FloatArray, Seed
 if TYPE_CHECKING:
     from bellkit.bandits.env import BanditEnv
 
-__all__ = ["BernoulliBandit", "GaussianBandit", "Testbed"]
+__all__ = ["PROBLEMS", "BernoulliBandit", "GaussianBandit", "Testbed", "make_problem"]
 
 
 def _means(values: Any, name: str) -> FloatArray:
@@ -153,3 +153,37 @@ class Testbed:
         from bellkit.bandits.env import BanditEnv
 
         return BanditEnv(self, seed)
+
+
+#: The k-armed problems by name (``bellkit bandit PROBLEM``, the explorer's bandit section).
+PROBLEMS: tuple[str, ...] = ("testbed", "nonstationary", "bernoulli", "gaussian")
+
+
+def make_problem(
+    name: str, means: Any = None, k: int = 10, offset: float = 0.0, sd: float = 1.0
+) -> BernoulliBandit | GaussianBandit | Testbed:
+    """A k-armed problem by name: the one constructor the command line and the explorer share.
+
+    Args:
+        name: ``testbed`` (Sutton & Barto's testbed), ``nonstationary`` (its random-walk variant,
+            Exercise 2.5), ``bernoulli`` or ``gaussian`` (fixed arm ``means``).
+        means: The arm means, for ``bernoulli`` and ``gaussian`` only.
+        k: Arms of the testbed.
+        offset: Mean of the testbed's arm means (Figure 2.5 uses +4).
+        sd: Reward standard deviation of ``gaussian``.
+
+    Raises:
+        ValueError: For an unknown name, means missing or given where they do not belong, or
+            means out of range.
+    """
+    if name not in PROBLEMS:
+        raise ValueError(f"unknown bandit problem {name!r}; known: {', '.join(PROBLEMS)}")
+    if name in ("bernoulli", "gaussian"):
+        if means is None or (not isinstance(means, str) and len(means) == 0):
+            raise ValueError(f"{name} needs arm means, e.g. [0.5, 0.6]")
+        return BernoulliBandit(means) if name == "bernoulli" else GaussianBandit(means, sd)
+    if means is not None:
+        raise ValueError(f"{name} takes no arm means (got {means!r})")
+    if name == "nonstationary":
+        return Testbed(k=k, mean_sd=0.0, walk_sd=0.01, offset=offset)
+    return Testbed(k=k, offset=offset)

@@ -43,21 +43,17 @@ def add_parser(sub: Any) -> None:
 
 
 def _problem(args: argparse.Namespace) -> Any:
-    from bellkit import bandits as b
+    from bellkit.bandits.problems import make_problem
 
-    if args.problem in ("bernoulli", "gaussian"):
-        if not args.means:
-            raise ValueError(f"{args.problem} needs arm means, e.g. 'bellkit bandit {args.problem} 0.5,0.6'")
+    means = None
+    if args.means:
         try:
-            means = np.array([float(x) for x in args.means.split(",")])
+            means = [float(x) for x in args.means.split(",")]
         except ValueError:
             raise ValueError(f"cannot parse arm means {args.means!r}; use comma-separated numbers") from None
-        return b.BernoulliBandit(means) if args.problem == "bernoulli" else b.GaussianBandit(means, args.sd)
-    if args.means:
-        raise ValueError(f"{args.problem} takes no arm means (got {args.means!r})")
-    if args.problem == "nonstationary":
-        return b.Testbed(k=args.k, mean_sd=0.0, walk_sd=0.01, offset=args.offset)
-    return b.Testbed(k=args.k, offset=args.offset)
+    if means is None and args.problem in ("bernoulli", "gaussian"):
+        raise ValueError(f"{args.problem} needs arm means, e.g. 'bellkit bandit {args.problem} 0.5,0.6'")
+    return make_problem(args.problem, means, k=args.k, offset=args.offset, sd=args.sd)
 
 
 def run(args: argparse.Namespace) -> int:

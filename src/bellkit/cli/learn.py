@@ -18,13 +18,6 @@ ALGOS = {
     "expected_sarsa": "Expected SARSA",
     "double_q": "Double Q",
 }
-_ALIASES = {
-    "q": "q_learning",
-    "q-learning": "q_learning",
-    "expected-sarsa": "expected_sarsa",
-    "double-q": "double_q",
-    "double_q_learning": "double_q",
-}
 
 
 def add_parser(sub: Any) -> None:
@@ -82,10 +75,9 @@ def run(args: argparse.Namespace) -> int:
     from bellkit.gym_make import make_env
     from bellkit.mdp.registry import resolve
     from bellkit.tabular import TabularConfig, learn
+    from bellkit.tabular.config import algorithm_name
 
-    algo = _ALIASES.get(args.algo, args.algo)
-    if algo not in ALGOS:
-        raise ValueError(f"unknown algorithm {args.algo!r}; known: {', '.join(ALGOS)}")
+    algo = algorithm_name(args.algo)
     check_output(args.save, "--save")
     check_output(args.plot, "--plot")
     gym_kwargs = parse_kwargs(args.gym_kwargs)
