@@ -41,6 +41,7 @@ nav:
       - Bandits: bandits.md
       - DQN: dqn.md
       - Sweeps and statistics: sweeps.md
+  - bellkit view (the lecture in the browser): view.md
   - Errors and output: errors-and-output.md
   - File formats: file-formats.md
   - How bellkit compares: compare.md

@@ -1,27 +1,19 @@
 """The built site and the tour report, opened in headless Chromium as a reader would.
 
-Needs Debian's ``chromium`` and ``chromium-driver`` (``make browser-deps``, which ``make test`` runs,
-installs them with apt-get when they are missing). Screenshots are kept in ``test-artifacts/``.
+Needs headless Chromium (see ``tests/browser.py``). Screenshots are kept in ``test-artifacts/``.
 """
 
 import functools
 import http.server
-import shutil
 import subprocess
 import sys
 import threading
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-ARTIFACTS = ROOT / "test-artifacts"
-CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
+from tests.browser import ARTIFACTS, ROOT, chrome, console_errors, needs_chromium
 
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None or DRIVER is None,
-    reason="headless Chromium is not installed: run `make browser-deps` (Debian's chromium and chromium-driver)",
-)
+pytestmark = needs_chromium
 
 
 @pytest.fixture(scope="module")
@@ -49,17 +41,8 @@ def served(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser():
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1280,2000"):
-        options.add_argument(flag)
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(DRIVER), options=options)
-    yield driver
-    driver.quit()
+    with chrome() as driver:
+        yield driver
 
 
 def open_and_check(browser, url, shot):
@@ -68,7 +51,7 @@ def open_and_check(browser, url, shot):
     images = browser.execute_script(
         "return Array.from(document.images).map(i => [i.currentSrc.slice(0, 60), i.complete && i.naturalWidth > 0])"
     )
-    errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+    errors = console_errors(browser)
     ARTIFACTS.mkdir(exist_ok=True)
     browser.save_screenshot(str(ARTIFACTS / shot))
     return images, errors
@@ -92,4 +75,9 @@ def test_tour_report_figures_load(served, browser):
     images, errors = open_and_check(browser, f"{served}/tour/report.html", "tour-report.png")
     assert len(images) >= 3 and all(ok for _, ok in images), images
     assert all(src.startswith("data:image/png;base64,") for src, _ in images)
+    link = browser.find_element("id", "view-link")  # the report points to the interactive explorer
+    assert (
+        link.get_attribute("href") == "http://127.0.0.1:8765/"
+        and "bellkit view" in link.find_element("xpath", "..").text
+    )
     assert errors == [], errors

@@ -73,6 +73,10 @@ def test_every_command_on_the_page_runs(page, tmp_path, monkeypatch, capsys):
     import bellkit as bk
 
     bk.examples.robot_line().save(tmp_path / "model.npz")  # the README's `solve model.npz` example file
+    # `bellkit view` serves until Ctrl-C: here its arguments are checked and the server is not started
+    # (tests/view/ starts the real one and stops it with SIGINT)
+    started = []
+    monkeypatch.setattr("bellkit.view.server.serve", lambda *args, **kwargs: started.append(args))
     for line in cmds:
         argv = small(shlex.split(line)[1:], tmp_path)
         code = main(argv)

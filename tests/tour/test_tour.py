@@ -24,7 +24,9 @@ def test_every_section_runs_and_reports(quick_tour):
 def test_html_report_is_self_contained_with_every_figure(quick_tour):
     page = quick_tour.html.read_text()
     assert page.startswith("<!DOCTYPE html>")
-    assert not re.search(r"""(src|href)=["']https?://""", page)  # nothing loaded from outside
+    # nothing loaded from outside (a script, image or style); the one link is to the local explorer
+    assert not re.search(r"""src=["']https?://|<link[^>]*href=["']https?://|@import""", page)
+    assert re.findall(r"""<a [^>]*href=["']([^"']+)""", page) == ["http://127.0.0.1:8765/"]
     images = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
     figures = sorted(p.name for p in (quick_tour.markdown.parent / "figures").glob("*.png"))
     assert len(images) == len(figures) >= 6

@@ -56,7 +56,7 @@ def _parsers(parser: argparse.ArgumentParser) -> Iterator[tuple[argparse.Argumen
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser for every subcommand."""
-    from bellkit.cli import bandit, dqn, estimate, learn, solve, sweep, tour
+    from bellkit.cli import bandit, dqn, estimate, learn, solve, sweep, tour, view
 
     parser = argparse.ArgumentParser(
         prog="bellkit",
@@ -72,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     dqn.add_parser(sub)
     sweep.add_parser(sub)
     tour.add_parser(sub)
+    view.add_parser(sub)
     for p, leaf in _parsers(parser):
         p.formatter_class = HelpFormatter
         if leaf and p is not parser:
@@ -102,7 +103,15 @@ def _command(args: argparse.Namespace) -> str:
 def user_error_message(exc: BaseException) -> str | None:
     """The one-line message for a user error, or ``None`` when ``exc`` is a bug."""
     if isinstance(exc, ModuleNotFoundError):
-        extra = {"jax": "deep", "optax": "deep", "equinox": "deep", "safetensors": "deep", "ray": "ray"}
+        extra = {
+            "jax": "deep",
+            "optax": "deep",
+            "equinox": "deep",
+            "safetensors": "deep",
+            "ray": "ray",
+            "starlette": "view",
+            "uvicorn": "view",
+        }
         name = (exc.name or "").split(".")[0]
         if name in extra:
             return f"this needs the '{extra[name]}' extra: pip install 'bellkit[{extra[name]}]' ({exc})"

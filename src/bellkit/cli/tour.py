@@ -58,4 +58,5 @@ def run(args: argparse.Namespace) -> int:
     for s in res.sections:
         out.print(f"[bold]{s.number}. {s.title}[/bold] ({s.seconds:.1f} s): {s.summary}")
     out.print(f"report: {res.html} (self-contained) and {res.markdown}; {res.seconds:.1f} s in all")
+    out.print("explore it interactively: bellkit view (the page opens in your browser)")
     return 0

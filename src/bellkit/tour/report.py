@@ -60,9 +60,19 @@ class Section:
         self.blocks.append(Figure(name, buf.getvalue(), caption))
 
 
+#: Where ``bellkit view`` serves the interactive explorer by default.
+VIEW_URL = "http://127.0.0.1:8765/"
+_VIEW_NOTE = (
+    "To watch these tables move, run `bellkit view` and open {link}: value iteration one Bellman "
+    "backup at a time on the robot's line, rewards edited by clicking a cell, gamma and slip "
+    "sliders, Q-learning's frames (the alpha = 1 story is one button) and bandit curves, every "
+    'number from the same planners and learners as this report (docs: the page "bellkit view").'
+)
+
+
 def to_markdown(sections: list[Section], title: str, figure_dir: str = "figures") -> str:
     """The report as Markdown, figures referenced as ``figures/NAME.png``."""
-    out = [f"# {title}", ""]
+    out = [f"# {title}", "", _VIEW_NOTE.format(link=f"[{VIEW_URL}]({VIEW_URL})"), ""]
     for s in sections:
         out += [f"## {s.number}. {s.title}", ""]
         for b in s.blocks:
@@ -112,6 +122,11 @@ def to_html(sections: list[Section], title: str) -> str:
         '<html lang="en"><head><meta charset="utf-8"><link rel="icon" href="data:,">',
         f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
         f"<h1>{html.escape(title)}</h1>",
+        '<p class="view">'
+        + _inline(_VIEW_NOTE.format(link="@@LINK@@")).replace(
+            "@@LINK@@", f'<a id="view-link" href="{VIEW_URL}">{VIEW_URL}</a>'
+        )
+        + "</p>",
     ]
     for s in sections:
         out.append(f'<h2 id="section-{s.number}">{s.number}. {html.escape(s.title)}</h2>')

@@ -1,0 +1,647 @@
+"""The explorer's engine: a request's JSON object in, the answer as plain JSON data out.
+
+Every number the page draws is computed here by bellkit's own planners and learners; this module
+knows nothing of HTTP (:mod:`bellkit.view.server` routes requests to it), so it is tested directly.
+
+Requests are checked with the options grammar every other surface uses
+(:func:`bellkit.specs.check_options`, the step-size and exploration registries, the bandit policy
+registry); a bad field raises :class:`RequestError` naming the field, its value and the allowed form.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from bellkit._types import FloatArray, IntArray
+from bellkit.cli.output import jsonable
+from bellkit.mdp.model import FiniteMDP
+from bellkit.mdp.registry import NamedMDP, resolve, slip_default
+from bellkit.specs import Param, Registry, check_options
+
+__all__ = [
+    "HISTORY_LIMIT",
+    "MODELS",
+    "RequestError",
+    "ViewModel",
+    "bandit",
+    "learn",
+    "models",
+    "plan",
+]
+
+#: At most this many value-iteration iterates ``Q^0, Q^1, ...`` are sent with ``record``.
+HISTORY_LIMIT = 500
+#: The largest model the explorer plans on (states times actions).
+MAX_PAIRS = 20_000
+#: Iteration limit of the planners the explorer runs.
+MAX_ITERATIONS = 100_000
+#: The most pulls a bandit request may simulate (runs x steps x policies).
+MAX_PULLS = 20_000_000
+
+
+class RequestError(ValueError):
+    """A bad request: ``field`` names the offending field (``None`` for the body as a whole)."""
+
+    def __init__(self, field: str | None, message: str) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+@dataclass(frozen=True)
+class ViewModel:
+    """One model of the explorer's menu.
+
+    Attributes:
+        name: The name :func:`bellkit.mdp.registry.resolve` loads it by.
+        title: One line for the menu.
+        arrows: The direction of each action (``"N"``, ``"S"``, ``"E"``, ``"W"``), or ``None`` where
+            actions are not moves (the policy is then written out).
+    """
+
+    name: str
+    title: str
+    arrows: tuple[str, ...] | None = None
+
+
+_COMPASS = {
+    "north": "N",
+    "up": "N",
+    "south": "S",
+    "down": "S",
+    "east": "E",
+    "right": "E",
+    "west": "W",
+    "left": "W",
+}
+
+MODELS: tuple[ViewModel, ...] = (
+    ViewModel("robot-line", "The lecture's robot on a line: 7 states, R(0, left) = 1, R(4, right) = 100"),
+    ViewModel("gridworld-5x5", "Sutton & Barto, Example 3.5: the 5x5 grid with A and B"),
+    ViewModel("gridworld-4x4", "Sutton & Barto, Example 4.1: the 4x4 grid with terminal corners"),
+    ViewModel("gambler", "Sutton & Barto, Example 4.3: the gambler's problem (p = 0.4)"),
+    ViewModel("FrozenLake-v1", "Gymnasium's 4x4 frozen lake (slippery)"),
+    ViewModel("FrozenLake8x8-v1", "Gymnasium's 8x8 frozen lake (slippery)"),
+    ViewModel("CliffWalking-v1", "Gymnasium's cliff walk (Sutton & Barto, Example 6.6)"),
+    ViewModel("slow-grid:10", "A 10x10 grid that mixes slowly (gamma near 1)", ("N", "S", "W", "E")),
+    ViewModel("mdptoolbox-small", "pymdptoolbox's two-state example"),
+    ViewModel("Taxi-v4", "Gymnasium's taxi (500 states)"),
+)
+
+#: The planners the page offers, by their ``Solution.method`` names.
+METHODS = (
+    "value_iteration",
+    "gauss_seidel",
+    "policy_iteration",
+    "modified_policy_iteration",
+    "inexact_policy_iteration",
+    "linear_programming",
+)
+
+
+# ---------------------------------------------------------------------- requests
+def _options(body: Any, table: Mapping[str, Param | Registry], what: str) -> dict[str, Any]:
+    """``body`` checked against ``table`` field by field; a bad field raises :class:`RequestError`."""
+    if not isinstance(body, Mapping):
+        raise RequestError(None, f"the {what} request must be a JSON object, got {type(body).__name__}")
+    unknown = sorted(set(body) - set(table))
+    if unknown:
+        raise RequestError(
+            unknown[0], f"unknown {what} field(s) {', '.join(unknown)}; known: {', '.join(table)}"
+        )
+    out: dict[str, Any] = {}
+    for name, rule in table.items():
+        given = {name: body[name]} if name in body and body[name] is not None else {}
+        if not given and isinstance(rule, Param) and rule.required:
+            raise RequestError(name, f"the {what} request needs the field {name!r}")
+        try:
+            if given and isinstance(rule, Param) and callable(rule.kind):
+                out[name] = rule.kind(given[name])  # a checker of JSON values, not only of text
+            else:
+                out.update(check_options(given, {name: rule}, what))
+        except ValueError as exc:
+            raise RequestError(
+                name, f"{what} field {name}: {exc}" if name not in str(exc) else str(exc)
+            ) from None
+        out.setdefault(name, None if isinstance(rule, Registry) or rule.required else rule.default)
+    return out
+
+
+def _model_name(text: Any) -> str:
+    if not isinstance(text, str):
+        raise ValueError(f"model must be a model name (see GET /api/models), got {text!r}")
+    if text.endswith(".npz"):
+        raise ValueError("the explorer loads built-in models and Gymnasium ids, not files")
+    return text
+
+
+_MODEL_FIELDS: dict[str, Param | Registry] = {
+    "model": Param("model", _model_name),
+    "gamma": Param("gamma", low=0.0, high=1.0, default=None),
+    "slip": Param("slip", low=0.0, high=1.0, default=None),
+    "rewards": Param("rewards", lambda x: x, default=None),  # checked against the model's shape
+}
+
+
+@functools.lru_cache(maxsize=32)
+def _load(name: str, slip: float | None) -> NamedMDP:
+    return resolve(name, slip=slip)
+
+
+def _model(fields: Mapping[str, Any]) -> tuple[NamedMDP, FiniteMDP]:
+    """The request's model with its ``gamma``, ``slip`` and ``rewards`` applied."""
+    name = fields["model"]
+    try:
+        named = _load(name, fields["slip"])
+    except ValueError as exc:
+        field = "slip" if fields["slip"] is not None and "slip" in str(exc) else "model"
+        raise RequestError(field, str(exc)) from None
+    mdp = named.mdp
+    if mdp.n_states * mdp.n_actions > MAX_PAIRS:
+        raise RequestError(
+            "model",
+            f"{name} has {mdp.n_states} states x {mdp.n_actions} actions; the explorer plans on at most "
+            f"{MAX_PAIRS:,} pairs (bellkit solve takes any size)",
+        )
+    changes: dict[str, Any] = {}
+    if fields["gamma"] is not None:
+        changes["gamma"] = fields["gamma"]
+    if fields["rewards"] is not None:
+        changes["R"] = _rewards(fields["rewards"], mdp)
+    return named, mdp.replace(**changes) if changes else mdp
+
+
+def _rewards(value: Any, mdp: FiniteMDP) -> FloatArray:
+    """``R[s][a]`` from the request: a list of ``S`` lists of ``A`` finite numbers (``null``: unchanged)."""
+    S, A = mdp.n_states, mdp.n_actions
+    if not isinstance(value, list) or len(value) != S:
+        raise RequestError(
+            "rewards", f"rewards must be a list of {S} rows (one per state), got {_short(value)}"
+        )
+    R = np.array(mdp.R, dtype=np.float64)
+    for s, row in enumerate(value):
+        if not isinstance(row, list) or len(row) != A:
+            raise RequestError("rewards", f"rewards[{s}] must be a list of {A} numbers, got {_short(row)}")
+        for a, x in enumerate(row):
+            if x is None:
+                continue
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise RequestError("rewards", f"rewards[{s}][{a}] must be a finite number or null, got {x!r}")
+            R[s, a] = float(x)
+    return R
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+# ---------------------------------------------------------------------- the model as drawn
+def _view_model(name: str) -> ViewModel | None:
+    return next((m for m in MODELS if m.name == name), None)
+
+
+def _arrows(named: NamedMDP) -> list[str | None] | None:
+    menu = _view_model(named.name)
+    if menu is not None and menu.arrows is not None:
+        return list(menu.arrows)
+    if named.name.startswith("slow-grid"):
+        return ["N", "S", "W", "E"]
+    labels = [str(a) for a in named.mdp.actions]
+    if not any(label in _COMPASS for label in labels):
+        return None
+    return [_COMPASS.get(label) for label in labels]
+
+
+def layout(named: NamedMDP) -> dict[str, Any]:
+    """How the page draws the states.
+
+    Returns:
+        ``kind`` (``line``, ``grid``, ``wrap``), ``rows``, ``cols``, each state's ``[row, col]``
+        cell, a ``marks`` letter per state (``S``, ``G``, ``H``, ...) and the action ``arrows``.
+    """
+    mdp, S = named.mdp, named.mdp.n_states
+    marks: list[str] = [""] * S
+    if named.name == "robot-line":
+        kind, rows, cols = "line", 1, S
+        cells = [[0, s] for s in range(S)]
+        marks[mdp.state_index(0)] = "start"
+    elif named.grid is not None:
+        kind, (rows, cols) = "grid", named.grid
+        if all(isinstance(x, tuple) for x in mdp.states):
+            cells = [[int(x[0]), int(x[1])] for x in mdp.states]  # type: ignore[index]
+        else:
+            cells = [list(divmod(s, cols)) for s in range(S)]
+        marks = _grid_marks(named, marks)
+    else:
+        kind = "wrap"
+        cols = min(S, max(2, math.ceil(math.sqrt(S * 2))))
+        rows = math.ceil(S / cols)
+        cells = [list(divmod(s, cols)) for s in range(S)]
+    return {
+        "kind": kind,
+        "rows": rows,
+        "cols": cols,
+        "cells": cells,
+        "marks": marks,
+        "arrows": _arrows(named),
+    }
+
+
+def _grid_marks(named: NamedMDP, marks: list[str]) -> list[str]:
+    mdp = named.mdp
+    if named.name == "gridworld-5x5":
+        for label, mark in (((0, 1), "A"), ((0, 3), "B"), ((4, 1), "A'"), ((2, 3), "B'")):
+            marks[mdp.state_index(label)] = mark
+        return marks
+    if named.name.startswith("FrozenLake"):
+        from bellkit.gym_make import make_env
+
+        desc = make_env(named.name).unwrapped.desc
+        return [ch.decode() for ch in np.asarray(desc).ravel()]
+    if named.name.startswith("CliffWalking"):
+        from bellkit.gym_make import make_env
+
+        base: Any = make_env(named.name).unwrapped
+        marks = ["C" if c else "" for c in np.asarray(base._cliff).ravel()]
+        marks[int(base.start_state_index)] = "S"
+    for s in np.flatnonzero(mdp.terminal):
+        marks[int(s)] = marks[int(s)] or "G"
+    if named.name == "gridworld-4x4":
+        marks = ["end" if t else "" for t in mdp.terminal]
+    return marks
+
+
+def _describe(named: NamedMDP, mdp: FiniteMDP, slip: float | None) -> dict[str, Any]:
+    menu = _view_model(named.name)
+    return {
+        "model": named.name,
+        "title": menu.title if menu is not None else named.name,
+        "gamma": mdp.gamma,
+        "slip": _slip(named.name, slip),
+        "states": [_label(x) for x in mdp.states],
+        "actions": [str(a) for a in mdp.actions],
+        "terminal": mdp.terminal.tolist(),
+        "allowed": None if mdp.allowed is None else mdp.allowed.tolist(),
+        "start": mdp.initial.tolist(),
+        "R": _masked(mdp, mdp.R),
+        "layout": layout(named),
+    }
+
+
+def _slip(name: str, slip: float | None) -> float | None:
+    """The slip probability the model was built with (``None`` where it has none)."""
+    return slip if slip is not None else slip_default(name)
+
+
+def _label(x: Any) -> str:
+    return ",".join(map(str, x)) if isinstance(x, tuple) else str(x)
+
+
+def _masked(mdp: FiniteMDP, table: FloatArray) -> Any:
+    """``table`` as lists, ``None`` where an action is not allowed (or the value is not finite)."""
+    out = np.array(table, dtype=np.float64)
+    if mdp.allowed is not None:
+        out = np.where(mdp.allowed, out, np.nan)
+    return jsonable(out)
+
+
+def _greedy(mdp: FiniteMDP, Q: FloatArray) -> tuple[FloatArray, IntArray]:
+    """``V = max_a Q`` and the greedy policy over the allowed actions (ties to the lowest index)."""
+    from bellkit.planning.bellman import greedy, row_max
+
+    if mdp.allowed is not None:
+        Q = np.where(mdp.allowed, Q, -np.inf)
+    Q = np.where(np.isnan(Q), -np.inf, Q)
+    return row_max(Q), greedy(Q)
+
+
+def _policy_labels(mdp: FiniteMDP, policy: IntArray) -> list[str | None]:
+    return [None if mdp.terminal[s] else str(mdp.actions[a]) for s, a in enumerate(policy)]
+
+
+# ---------------------------------------------------------------------- the endpoints
+def models(extra: str | None = None) -> dict[str, Any]:
+    """``GET /api/models``: the menu, with each model's size, discount and slip.
+
+    Args:
+        extra: Another model to list after the menu's (the one ``bellkit view MODEL`` opens).
+    """
+    names = [m.name for m in MODELS]
+    out = []
+    for name in [*names, *([extra] if extra and extra not in names else [])]:
+        _, mdp = _model({"model": _model_name(name), "gamma": None, "slip": None, "rewards": None})
+        menu = _view_model(name)
+        out.append(
+            {
+                "name": name,
+                "title": menu.title if menu is not None else name,
+                "n_states": mdp.n_states,
+                "n_actions": mdp.n_actions,
+                "gamma": mdp.gamma,
+                "slip": _slip(name, None),
+            }
+        )
+    return {"models": out, "methods": list(METHODS)}
+
+
+def _method(text: Any) -> str:
+    from bellkit.planning.registry import PLANNERS
+
+    _text(text)
+    by_name = {p.method: p.code for p in PLANNERS.values() if p.method in METHODS}
+    codes = {code: code for code in by_name.values()}
+    if text not in by_name and text not in codes:
+        raise ValueError(f"method must be one of {', '.join(METHODS)} (or {', '.join(codes)}), got {text!r}")
+    return str(by_name.get(text, text))
+
+
+_PLAN_FIELDS: dict[str, Param | Registry] = {
+    **_MODEL_FIELDS,
+    "method": Param("method", _method, default="vi"),
+    "record": Param("record", "bool", default=False),
+    "tol": Param("tol", low=0.0, low_open=True, default=1e-6),
+}
+
+
+def plan(body: Any) -> dict[str, Any]:
+    """``POST /api/plan``: solve the model; with ``record``, value iteration's iterates too.
+
+    Body: ``model`` (required), ``gamma``, ``slip``, ``rewards`` (``R[s][a]``), ``method``
+    (:data:`METHODS`, default ``value_iteration``), ``record`` (default false), ``tol`` (default 1e-6).
+
+    Returns:
+        The model as drawn (``states``, ``actions``, ``R``, ``layout``, ...) and the plan: ``Q``,
+        ``V``, ``policy`` (action labels, ``null`` at terminal states), ``policy_index``,
+        ``iterations``, ``converged``, ``error_bound``; with ``record``, ``history`` (``history[t]``
+        is ``Q^t``, ``Q^0 = 0``, at most :data:`HISTORY_LIMIT` of them), ``history_V`` and
+        ``history_policy``, and ``history_complete`` (whether the last iterate is the answer).
+
+    Raises:
+        RequestError: For a bad field, or a model the planner cannot solve (``gamma = 1`` without
+            an end).
+    """
+    from bellkit.planning.registry import PLANNERS
+    from bellkit.planning.registry import plan as run_planner
+
+    fields = _options(body, _PLAN_FIELDS, "plan")
+    named, mdp = _model(fields)
+    code, record = fields["method"], fields["record"]
+    if record and code != "vi":
+        raise RequestError(
+            "record", f"record gives value iteration's iterates; method is {PLANNERS[code].method}"
+        )
+    options = {"tol": fields["tol"], "max_iterations": MAX_ITERATIONS}
+    try:
+        if record:
+            first = run_planner(mdp, "vi", tol=fields["tol"], max_iterations=HISTORY_LIMIT - 1, record=True)
+            sol = first if first.converged else run_planner(mdp, "vi", **options)
+            history = first.history
+        else:
+            sol, history = run_planner(mdp, code, **options), None
+    except ValueError as exc:
+        raise RequestError("gamma" if "gamma" in str(exc) else "model", str(exc)) from None
+    _, policy = _greedy(mdp, sol.Q)
+    out = _describe(named, mdp, fields["slip"])
+    out.update(
+        {
+            "method": sol.method,
+            "iterations": sol.iterations,
+            "converged": sol.converged,
+            "error_bound": sol.error_bound,
+            "Q": _masked(mdp, sol.Q),
+            "V": jsonable(sol.V),
+            "policy": _policy_labels(mdp, policy),
+            "policy_index": policy.tolist(),
+        }
+    )
+    if history is not None:
+        iterates = [_greedy(mdp, Q) for Q in history]
+        out["history"] = [_masked(mdp, Q) for Q in history]
+        out["history_V"] = [jsonable(v) for v, _ in iterates]
+        out["history_policy"] = [p.tolist() for _, p in iterates]
+        out["history_complete"] = bool(first.converged)
+    return jsonable(out)  # type: ignore[no-any-return]
+
+
+def _algorithm(text: Any) -> str:
+    from bellkit.tabular.config import algorithm_name
+
+    _text(text)
+    return algorithm_name(text)
+
+
+_LEARN_FIELDS: dict[str, Param | Registry] = {
+    **_MODEL_FIELDS,
+    "algorithm": Param("algorithm", _algorithm, default="q_learning"),
+    "steps": Param("steps", "int", low=1, high=1_000_000, default=10_000),
+    "frames": Param("frames", "int", low=1, high=1_000, default=50),
+    "seed": Param("seed", "int", low=0, default=0),
+    "q_init": Param("q_init", default=0.0),
+    "max_episode_steps": Param("max_episode_steps", "int", low=1, default=None),
+}
+
+
+def _learn_table() -> dict[str, Param | Registry]:
+    from bellkit.tabular.parsing import ALPHA, EXPLORATION
+
+    return {**_LEARN_FIELDS, "alpha": ALPHA, "epsilon": EXPLORATION}
+
+
+#: Up to this many steps the explorer runs the Python driver (no compilation wait); the compiled
+#: driver gives the same numbers bit for bit.
+PYTHON_STEPS = 50_000
+
+
+def learn(body: Any) -> dict[str, Any]:
+    """``POST /api/learn``: run a tabular learner on the model and return evenly spaced frames.
+
+    Body: ``model`` (required), ``algorithm`` (``q_learning``, ``sarsa``, ``expected_sarsa``,
+    ``double_q``), ``steps``, ``alpha`` (a number or ``count:OMEGA``), ``epsilon`` (a number, a
+    schedule ``linear:1:0.05:5000``, ``softmax:T`` or ``ucb:C``), ``seed``, ``frames``, and the
+    model fields of :func:`plan` (``gamma``, ``slip``, ``rewards``), ``q_init``,
+    ``max_episode_steps``.
+
+    Returns:
+        ``frames``: ``frames`` snapshots, the last at ``steps``, each with ``step``, ``Q``, ``V``,
+        ``policy``, ``visits`` (``N(s, a)`` so far), ``q_error`` (``||Q - Q*||``) and
+        ``greedy_value`` (the greedy policy's exact value from the start); the model as drawn; the
+        optimal ``Q_star`` and ``V_star``.
+    """
+    from bellkit.planning import policy_iteration
+    from bellkit.tabular import TabularConfig
+    from bellkit.tabular import learn as run_learner
+
+    fields = _options(body, _learn_table(), "learn")
+    named, mdp = _model(fields)
+    if fields["frames"] > fields["steps"]:
+        raise RequestError("frames", f"frames ({fields['frames']}) must be at most steps ({fields['steps']})")
+    config_fields = {k: fields[k] for k in ("alpha", "epsilon") if fields[k] is not None}
+    config = TabularConfig(
+        algorithm=fields["algorithm"],
+        steps=fields["steps"],
+        gamma=mdp.gamma,
+        q_init=fields["q_init"],
+        max_episode_steps=fields["max_episode_steps"] or named.max_episode_steps,
+        n_checkpoints=fields["frames"],
+        **config_fields,
+    )
+    backend: Literal["python", "numba"] = "python" if fields["steps"] <= PYTHON_STEPS else "numba"
+    res = run_learner(mdp, config, seed=fields["seed"], backend=backend)
+    frames = []
+    for j, step in enumerate(res.checkpoints):
+        Q = res.snapshots[0, j]
+        V, policy = _greedy(mdp, Q)
+        frames.append(
+            {
+                "step": int(step),
+                "Q": _masked(mdp, Q),
+                "V": V,
+                "policy": _policy_labels(mdp, policy),
+                "visits": res.visits[0, j],
+                "q_error": None if res.q_error is None else res.q_error[0, j],
+                "greedy_value": None if res.greedy_value is None else res.greedy_value[0, j],
+            }
+        )
+    star = policy_iteration(mdp) if mdp.gamma < 1 else None
+    out = _describe(named, mdp, fields["slip"])
+    out.update(
+        {
+            "algorithm": fields["algorithm"],
+            "steps": fields["steps"],
+            "seed": fields["seed"],
+            "backend": res.backend,
+            "episodes": int(res.episode_returns[0].size),
+            "frames": frames,
+            "Q_star": None if star is None else _masked(mdp, star.Q),
+            "V_star": None if star is None else star.V,
+        }
+    )
+    return jsonable(out)  # type: ignore[no-any-return]
+
+
+def _problem_name(text: Any) -> str:
+    from bellkit.bandits.problems import PROBLEMS
+
+    _text(text)
+    if text not in PROBLEMS:
+        raise ValueError(f"problem must be one of {', '.join(PROBLEMS)}, got {text!r}")
+    return str(text)
+
+
+def _text(value: Any) -> None:
+    if not isinstance(value, str):
+        raise ValueError(f"expected text, got {value!r}")
+
+
+def _policies(value: Any) -> list[str]:
+    from bellkit.bandits import parse_policy
+
+    if isinstance(value, str):
+        value = [x.strip() for x in value.split(",") if x.strip()]
+    if not isinstance(value, list) or not value or not all(isinstance(x, str) for x in value):
+        raise ValueError(
+            f"policies must be a non-empty list of policy specs (eps:0.1, ucb:2, ...), got {value!r}"
+        )
+    if len(set(value)) != len(value):
+        raise ValueError(f"policies lists a policy twice: {value!r}")
+    for spec in value:
+        parse_policy(spec)  # raises naming the spec and the allowed forms
+    return list(value)
+
+
+def _arm_means(value: Any) -> list[float]:
+    if not isinstance(value, list) or not all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) for x in value
+    ):
+        raise ValueError(f"means must be a list of numbers, got {value!r}")
+    return [float(x) for x in value]
+
+
+_BANDIT_FIELDS: dict[str, Param | Registry] = {
+    "problem": Param("problem", _problem_name, default="testbed"),
+    "means": Param("means", _arm_means, default=None),
+    "k": Param("k", "int", low=2, high=1000, default=10),
+    "offset": Param("offset", default=0.0),
+    "sd": Param("sd", low=0.0, default=1.0),
+    "policies": Param("policies", _policies, default=["greedy", "eps:0.1", "eps:0.01"]),
+    "steps": Param("steps", "int", low=1, high=100_000, default=1000),
+    "runs": Param("runs", "int", low=1, high=10_000, default=200),
+    "seed": Param("seed", "int", low=0, default=0),
+}
+
+#: Curves longer than this are sent as block means of equal windows.
+CURVE_POINTS = 1000
+
+
+def bandit(body: Any) -> dict[str, Any]:
+    """``POST /api/bandit``: explore vs exploit, every policy on the same runs.
+
+    Body: ``problem`` (``testbed``, ``nonstationary``, ``bernoulli``, ``gaussian``), ``means`` (for
+    the last two), ``k``, ``offset``, ``sd``, ``policies`` (specs: ``greedy``, ``eps:0.1``,
+    ``ucb:2``, ``ts``, ...), ``steps``, ``runs``, ``seed``.
+
+    Returns:
+        ``step`` (the x axis) and per policy ``average_reward``, ``optimal_percent`` and
+        ``cumulative_regret``, each averaged over the runs (block means beyond
+        :data:`CURVE_POINTS` steps).
+    """
+    from bellkit.bandits import parse_policy, simulate
+    from bellkit.bandits.problems import make_problem
+
+    fields = _options(body, _BANDIT_FIELDS, "bandit")
+    pulls = fields["runs"] * fields["steps"] * len(fields["policies"])
+    if pulls > MAX_PULLS:
+        raise RequestError(
+            "runs", f"runs x steps x policies = {pulls:,} pulls; the explorer simulates at most {MAX_PULLS:,}"
+        )
+    try:
+        problem = make_problem(
+            fields["problem"], fields["means"], k=fields["k"], offset=fields["offset"], sd=fields["sd"]
+        )
+    except ValueError as exc:
+        raise RequestError("means", str(exc)) from None
+    policies = {spec: parse_policy(spec) for spec in fields["policies"]}
+    results = simulate(problem, policies, fields["runs"], fields["steps"], seed=fields["seed"])
+    steps = fields["steps"]
+    window = max(1, math.ceil(steps / CURVE_POINTS))
+    blocks = _block_means(np.arange(1, steps + 1, dtype=np.float64), window)
+    curves = []
+    for spec, r in results.items():
+        curves.append(
+            {
+                "policy": spec,
+                "average_reward": _block_means(r.rewards.mean(axis=0), window),
+                "optimal_percent": _block_means(100.0 * r.optimal.mean(axis=0), window),
+                "cumulative_regret": _block_means(np.cumsum(r.regret, axis=1).mean(axis=0), window),
+            }
+        )
+    return jsonable(  # type: ignore[no-any-return]
+        {
+            "problem": fields["problem"],
+            "k": int(getattr(problem, "k", fields["k"])),
+            "runs": fields["runs"],
+            "steps": steps,
+            "seed": fields["seed"],
+            "window": window,
+            "step": blocks,
+            "curves": curves,
+        }
+    )
+
+
+def _block_means(x: FloatArray, window: int) -> FloatArray:
+    """Means of consecutive windows of ``window`` values (the last may be shorter)."""
+    if window == 1:
+        return x
+    edges = np.arange(0, x.size, window)
+    return np.add.reduceat(x, edges) / np.diff(np.append(edges, x.size))
+
+
+#: The endpoints by path, for the server.
+POST_ROUTES: dict[str, Callable[[Any], dict[str, Any]]] = {"plan": plan, "learn": learn, "bandit": bandit}
