@@ -125,6 +125,14 @@ def test_learn_frames_are_evenly_spaced_and_reproducible():
     assert a["frames"][-1]["q_error"] is not None and a["Q_star"] is not None
 
 
+def test_learning_at_gamma_1_without_an_end_has_no_q_star_but_runs():
+    out = api.learn({"model": "robot-line", "gamma": 1, "steps": 100, "frames": 2})
+    assert out["Q_star"] is None and out["frames"][-1]["q_error"] is None
+    assert sum(map(sum, out["frames"][-1]["visits"])) == 100
+    lake = api.learn({"model": "FrozenLake-v1", "gamma": 1, "steps": 100, "frames": 2})
+    assert lake["Q_star"] is not None  # the lake's holes and goal end every episode
+
+
 @pytest.mark.parametrize(
     "body, field",
     [

@@ -471,7 +471,8 @@ def learn(body: Any) -> dict[str, Any]:
         ``frames``: ``frames`` snapshots, the last at ``steps``, each with ``step``, ``Q``, ``V``,
         ``policy``, ``visits`` (``N(s, a)`` so far), ``q_error`` (``||Q - Q*||``) and
         ``greedy_value`` (the greedy policy's exact value from the start); the model as drawn; the
-        optimal ``Q_star`` and ``V_star``.
+        optimal ``Q_star`` and ``V_star`` (``null``, and so are ``q_error`` and ``greedy_value``,
+        where ``gamma = 1`` leaves a value undefined).
     """
     from bellkit.planning import policy_iteration
     from bellkit.tabular import TabularConfig
@@ -492,7 +493,12 @@ def learn(body: Any) -> dict[str, Any]:
         **config_fields,
     )
     backend: Literal["python", "numba"] = "python" if fields["steps"] <= PYTHON_STEPS else "numba"
-    res = run_learner(mdp, config, seed=fields["seed"], backend=backend)
+    try:
+        res = run_learner(mdp, config, seed=fields["seed"], backend=backend)
+        star = policy_iteration(mdp)
+    except ValueError:  # no Q* to compare with (gamma = 1 and a state that never ends): learn only
+        res = run_learner(mdp, config, seed=fields["seed"], backend=backend, evaluate=False)
+        star = None
     frames = []
     for j, step in enumerate(res.checkpoints):
         Q = res.snapshots[0, j]
@@ -508,7 +514,6 @@ def learn(body: Any) -> dict[str, Any]:
                 "greedy_value": None if res.greedy_value is None else res.greedy_value[0, j],
             }
         )
-    star = policy_iteration(mdp) if mdp.gamma < 1 else None
     out = _describe(named, mdp, fields["slip"])
     out.update(
         {
