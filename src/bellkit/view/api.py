@@ -259,6 +259,8 @@ def _grid_marks(named: NamedMDP, marks: list[str]) -> list[str]:
         for label, mark in (((0, 1), "A"), ((0, 3), "B"), ((4, 1), "A'"), ((2, 3), "B'")):
             marks[mdp.state_index(label)] = mark
         return marks
+    if named.name == "gridworld-4x4":
+        return ["end" if t else "" for t in mdp.terminal]
     if named.name.startswith("FrozenLake"):
         from bellkit.gym_make import make_env
 
@@ -272,9 +274,13 @@ def _grid_marks(named: NamedMDP, marks: list[str]) -> list[str]:
         marks[int(base.start_state_index)] = "S"
     for s in np.flatnonzero(mdp.terminal):
         marks[int(s)] = marks[int(s)] or "G"
-    if named.name == "gridworld-4x4":
-        marks = ["end" if t else "" for t in mdp.terminal]
     return marks
+
+
+@functools.lru_cache(maxsize=32)
+def _layout(name: str, slip: float | None) -> dict[str, Any]:
+    """:func:`layout` of a loaded model, kept: a slider drag re-plans without rebuilding envs."""
+    return layout(_load(name, slip))
 
 
 def _describe(named: NamedMDP, mdp: FiniteMDP, slip: float | None) -> dict[str, Any]:
@@ -290,7 +296,7 @@ def _describe(named: NamedMDP, mdp: FiniteMDP, slip: float | None) -> dict[str, 
         "allowed": None if mdp.allowed is None else mdp.allowed.tolist(),
         "start": mdp.initial.tolist(),
         "R": _masked(mdp, mdp.R),
-        "layout": layout(named),
+        "layout": _layout(named.name, slip),
     }
 
 
@@ -494,11 +500,10 @@ def learn(body: Any) -> dict[str, Any]:
     )
     backend: Literal["python", "numba"] = "python" if fields["steps"] <= PYTHON_STEPS else "numba"
     try:
-        res = run_learner(mdp, config, seed=fields["seed"], backend=backend)
         star = policy_iteration(mdp)
     except ValueError:  # no Q* to compare with (gamma = 1 and a state that never ends): learn only
-        res = run_learner(mdp, config, seed=fields["seed"], backend=backend, evaluate=False)
         star = None
+    res = run_learner(mdp, config, seed=fields["seed"], backend=backend, evaluate=star is not None)
     frames = []
     for j, step in enumerate(res.checkpoints):
         Q = res.snapshots[0, j]

@@ -14,6 +14,7 @@ import json
 import socket
 import sys
 import threading
+import time
 import webbrowser
 from collections.abc import Callable
 from pathlib import Path
@@ -153,7 +154,7 @@ def serve(model: str | None, host: str, port: int, open_browser: bool) -> None:
 
     def announce() -> None:
         while not server.started and not server.should_exit:
-            threading.Event().wait(0.05)
+            time.sleep(0.05)
         if server.started:
             print(f"bellkit view: serving {url} (Ctrl-C to stop)", file=sys.stderr, flush=True)
             if open_browser:
