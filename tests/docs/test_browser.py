@@ -46,8 +46,19 @@ def browser():
 
 
 def open_and_check(browser, url, shot):
+    from selenium.webdriver.support.ui import WebDriverWait
+
     browser.get_log("browser")  # discard what earlier pages logged
     browser.get(url)
+    # Under load, get() has been seen to return while the previous document was still current
+    # (CI: the DQN page's figure was fetched, yet document.images was empty). Wait for this one.
+    WebDriverWait(browser, 30).until(
+        lambda d: d.execute_script(
+            "return location.href === arguments[0] && document.readyState === 'complete'"
+            " && Array.from(document.images).every(i => i.complete)",
+            url,
+        )
+    )
     images = browser.execute_script(
         "return Array.from(document.images).map(i => [i.currentSrc.slice(0, 60), i.complete && i.naturalWidth > 0])"
     )
