@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-bandits bench-dqn bench-sweep clean
+.PHONY: demo test test-portable lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-bandits bench-dqn bench-sweep clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -44,7 +44,17 @@ browser-deps:
 		echo "browser-deps: could not install chromium; the browser test will be skipped"; \
 	else echo "browser-deps: chromium missing and no root apt-get; the browser test will be skipped"; fi
 
-test: lint typecheck docs browser-deps pytest
+# The tests that compare two code paths bit for bit, computed as another CPU would: XLA limited to
+# SSE4.2 (no AVX) and numba compiled for a generic x86-64. No test pins float bits; these check that
+# "the same numbers" holds whatever instructions the machine has. The XLA cache is off so nothing
+# compiled for this CPU's full instruction set is reused.
+PORTABLE_XLA    := tests/deep/test_agent.py tests/deep/test_schedule.py tests/deep/test_files.py
+PORTABLE_NUMBA  := tests/tabular/test_backends.py tests/planning/test_value_iteration.py
+test-portable: $(STAMP)
+	XLA_FLAGS=--xla_cpu_max_isa=SSE4_2 BELLKIT_XLA_CACHE=off $(BIN)/pytest -q -n 2 -p no:cacheprovider $(PORTABLE_XLA)
+	NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR=$(CURDIR)/.numba-generic $(BIN)/pytest -q -n 2 -p no:cacheprovider $(PORTABLE_NUMBA)
+
+test: lint typecheck docs browser-deps pytest test-portable
 
 # Benchmarks install their peers (pymdptoolbox, ...) into their own environment, .bench-venv.
 BENCH := .bench-venv
@@ -87,4 +97,4 @@ bench-sweep: $(STAMP)
 	$(BIN)/python benchmarks/sweep.py --json benchmarks/results/sweep.json
 
 clean:
-	rm -rf $(VENV) .bench-venv .bench-deep-venv .mypy_cache .ruff_cache .pytest_cache .hypothesis
+	rm -rf $(VENV) .numba-generic .bench-venv .bench-deep-venv .mypy_cache .ruff_cache .pytest_cache .hypothesis

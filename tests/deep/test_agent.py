@@ -1,7 +1,6 @@
 """The Gymnasium agent: learning, determinism, files, checkpoints, bad input."""
 
 import csv
-import hashlib
 import os
 import signal
 import subprocess
@@ -271,31 +270,64 @@ def test_files_are_not_pickles(tmp_path):
         assert Path(str(path) + ".tmp").exists() is False
 
 
-def _digest(tree):
-    h = hashlib.sha256()
-    for leaf in jax.tree.leaves(tree):
-        h.update(as_numpy(leaf).tobytes())
-    return h.hexdigest()[:16]
+def _stepping_the_device_every_step(cfg, seed, total_steps):
+    """The reference loop: one jitted call per act, per stored step, per target refresh and per phase.
+
+    This is DQN's loop as the paper writes it, with the device stepped on every ``env.step``: the
+    lean host loop must give exactly its numbers.
+    """
+    from bellkit.deep import replay as rb
+
+    agent = DQN("CartPole-v1", cfg, seed=seed)  # the same envs, core and initial state
+    core, envs, state = agent.core, agent.env, agent.state
+    n = cfg.num_envs
+    horizon = np.int32(core.exploration_horizon(total_steps))
+    act, store = jax.jit(core.act), jax.jit(core.store)
+    refresh, train = jax.jit(core.maybe_update_target), jax.jit(core.maybe_train)
+    obs = np.asarray(envs.reset(seed=seed)[0], np.float32)
+    running, returns, losses, vec = np.zeros(n), [], [], 0
+    while vec * n < total_steps:
+        state, action = act(state, obs, horizon)
+        next_obs, reward, terminated, truncated, info = envs.step(np.asarray(action))
+        next_obs = np.asarray(next_obs, np.float32)
+        done = terminated | truncated
+        stored = next_obs.copy()
+        for i in np.flatnonzero(done):
+            stored[i] = info["final_obs"][i]
+        step = rb.Step(obs, np.asarray(action), reward.astype(np.float32), stored, terminated, done, None)
+        state = store(state, step)
+        vec += 1
+        due = core.decisions(vec, vec * n)
+        state = refresh(state, np.bool_(due.update_target))
+        state, loss = train(state, np.bool_(due.train))
+        if due.train:
+            losses.append((vec * n, float(loss)))
+        running += reward
+        for i in np.flatnonzero(done):
+            returns.append(float(running[i]))
+            running[i] = 0.0
+        obs = next_obs
+    state, action = act(state, obs, horizon)  # the agent has chosen its next actions too
+    return state, returns, losses, np.asarray(action).tolist()
 
 
 def test_lean_loop_gives_the_numbers_of_stepping_the_device_every_step():
-    """Figures recorded from the agent before the lean host loop (commit caae033), which called one
-    jitted function per env.step: the whole training state (buffer, weights, Adam, key, counters),
-    the episodes and the losses are the same bit for bit (2 envs, 3-step returns, Polyak target,
-    Double DQN, dueling head, squared loss)."""
+    """The lean host loop (steps staged on the host, flips drawn ahead, numpy greedy actions) against
+    the reference loop that calls the device on every step, both run here: the whole training state
+    (buffer, weights, Adam, key, counters), the episodes and the losses are the same bit for bit
+    (2 envs, 3-step returns, Polyak target, Double DQN, dueling head, squared loss)."""
     cfg = DQNConfig(
         hidden_sizes=(16, 16), batch_size=16, buffer_size=600, learning_starts=50, train_freq=3,
         gradient_steps=2, target_update_interval=30, tau=0.5, n_step=3, num_envs=2, double_dqn=True,
         dueling=True, loss="squared", exploration_fraction=0.5,
     )  # fmt: skip
     agent = DQN("CartPole-v1", cfg, seed=3).learn(1_200)
-    assert (len(agent.episode_returns), sum(agent.episode_returns)) == (96, 1180.0)
-    assert len(agent.losses) == 192
-    assert [(s, float(v).hex()) for s, v in agent.losses[-3:]] == [
-        (1188, "0x1.4a03160000000p+2"), (1194, "0x1.973b220000000p+1"), (1200, "0x1.85640c0000000p+2"),
-    ]  # fmt: skip
-    assert _digest(agent.state) == "3eb9554bbbd03446"
-    assert agent._action.tolist() == [1, 1]
+    state, returns, losses, action = _stepping_the_device_every_step(cfg, 3, 1_200)
+    assert len(agent.losses) == 192 and len(agent.episode_returns) > 20  # it trained, episodes ended
+    assert agent.episode_returns == returns
+    assert agent.losses == losses
+    assert same_tree(agent.state, state)
+    assert agent._action.tolist() == action
 
 
 def test_a_buffer_smaller_than_a_training_phase_keeps_the_newest_steps():

@@ -1,4 +1,5 @@
-"""DQN files: tensor digests checked at load, allow-listed bit generators, resume keeps its config."""
+"""DQN files: a SHA-256 of metadata and tensors checked at load, the metadata's schema, allow-listed bit
+generators, resume keeps its config and its env."""
 
 import json
 
@@ -8,7 +9,7 @@ from safetensors import safe_open
 from safetensors.numpy import save_file
 
 from bellkit.deep import DQN, DQNConfig
-from bellkit.deep.agent import BIT_GENERATORS, tensor_digest
+from bellkit.deep.agent import BIT_GENERATORS, CHECKPOINT_FORMAT, file_digest
 
 FAST = DQNConfig(hidden_sizes=(16,), batch_size=16, buffer_size=500, learning_starts=50, train_freq=4)
 
@@ -32,8 +33,9 @@ def test_files_carry_a_digest_that_is_checked(tmp_path):
     agent = DQN("CartPole-v1", FAST, seed=0).learn(100)
     model = agent.save(tmp_path / "m.safetensors")
     with safe_open(str(model), "np") as f:
-        digest = f.metadata()["sha256"]
-        assert digest == tensor_digest({k: f.get_tensor(k) for k in f.keys()})  # noqa: SIM118
+        header = f.metadata()
+        arrays = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
+        assert header["sha256"] == file_digest(header["format"], header["meta"], arrays)
     DQN.load(model)  # intact: loads
 
     def flip(arrays):
@@ -58,8 +60,10 @@ def test_bit_generator_names_are_allow_listed(tmp_path):
         meta["predict_rng"]["bit_generator"] = "__class__"
 
     _rewrite(ckpt, change_meta=evil)
+    with pytest.raises(ValueError, match="SHA-256"):
+        DQN.resume(ckpt)  # an edited file is refused before anything in it is used
     with pytest.raises(ValueError, match="bit generator '__class__'; allowed: PCG64"):
-        DQN.resume(ckpt)
+        DQN.resume(ckpt, verify=False)
     assert "PCG64" in BIT_GENERATORS and "MT19937" in BIT_GENERATORS
 
 
@@ -79,3 +83,75 @@ def test_resume_refuses_a_different_config_and_accepts_the_same(tmp_path):
 def test_unknown_or_mistyped_fields_are_value_errors():
     with pytest.raises(ValueError, match="unknown DQNConfig field\\(s\\): learnin_rate"):
         FAST.replace(learnin_rate=0.1)
+
+
+def test_the_digest_covers_the_metadata_and_a_file_without_one_needs_no_verify(tmp_path):
+    agent = DQN("CartPole-v1", FAST, seed=0).learn(100)
+    model = agent.save(tmp_path / "m.safetensors")
+
+    def other_seed(meta):
+        meta["seed"] = 7
+
+    _rewrite(model, change_meta=other_seed)
+    with pytest.raises(ValueError, match="do not match the file's SHA-256; the file is corrupt or edited"):
+        DQN.load(model)
+    assert DQN.load(model, verify=False).seed == 7  # the user vouches for it
+
+    def unsigned(header):
+        del header["sha256"]
+
+    ckpt = agent.save_checkpoint(tmp_path / "c.ckpt")
+    _rewrite(ckpt, change_header=unsigned)
+    with pytest.raises(ValueError, match=r"has no SHA-256.*verify=False \(--no-verify\)"):
+        DQN.resume(ckpt)
+    assert DQN.resume(ckpt, verify=False).env_steps == 100
+
+
+CHECKPOINT_FIELDS = (
+    "config", "seed", "env_id", "obs_shape", "num_actions", "total_steps", "env_steps", "vec_steps",
+    "running", "episode_returns", "episode_ends", "losses", "env_records", "predict_rng",
+)  # fmt: skip
+
+
+@pytest.mark.parametrize("field", CHECKPOINT_FIELDS)
+@pytest.mark.parametrize("how", ["missing", "mistyped"])
+def test_an_incomplete_or_mistyped_checkpoint_is_one_value_error_naming_the_field(tmp_path, field, how):
+    agent = DQN("CartPole-v1", FAST, seed=0).learn(100)
+    ckpt = agent.save_checkpoint(tmp_path / "c.ckpt")
+
+    def damage(meta):
+        if how == "missing":
+            del meta[field]
+        else:
+            meta[field] = "x" if field != "env_id" else 5
+
+    _rewrite(ckpt, change_meta=damage)
+    with pytest.raises(ValueError, match=repr(field)):
+        DQN.resume(ckpt, verify=False)
+
+
+def test_config_values_and_sizes_in_the_metadata_are_checked(tmp_path):
+    agent = DQN("CartPole-v1", FAST, seed=0).learn(100)
+    ckpt = agent.save_checkpoint(tmp_path / "c.ckpt")
+    cases = [
+        (lambda m: m["config"].update(batch_size=0), "configuration is not valid"),
+        (lambda m: m["config"].update(nonsense=1), "unknown DQNConfig field"),
+        (lambda m: m.update(running=[0.0, 0.0, 0.0]), "'running' has 3 values for 1 envs"),
+        (lambda m: m.update(env_steps=101), "env_steps = 101 is not vec_steps x num_envs"),
+        (lambda m: m.update(version=9), "format version 9 is not supported"),
+    ]
+    for i, (change, message) in enumerate(cases):
+        path = tmp_path / f"c{i}.ckpt"
+        path.write_bytes(ckpt.read_bytes())
+        _rewrite(path, change_meta=change)
+        with pytest.raises(ValueError, match=message):
+            DQN.resume(path, verify=False)
+    assert CHECKPOINT_FORMAT == "bellkit-dqn-checkpoint"
+
+
+def test_resuming_on_another_env_id_is_refused_naming_both(tmp_path):
+    agent = DQN("CartPole-v1", FAST, seed=0).learn(100)
+    ckpt = agent.save_checkpoint(tmp_path / "c.ckpt")
+    with pytest.raises(ValueError, match="was on 'CartPole-v1' and cannot resume on 'CartPole-v0'"):
+        DQN.resume(ckpt, env="CartPole-v0")  # the same spaces, another env
+    assert DQN.load(agent.save(tmp_path / "m.safetensors"), env="CartPole-v0").env_id == "CartPole-v0"

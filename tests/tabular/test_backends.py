@@ -35,25 +35,6 @@ def _models() -> dict[str, bk.FiniteMDP]:
 MODELS = _models()
 
 
-def _garnet_as_recorded() -> bk.FiniteMDP:
-    """``random_mdp(12, 3, 4, seed=1)`` as the generator drew it when the figures below were recorded.
-
-    ``random_mdp`` now draws each chunk of states from its own seed stream (issue 15), which gives
-    other models for the same seed; this is the earlier draw, step for step, so that the recorded
-    numbers still test the compiled path on the model they came from.
-    """
-    import scipy.sparse as sp
-
-    rng = np.random.default_rng(np.random.SeedSequence(1))
-    S, A, k = 12, 3, 4
-    idx = np.argsort(rng.random((S * A, S)), axis=1)[:, :k]
-    idx.sort(axis=1)
-    w = rng.exponential(size=(S * A, k))
-    w /= w.sum(axis=1, keepdims=True)
-    T = sp.csr_array((w.ravel(), idx.ravel(), np.arange(0, S * A * k + 1, k)), shape=(S * A, S))
-    return bk.FiniteMDP(T, rng.random((S, A)), 0.9)
-
-
 def _assert_identical(a: bk.tabular.TabularResult, b: bk.tabular.TabularResult) -> None:
     assert a.backend == "numba" and b.backend == "python"
     np.testing.assert_array_equal(a.Q_seeds, b.Q_seeds)
@@ -109,37 +90,28 @@ def test_explicit_run_seeds_are_identical_too():
 
 
 @pytest.mark.parametrize(
-    ("run", "state", "q_hex", "episodes", "total_hex"),
+    "run",
     [
-        (
-            lambda: bk.sarsa(
-                bk.examples.gambler(p_heads=0.4, goal=8), steps=5000, seed=2, evaluate=False, epsilon=Softmax(0.5)
-            ),
-            3,
-            ["0x1.dc2affeaa7e8dp-3", "0x1.bb58d832b622bp-3", "0x1.347f2275e5434p-2", "-inf"],
-            1521,
-            "0x1.209999999999ap+9",
+        lambda backend: bk.sarsa(
+            bk.examples.gambler(p_heads=0.4, goal=8), steps=5000, seed=2, evaluate=False,
+            epsilon=Softmax(0.5), backend=backend,
         ),
-        (
-            lambda: bk.expected_sarsa(
-                _garnet_as_recorded(), steps=5000, seed=4, evaluate=False, epsilon=0.3, max_episode_steps=9,
-            ),
-            5,
-            ["0x1.7ea9555760e16p+2", "0x1.06ed501cbe4e1p+2", "0x1.fd72822718133p+1"],
-            555,
-            "0x1.c37bc298281a0p+11",
+        lambda backend: bk.expected_sarsa(
+            MODELS["garnet"], steps=5000, seed=4, evaluate=False, epsilon=0.3, max_episode_steps=9,
+            backend=backend,
         ),
     ],
+    ids=["sarsa-softmax-gambler", "expected-sarsa-garnet-limit-9"],
 )  # fmt: skip
-def test_the_compiled_path_keeps_its_numbers(run, state, q_hex, episodes, total_hex):
-    """Writing the rules once changed no number of the compiled path.
+def test_long_runs_of_the_entry_points_are_identical_on_both_drivers(run):
+    """Through the public entry points and over 5000 steps, the compiled path gives the Python driver's numbers.
 
-    The figures were recorded with the previous compiled kernel (commit 7ebca76, before the rules moved
-    into ``bellkit.tabular.step``), from the same calls.
+    Both run here, so the comparison holds on any CPU (numba's and numpy's float bits are this
+    machine's, never a recorded figure).
     """
-    res = run()
-    assert [float(x).hex() for x in res.Q[state]] == q_hex
-    assert len(res.returns) == episodes and float(res.returns.sum()).hex() == total_hex
+    compiled, python = run("numba"), run("python")
+    _assert_identical(compiled, python)
+    assert len(compiled.episode_returns[0]) > 100  # long enough that many episodes ended
 
 
 def test_rules_called_from_python_match_the_compiled_rules():

@@ -19,6 +19,9 @@ from bellkit.cli.output import (
     status,
 )
 
+#: A file that cannot be verified is refused unless the user says so.
+NO_VERIFY_HELP = "load a file that has no SHA-256 of its contents (or an older one) without checking it"
+
 
 def add_parser(sub: Any) -> None:
     """Register ``bellkit dqn train|eval|ablation``."""
@@ -53,6 +56,11 @@ def add_parser(sub: Any) -> None:
         "--checkpoint-every", type=int, default=10_000, help="steps between checkpoints (default 10000)"
     )
     t.add_argument("--resume", metavar="FILE", default=None, help="continue the run saved in this checkpoint")
+    t.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="load a file without a SHA-256 (or whose SHA-256 covers only its tensors) without checking it",
+    )
     t.add_argument("--log-dir", metavar="DIR", default=None, help="progress.csv and TensorBoard scalars")
     t.add_argument("--eval-every", type=int, default=0, help="steps between evaluations in the log (0: none)")
     t.add_argument("--format", choices=["table", "json"], default="table")
@@ -63,6 +71,11 @@ def add_parser(sub: Any) -> None:
     e.add_argument("--env", default=None, help="env id (default: the one saved with the model)")
     e.add_argument("--episodes", type=int, default=20)
     e.add_argument("--seed", type=int, default=0, help="first reset seed (default 0)")
+    e.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="load a file without a SHA-256 (or whose SHA-256 covers only its tensors) without checking it",
+    )
     e.add_argument("--format", choices=["table", "json"], default="table")
     e.set_defaults(run=run_eval)
 
@@ -135,7 +148,7 @@ def run_train(args: argparse.Namespace) -> int:
     else:
         if args.resume:
             asked = config if (args.config or args.rl_zoo) else None
-            agent = DQN.resume(args.resume, env=args.env, config=asked)
+            agent = DQN.resume(args.resume, env=args.env, config=asked, verify=not args.no_verify)
             config = agent.config
         else:
             agent = DQN(args.env, config, seed=args.seed)
@@ -184,7 +197,7 @@ def run_eval(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    agent = DQN.load(args.model, env=args.env)
+    agent = DQN.load(args.model, env=args.env, verify=not args.no_verify)
     returns = agent.evaluate(episodes=args.episodes, seed=args.seed)
     row = _summary_row(returns)
     if args.format == "json":

@@ -7,7 +7,8 @@
 - :func:`show_progress` decides whether bars and spinners appear (on stderr, only when it is a
   terminal, unless ``--progress`` asks), and :func:`status` is a spinner that obeys it.
 - :func:`check_output` checks a file argument before any long work starts; :func:`atomic_output`
-  writes it through a temporary file in the same folder, renamed into place only when complete.
+  writes it without destroying what was there (both from :mod:`bellkit._files`: regular files are
+  replaced atomically, symlinks followed, devices and FIFOs written through).
 """
 
 from __future__ import annotations
@@ -15,15 +16,14 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import sys
-import tempfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from bellkit._files import atomic_output, check_output
 from bellkit.specs import parse_kwargs
 
 __all__ = [
@@ -115,42 +115,3 @@ def status(requested: bool | None, message: str) -> Iterator[Any]:
 class _NoStatus:
     def update(self, *_: Any, **__: Any) -> None:
         """Nothing to update."""
-
-
-def check_output(path: str | None, what: str) -> None:
-    """Check, before any work, that ``path`` can be written as a file.
-
-    Raises:
-        ValueError: If it is a directory, its folder does not exist or is not writable.
-    """
-    if path is None:
-        return
-    p = Path(path)
-    if p.is_dir():
-        raise ValueError(f"{what} {path!r} is a directory; give a file name")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise ValueError(f"{what} {path!r}: folder {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise ValueError(f"{what} {path!r}: folder {str(parent)!r} is not writable")
-
-
-@contextlib.contextmanager
-def atomic_output(path: str | Path) -> Iterator[Path]:
-    """A temporary path beside ``path`` (same suffix); renamed onto ``path`` if the block succeeds.
-
-    On an error the temporary file is removed and ``path`` is left as it was.
-    """
-    target = Path(path)
-    fd, tmp_name = tempfile.mkstemp(
-        prefix=f".{target.name}.",
-        suffix=f".tmp{target.suffix}",
-        dir=target.parent if str(target.parent) else ".",
-    )
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        yield tmp
-        os.replace(tmp, target)
-    finally:
-        tmp.unlink(missing_ok=True)

@@ -323,7 +323,7 @@ def _as_json(
 
 
 def _save_solution(path: str | Path, sol: Solution) -> None:
-    with open(path, "wb") as fh:
+    with atomic_output(path) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(
             fh,
             format=np.array("bellkit.Solution"),

@@ -19,7 +19,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -32,6 +31,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from safetensors import safe_open
 from safetensors.numpy import save_file
 
+from bellkit._files import atomic_output
 from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.hooks import Callback, StepInfo, make_hooks
@@ -42,7 +42,7 @@ from bellkit.gym_make import check_env_id, make_env
 
 MODEL_FORMAT = "bellkit-dqn-model"
 CHECKPOINT_FORMAT = "bellkit-dqn-checkpoint"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the SHA-256 covers the metadata too
 
 EnvLike = str | gym.Env[Any, Any] | VectorEnv[Any, Any, Any]
 
@@ -62,7 +62,21 @@ def _bit_generator(state: Any) -> np.random.BitGenerator:
 
 
 def tensor_digest(arrays: dict[str, np.ndarray]) -> str:
-    """SHA-256 over every tensor's name, dtype, shape and bytes, in name order."""
+    """SHA-256 over every tensor's name, dtype, shape and bytes, in name order (format version 1)."""
+    return _digest_of(arrays).hexdigest()
+
+
+def file_digest(fmt: str, meta_text: str, arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 over a file's format name, its metadata text and every tensor (format version 2)."""
+    parts = [(part.encode(), label) for part, label in ((fmt, "format"), (meta_text, "meta"))]
+    h = _digest_of(arrays)
+    for data, label in parts:
+        h.update(f"|{label}|{len(data)}|".encode())
+        h.update(data)
+    return h.hexdigest()
+
+
+def _digest_of(arrays: dict[str, np.ndarray]) -> Any:
     import hashlib
 
     h = hashlib.sha256()
@@ -70,7 +84,90 @@ def tensor_digest(arrays: dict[str, np.ndarray]) -> str:
         arr = np.ascontiguousarray(arrays[name])
         h.update(f"{name}|{arr.dtype.str}|{arr.shape}|".encode())
         h.update(arr.tobytes())
-    return h.hexdigest()
+    return h
+
+
+# -- the metadata's schema: each field, the test it must pass and what that is in words ----------------
+def _is_int(x: Any, low: int = 0) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool) and x >= low
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def _is_record(x: Any) -> bool:
+    return (
+        isinstance(x, dict)
+        and {"seed", "rng", "actions"} <= set(x)
+        and (x["seed"] is None or _is_int(x["seed"]))
+        and (x["rng"] is None or isinstance(x["rng"], dict))
+        and isinstance(x.get("options"), dict | type(None))
+        and isinstance(x["actions"], list)
+        and all(_is_int(a) for a in x["actions"])
+    )
+
+
+_MODEL_FIELDS: dict[str, tuple[Any, str]] = {
+    "config": (lambda x: isinstance(x, dict), "an object of DQNConfig fields"),
+    "seed": (_is_int, "a non-negative integer"),
+    "env_id": (lambda x: x is None or isinstance(x, str), "a string or null"),
+    "obs_shape": (
+        lambda x: isinstance(x, list) and all(_is_int(d, 1) for d in x),
+        "a list of positive integers",
+    ),
+    "num_actions": (lambda x: _is_int(x, 1), "a positive integer"),
+}
+_CHECKPOINT_FIELDS: dict[str, tuple[Any, str]] = {
+    **_MODEL_FIELDS,
+    "total_steps": (lambda x: x is None or _is_int(x, 1), "a positive integer or null"),
+    "env_steps": (_is_int, "a non-negative integer"),
+    "vec_steps": (_is_int, "a non-negative integer"),
+    "running": (lambda x: isinstance(x, list) and all(map(_is_number, x)), "a list of numbers"),
+    "episode_returns": (lambda x: isinstance(x, list) and all(map(_is_number, x)), "a list of numbers"),
+    "episode_ends": (lambda x: isinstance(x, list) and all(map(_is_int, x)), "a list of integers"),
+    "losses": (
+        lambda x: (
+            isinstance(x, list)
+            and all(isinstance(v, list) and len(v) == 2 and _is_int(v[0]) and _is_number(v[1]) for v in x)
+        ),
+        "a list of [step, loss] pairs",
+    ),
+    "env_records": (
+        lambda x: x is None or (isinstance(x, list) and all(map(_is_record, x))),
+        "null or a list of env records {seed, rng, options, actions}",
+    ),
+    "predict_rng": (lambda x: isinstance(x, dict), "a numpy bit generator state"),
+}
+
+
+def _check_meta(meta: dict[str, Any], fields: dict[str, tuple[Any, str]], path: Path) -> None:
+    """Every field the file must carry is there and of its form; else one error naming the field."""
+    for name, (valid, form) in fields.items():
+        if name not in meta:
+            raise ValueError(f"{path}: the metadata has no {name!r}; the file is incomplete or not bellkit's")
+        if not valid(meta[name]):
+            raise ValueError(f"{path}: metadata {name!r} = {meta[name]!r:.80} is not {form}")
+    config = meta["config"]
+    try:
+        DQNConfig.from_dict(config)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: its configuration is not valid ({exc})") from None
+    if fields is _CHECKPOINT_FIELDS:
+        n = int(config.get("num_envs", 1))
+        if len(meta["running"]) != n:
+            raise ValueError(f"{path}: metadata 'running' has {len(meta['running'])} values for {n} envs")
+        if meta["env_records"] is not None and len(meta["env_records"]) != n:
+            raise ValueError(
+                f"{path}: metadata 'env_records' has {len(meta['env_records'])} records for {n} envs"
+            )
+        if len(meta["episode_ends"]) != len(meta["episode_returns"]):
+            raise ValueError(f"{path}: metadata 'episode_ends' and 'episode_returns' differ in length")
+        if meta["env_steps"] != meta["vec_steps"] * n:
+            raise ValueError(
+                f"{path}: metadata env_steps = {meta['env_steps']} is not vec_steps x num_envs "
+                f"({meta['vec_steps']} x {n})"
+            )
 
 
 class _Replayable(gym.Wrapper[Any, Any, Any, Any]):
@@ -208,7 +305,8 @@ def _numpy_to_leaves(template: Any, arrays: dict[str, np.ndarray], prefix: str, 
     return jax.tree.unflatten(treedef, new)
 
 
-def _read(path: Path, expected: str) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def _read(path: Path, expected: str, verify: bool = True) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """A bellkit file's tensors and metadata, checked: format, SHA-256 (when ``verify``), schema."""
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
     try:
@@ -229,34 +327,39 @@ def _read(path: Path, expected: str) -> tuple[dict[str, np.ndarray], dict[str, A
         raise ValueError(f"{path}: its 'meta' metadata is not valid JSON ({exc})") from None
     if not isinstance(meta, dict):
         raise ValueError(f"{path}: its 'meta' metadata is not a JSON object")
-    digest = header.get("sha256")
-    if digest is not None and digest != tensor_digest(arrays):
-        raise ValueError(f"{path}: the tensors do not match the file's SHA-256; the file is corrupt")
-    if meta.get("version") != FORMAT_VERSION:
-        raise ValueError(
-            f"{path}: format version {meta.get('version')!r} is not supported ({FORMAT_VERSION})"
-        )
+    version = meta.get("version")
+    if version not in (1, FORMAT_VERSION):
+        raise ValueError(f"{path}: format version {version!r} is not supported (1 or {FORMAT_VERSION})")
+    if verify:
+        digest = header.get("sha256")
+        if digest is None or version != FORMAT_VERSION:
+            what = (
+                "no SHA-256"
+                if digest is None
+                else f"format version {version}, whose SHA-256 covers the tensors only"
+            )
+            raise ValueError(
+                f"{path}: the file has {what}, so its contents cannot be verified; "
+                "load it with verify=False (--no-verify) if you trust it"
+            )
+        if digest != file_digest(expected, header["meta"], arrays):
+            raise ValueError(
+                f"{path}: the contents do not match the file's SHA-256; the file is corrupt or edited"
+            )
+    _check_meta(meta, _CHECKPOINT_FIELDS if expected == CHECKPOINT_FORMAT else _MODEL_FIELDS, path)
     return arrays, meta
 
 
 def _write(path: Path, arrays: dict[str, np.ndarray], fmt: str, meta: dict[str, Any]) -> None:
-    """Write atomically: a killed process leaves the previous file intact, never half a file."""
-    if path.is_dir():
-        raise ValueError(f"{path} is a directory; give a file name")
+    """Write atomically: a killed process leaves the previous file intact, never half a file.
+
+    The SHA-256 in the header covers the format and the metadata as well as every tensor.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    metadata = {
-        "format": fmt,
-        "meta": json.dumps({"version": FORMAT_VERSION, **meta}),
-        "sha256": tensor_digest(arrays),
-    }
-    try:
+    meta_text = json.dumps({"version": FORMAT_VERSION, **meta})
+    metadata = {"format": fmt, "meta": meta_text, "sha256": file_digest(fmt, meta_text, arrays)}
+    with atomic_output(path) as tmp:
         save_file(arrays, str(tmp), metadata=metadata)
-        with tmp.open("rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 # Jitted once per DQNCore (a frozen, hashable dataclass): agents with equal configurations and
@@ -632,15 +735,20 @@ class DQN:
         return out
 
     @classmethod
-    def load(cls, path: str | Path, env: EnvLike | None = None) -> DQN:
+    def load(cls, path: str | Path, env: EnvLike | None = None, *, verify: bool = True) -> DQN:
         """An agent with the saved weights, ready to ``predict`` (or to learn again, with a new buffer).
 
         Args:
             path: A file written by :meth:`save`.
             env: The env to attach; defaults to the saved env id.
+            verify: Check the file's SHA-256 (of its metadata and tensors); a file without one is
+                refused unless this is False.
+
+        Raises:
+            ValueError: For a file that is not bellkit's, corrupt, edited or unverifiable.
         """
         p = Path(path)
-        arrays, meta = _read(p, MODEL_FORMAT)
+        arrays, meta = _read(p, MODEL_FORMAT, verify)
         agent = cls._from_meta(meta, env, p)
         template = eqx.filter(agent.core.model(agent.state.params), eqx.is_array)
         params = agent.core.params_of(_numpy_to_leaves(template, arrays, "params", p))
@@ -649,10 +757,17 @@ class DQN:
         return agent
 
     @classmethod
-    def _from_meta(cls, meta: dict[str, Any], env: EnvLike | None, path: Path) -> DQN:
+    def _from_meta(cls, meta: dict[str, Any], env: EnvLike | None, path: Path, same_env: bool = False) -> DQN:
         target = env if env is not None else meta.get("env_id")
         if target is None:
             raise ValueError(f"{path}: the file names no env id; pass env=")
+        if same_env and meta["env_id"] is not None:
+            given = target if isinstance(target, str) else getattr(getattr(target, "spec", None), "id", None)
+            if given is not None and given != meta["env_id"]:
+                raise ValueError(
+                    f"{path}: the run was on {meta['env_id']!r} and cannot resume on {given!r}; "
+                    "a run continues on the env it was started on"
+                )
         agent = cls(target, DQNConfig.from_dict(meta["config"]), seed=int(meta["seed"]))
         if list(agent.obs_shape) != meta["obs_shape"] or agent.num_actions != meta["num_actions"]:
             raise ValueError(
@@ -691,7 +806,14 @@ class DQN:
         return out
 
     @classmethod
-    def resume(cls, path: str | Path, env: EnvLike | None = None, config: DQNConfig | None = None) -> DQN:
+    def resume(
+        cls,
+        path: str | Path,
+        env: EnvLike | None = None,
+        config: DQNConfig | None = None,
+        *,
+        verify: bool = True,
+    ) -> DQN:
         """The run saved by :meth:`save_checkpoint`, ready to ``learn(total_steps)`` on.
 
         With an env id (or an env DQN wrapped itself) the environments are put back in the state they
@@ -703,12 +825,15 @@ class DQN:
             env: The env (default: the id saved in the checkpoint).
             config: If given, it must equal the checkpoint's configuration (a resumed run keeps its
                 configuration; this guards against believing otherwise).
+            verify: Check the file's SHA-256 (of its metadata and tensors); a file without one is
+                refused unless this is False.
 
         Raises:
-            ValueError: For a malformed or corrupt file, or a ``config`` that differs (naming the fields).
+            ValueError: For a malformed, corrupt, edited or unverifiable file, another env id than the
+                run's, or a ``config`` that differs (naming the fields).
         """
         p = Path(path)
-        arrays, meta = _read(p, CHECKPOINT_FORMAT)
+        arrays, meta = _read(p, CHECKPOINT_FORMAT, verify)
         if config is not None:
             saved = DQNConfig.from_dict(meta["config"]).to_dict()
             wanted = config.to_dict()
@@ -720,7 +845,7 @@ class DQN:
                     f"{p}: a resumed run keeps the checkpoint's configuration, which differs in "
                     + "; ".join(differ)
                 )
-        agent = cls._from_meta(meta, env, p)
+        agent = cls._from_meta(meta, env, p, same_env=True)
         agent.state = _numpy_to_leaves(agent.state, arrays, "state", p)
         agent.total_steps = meta["total_steps"]
         agent._env_steps = int(meta["env_steps"])
@@ -731,6 +856,13 @@ class DQN:
         agent.losses = [(int(s), float(v)) for s, v in meta["losses"]]
         agent._predict_rng = np.random.Generator(_bit_generator(meta["predict_rng"]))
         if "obs" in arrays:
+            n = agent.config.num_envs
+            expected = {"obs": (n, *agent.obs_shape), "action": (n,), "mask": (n, agent.num_actions)}
+            for name, shape in expected.items():
+                if name in arrays and arrays[name].shape != shape:
+                    raise ValueError(f"{p}: tensor {name!r} has shape {arrays[name].shape}, expected {shape}")
+            if "action" not in arrays or not np.issubdtype(arrays["action"].dtype, np.integer):
+                raise ValueError(f"{p}: the checkpoint's next actions are missing or not integers")
             agent._obs = arrays["obs"].astype(np.float32)
             agent._action = arrays["action"]
             agent._mask = arrays["mask"].astype(np.bool_) if "mask" in arrays else None

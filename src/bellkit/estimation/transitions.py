@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from bellkit._files import atomic_output
 from bellkit._types import BoolArray, FloatArray, IntArray
 
 __all__ = ["Transitions"]
@@ -142,13 +143,14 @@ class Transitions:
         p = Path(path)
         cols: dict[str, Any] = self._columns()
         if p.suffix == ".npz":
-            with open(p, "wb") as fh:
+            with atomic_output(p) as tmp, open(tmp, "wb") as fh:
                 np.savez_compressed(fh, format=np.array(_FORMAT), version=np.array(_VERSION), **cols)
         elif p.suffix == ".parquet":
             import pyarrow as pa
             import pyarrow.parquet as pq
 
-            pq.write_table(pa.table(cols), p)
+            with atomic_output(p) as tmp:
+                pq.write_table(pa.table(cols), tmp)
         else:
             raise ValueError(f"unknown transitions file type {p.suffix!r}; use .npz or .parquet")
 

@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bellkit._files import atomic_output
+
 SCHEMA_VERSION = 1
 
 _COLUMNS = (
@@ -379,7 +381,7 @@ class ResultStore:
         for row in rows:
             columns.extend(k for k in row if k not in columns)
         if out.suffix == ".csv":
-            with out.open("w", newline="") as f:
+            with atomic_output(out) as tmp, tmp.open("w", newline="") as f:
                 writer = csv.DictWriter(f, fieldnames=columns)
                 writer.writeheader()
                 writer.writerows(rows)
@@ -390,7 +392,8 @@ class ResultStore:
             except ImportError as exc:  # pragma: no cover
                 raise ImportError("Parquet export needs pyarrow: pip install 'bellkit[parquet]'") from exc
             table = pa.table({c: [row.get(c) for row in rows] for c in columns})
-            pq.write_table(table, out)
+            with atomic_output(out) as tmp:
+                pq.write_table(table, tmp)
         else:
             raise ValueError(
                 f"export writes .csv or .parquet, not {out.suffix or 'a file without extension'!r}"

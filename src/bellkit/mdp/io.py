@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import scipy.sparse as sp
 
+from bellkit._files import atomic_output
 from bellkit.mdp.validation import hashable
 
 if TYPE_CHECKING:
@@ -94,7 +95,7 @@ def save_model(mdp: FiniteMDP, path: str | Path) -> None:
                 arrays[name] = np.array(json.dumps(list(labels)))
             except TypeError as exc:
                 raise TypeError(f"{name} labels must be JSON-serialisable to save: {exc}") from None
-    with open(path, "wb") as fh:
+    with atomic_output(path) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(fh, **arrays)
 
 

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from bellkit._files import atomic_output
 from bellkit._types import FloatArray, IntArray
 from bellkit.mdp.io import read_npz
 from bellkit.tabular.q_learning import TabularResult
@@ -43,7 +44,7 @@ def save_q_table(path: str | Path, result: TabularResult, env: str) -> None:
         k: (v if isinstance(v, (int, float, str, type(None))) else repr(v))
         for k, v in asdict(result.config).items()
     }
-    with open(path, "wb") as fh:
+    with atomic_output(path) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(
             fh,
             format=np.array(_FORMAT),

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bellkit._files import atomic_output
+
 
 @dataclass
 class Table:
@@ -158,8 +160,10 @@ def write_report(sections: list[Section], folder: str | Path, title: str) -> tup
     for s in sections:
         for b in s.blocks:
             if isinstance(b, Figure):
-                (figs / f"{b.name}.png").write_bytes(b.png)
+                with atomic_output(figs / f"{b.name}.png") as tmp:
+                    tmp.write_bytes(b.png)
     md, page = out / "report.md", out / "report.html"
-    md.write_text(to_markdown(sections, title))
-    page.write_text(to_html(sections, title))
+    for path, text in ((md, to_markdown(sections, title)), (page, to_html(sections, title))):
+        with atomic_output(path) as tmp:
+            tmp.write_text(text)
     return md, page
