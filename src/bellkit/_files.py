@@ -125,8 +125,11 @@ def _write_through(tmp: Path, target: Path, kind: str) -> None:
             raise ValueError(f"{str(target)!r} is a FIFO that no process is reading") from None
         raise
     os.set_blocking(fd, True)
-    with os.fdopen(fd, "wb") as dst, tmp.open("rb") as src:
-        shutil.copyfileobj(src, dst)
+    try:
+        with os.fdopen(fd, "wb") as dst, tmp.open("rb") as src:
+            shutil.copyfileobj(src, dst)
+    except OSError as exc:  # /dev/full: ENOSPC; a FIFO whose reader left: EPIPE
+        raise OSError(exc.errno, f"{exc.strerror} (writing to the {kind})", str(target)) from None
 
 
 @contextlib.contextmanager

@@ -59,12 +59,40 @@ def test_periodic_chain_needs_the_aperiodicity_transform():
 def test_multichain_models_are_refused_naming_the_classes():
     # Two absorbing states with different rewards: the gain depends on where you start.
     mdp = bk.FiniteMDP(np.eye(2)[:, None, :], [[1.0], [0.0]], 0.9)
-    with pytest.raises(ValueError, match=r"multichain: under .* states 0 and 1 lie in different closed"):
+    with pytest.raises(
+        ValueError,
+        match=r"multichain: under .* class of state 1 earns 0 per step and that of state 0 1 .*--method rvi",
+    ):
         bk.policy_iteration(mdp, criterion="average")
     with pytest.raises(ValueError, match="multichain"):
         bk.relative_value_iteration(mdp)
     with pytest.raises(ValueError, match="multichain"):
         evaluate_average(mdp, np.zeros(2, dtype=int))
+
+
+def test_closed_classes_with_one_gain_are_not_multichain():
+    """Two absorbing states that both earn 0 (two ends of an episode): the gain is 0 from every start."""
+    T = np.zeros((3, 2, 3))
+    T[0, 0, 1] = T[0, 1, 2] = 1.0  # from the start, left ends at 1, right at 2
+    T[1, :, 1] = T[2, :, 2] = 1.0
+    mdp = bk.FiniteMDP(T, [[1.0, 3.0], [0.0, 0.0], [0.0, 0.0]], 1.0)
+    gain, h = evaluate_average(mdp, [1, 0, 0])
+    assert gain == 0.0 and h[0] == 0.0 and h[1] == h[2] == -3.0  # h(ref) = 0 and h(0) - h(end) = 3
+    sol = bk.policy_iteration(mdp, criterion="average")
+    assert sol.gain == 0.0 and sol.policy[0] == 1
+
+
+@pytest.mark.parametrize(
+    "name", ["FrozenLake-v1", "gridworld-4x4", "gambler", "CliffWalking-v1", "slow-grid:6"]
+)
+def test_episodic_models_have_one_gain_and_both_methods_agree(name):
+    """Every closed class is an absorbing end that earns 0: policy iteration and RVI give gain 0."""
+    from bellkit.mdp.registry import resolve
+
+    mdp = resolve(name).mdp
+    pi, rvi = bk.policy_iteration(mdp, criterion="average"), bk.relative_value_iteration(mdp, tol=1e-8)
+    assert pi.gain == pytest.approx(0.0, abs=1e-9) and abs(rvi.gain) <= rvi.gain_bound <= 1e-8
+    np.testing.assert_allclose(pi.Q.max(axis=1), pi.V, atol=1e-9)  # h = max_a (R + T h - g)
 
 
 def test_bad_arguments_are_refused(small):

@@ -5,6 +5,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import bellkit as bk
+from bellkit.planning._common import rounding_floor
 from bellkit.planning.bellman import bellman_optimality
 from tests.strategies import mdps
 
@@ -36,7 +37,8 @@ def test_value_iteration_bounds_are_honest(mdp, stopping, tol):
     sol = bk.value_iteration(mdp, tol=tol, stopping=stopping)
     err = np.abs(sol.V - exact).max()
     slack = 1e-9 * max(1.0, np.abs(exact).max())
-    assert err <= sol.error_bound + slack <= mdp.gamma * tol + slack
+    assert err <= sol.error_bound + slack
+    assert 0 < sol.error_bound <= max(mdp.gamma * tol, rounding_floor(sol.V, mdp.gamma))  # never exactly 0
     gap = np.abs(bk.evaluate_policy(mdp, sol.policy) - exact).max()
     assert gap <= sol.policy_gap_bound + slack
 

@@ -4,10 +4,12 @@ Each command quoted in issue 12 as a defect is run here (in-process, or as ``pyt
 subprocess where a real pipe matters).
 """
 
+import os
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -242,3 +244,57 @@ def test_resume_with_a_different_config_is_refused(cli, tmp_path):
     )  # fmt: skip
     assert code == 0, err
     assert strict_json(out)["config"]["learning_starts"] == 50  # the checkpoint's config is reported
+
+
+def test_closed_stdout_or_stderr_is_no_traceback(tmp_path):
+    """``bellkit solve robot-line >&-`` exits 2 with one line; ``2>&-`` still runs (notes go nowhere)."""
+    base = [sys.executable, "-m", "bellkit", "solve", "robot-line"]
+    closed_out = subprocess.run(base, stdout=None, stderr=subprocess.PIPE, text=True, close_fds=True,
+                                preexec_fn=lambda: os.close(1), timeout=120)  # fmt: skip
+    assert closed_out.returncode == 2 and "Traceback" not in closed_out.stderr
+    assert (
+        closed_out.stderr.strip()
+        == "bellkit: error: standard output is closed; redirect it (to a file or /dev/null)"
+    )
+    closed_err = subprocess.run(
+        base, stdout=subprocess.PIPE, text=True, preexec_fn=lambda: os.close(2), timeout=120
+    )
+    assert closed_err.returncode == 0 and "471.16" in closed_err.stdout
+
+
+def test_unwritable_results_files_and_oversized_models_are_one_line(cli, tmp_path):
+    sweep = Path(__file__).parents[2] / "examples" / "sweeps" / "planning-gamma.toml"
+    one_line_error(*cli("sweep", str(sweep), "--db", "/proc/bellkit.sqlite", "--seeds", "1")[::2],
+                   "/proc/bellkit.sqlite: cannot open the results file")  # fmt: skip
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    folder.chmod(0o555)
+    if not os.access(folder, os.W_OK):  # root writes anywhere; the check is for everyone else
+        one_line_error(*cli("sweep", str(sweep), "--db", str(folder / "r.sqlite"))[::2], "is not writable")
+    one_line_error(*cli("solve", "slow-grid:100000")[::2], "slow_grid(100000) needs about")
+    one_line_error(*cli("solve", "random:100000000x4x10")[::2], "random_mdp(100000000, 4, 10) needs about")
+
+
+def test_an_edited_or_incomplete_checkpoint_is_one_line(cli, tmp_path):
+    import json as _json
+
+    from safetensors import safe_open
+    from safetensors.numpy import save_file
+
+    ckpt = tmp_path / "c.ckpt"
+    code, _, _ = cli(
+        "dqn", "train", "CartPole-v1", "--steps", "300", "--checkpoint", str(ckpt), "--eval-episodes", "1"
+    )
+    assert code == 0
+    with safe_open(str(ckpt), "np") as f:
+        header, arrays = dict(f.metadata()), {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
+    meta = _json.loads(header["meta"])
+    for field in ("config", "env_steps"):
+        broken = {k: v for k, v in meta.items() if k != field}
+        path = tmp_path / f"no-{field}.ckpt"
+        save_file(arrays, str(path), metadata={**header, "meta": _json.dumps(broken)})
+        args = ("dqn", "train", "CartPole-v1", "--steps", "600", "--resume", str(path))
+        one_line_error(*cli(*args)[::2], "the file is corrupt or edited")
+        one_line_error(*cli(*args, "--no-verify")[::2], f"the metadata has no {field!r}")
+    one_line_error(*cli("dqn", "train", "CartPole-v0", "--steps", "600", "--resume", str(ckpt))[::2],
+                   "was on 'CartPole-v1' and cannot resume on 'CartPole-v0'")  # fmt: skip

@@ -127,6 +127,15 @@ def user_error_message(exc: BaseException) -> str | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (0 ok, 1 finished with a warning, 2 bad input)."""
+    if sys.stderr is None:  # stderr closed (``2>&-``): notes and progress have nowhere to go
+        sys.stderr = open(os.devnull, "w")  # noqa: SIM115 (open for the life of the process)
+    if sys.stdout is None:  # started with stdout closed (``>&-``): Python gives None, nothing can print
+        if sys.stderr is not None:
+            print(
+                "bellkit: error: standard output is closed; redirect it (to a file or /dev/null)",
+                file=sys.stderr,
+            )
+        return EXIT_USAGE
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -116,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
         spec["seeds"] = args.seeds
     grid = [{**fixed, **cfg} for cfg in _product(spec["grid"])]
     db = args.db or str(Path(args.file).with_suffix(".sqlite"))
+    check_output(db, "--db")
     res = sweep(
         task,
         grid,

@@ -94,7 +94,17 @@ class ResultStore:
         if self.path.exists() and self.path.is_dir():
             raise ValueError(f"{self.path} is a directory, not a results file")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._conn = sqlite3.connect(self.path, timeout=timeout, isolation_level=None)
+        folder = self.path.parent
+        if not os.access(folder, os.W_OK) or (self.path.exists() and not os.access(self.path, os.W_OK)):
+            where = f"folder {str(folder)!r}" if not os.access(folder, os.W_OK) else "the file"
+            raise ValueError(
+                f"{self.path}: {where} is not writable; a results file needs its folder writable "
+                "(SQLite keeps its journal beside it)"
+            )
+        try:
+            self._conn = sqlite3.connect(self.path, timeout=timeout, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise ValueError(f"{self.path}: cannot open the results file ({exc})") from None
         deadline = time.monotonic() + timeout
         while True:
             try:
@@ -109,6 +119,8 @@ class ResultStore:
                 self._conn.close()
                 if "locked" in str(exc) or "busy" in str(exc):
                     raise ValueError(f"{self.path}: locked by another process for {timeout:g} s") from exc
+                if "readonly" in str(exc) or "unable to open" in str(exc):
+                    raise ValueError(f"{self.path}: cannot write the results file ({exc})") from exc
                 raise ValueError(f"{self.path}: not a bellkit results database ({exc})") from exc
             except sqlite3.DatabaseError as exc:
                 self._conn.close()

@@ -12,6 +12,7 @@ from collections.abc import Callable
 import numpy as np
 import scipy.sparse as sp
 
+from bellkit._memory import model_bytes, require_memory
 from bellkit._types import FloatArray, Seed
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import seed_sequence
@@ -278,10 +279,12 @@ def random_mdp(
         Journal of the Operational Research Society, 1995.
 
     Raises:
-        ValueError: If a size is not positive or ``n_successors > n_states``.
+        ValueError: If a size is not positive or ``n_successors > n_states``, or the model needs more
+            memory than is available (estimated before anything is allocated).
     """
     root = _check_random_args(n_states, n_actions, n_successors, seed)
     S, A, k = int(n_states), int(n_actions), int(n_successors)
+    require_memory(model_bytes(S, A, S * A * k), f"random_mdp({S}, {A}, {k})")
     rows = S * A
     index_dtype = np.int32 if S < 2**31 else np.int64
     indices = np.empty(rows * k, dtype=index_dtype)
@@ -376,13 +379,16 @@ def slow_grid(n: int, gamma: float = 0.999, success: float = 0.9) -> FiniteMDP:
         success: Probability that a move happens.
 
     Raises:
-        ValueError: If ``n < 2`` or ``success`` is not in ``(0, 1]``.
+        ValueError: If ``n < 2``, ``success`` is not in ``(0, 1]``, or the model needs more memory than
+            is available (estimated before anything is allocated).
     """
     if not isinstance(n, (int, np.integer)) or n < 2:
         raise ValueError(f"n must be an integer >= 2, got {n!r}")
     if not 0 < success <= 1:
         raise ValueError(f"success must be in (0, 1], got {success!r}")
-    S, A = n * n, 4
+    S, A = int(n) * int(n), 4
+    # built from a few S*A index arrays before the CSR arrays exist: about twice the model itself
+    require_memory(2 * model_bytes(S, A, 2 * S * A), f"slow_grid({n})")
     r, c = np.divmod(np.arange(S), n)
     moves = (
         np.where(r > 0, np.arange(S) - n, np.arange(S)),

@@ -51,7 +51,20 @@ def _row_sums_of_product(P: Any, R: Any) -> np.ndarray:
 
 
 def _expected_rewards(R: Any, mats: list[Any], S: int, A: int) -> np.ndarray:
-    """``R[s, a]`` from any of pymdptoolbox's reward forms."""
+    """``R[s, a]`` from any of pymdptoolbox's reward forms.
+
+    A rectangular nested list is read as the array it spells (a list of ``S`` rows of ``A`` numbers
+    is ``(S, A)``, whether or not ``S == A``); only a list of ``A`` matrices that do not stack into
+    one numeric array (sparse, or ragged) is taken per action.
+    """
+    if isinstance(R, (list, tuple)) and not any(sp.issparse(x) for x in R):
+        try:
+            R = np.asarray(R, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                "R is a nested list that is not rectangular; give an (S, A), (S,) or (A, S, S) array "
+                "or a list of A (S, S) matrices"
+            ) from None
     if isinstance(R, (list, tuple)) or (isinstance(R, np.ndarray) and R.dtype == object):
         if len(R) != A:
             raise ValueError(f"R is a list of {len(R)} matrices; P has {A} actions")

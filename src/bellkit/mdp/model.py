@@ -108,6 +108,7 @@ class FiniteMDP:
         set_(self, "_states", v.check_labels(states, n_states, "states"))
         set_(self, "_actions", v.check_labels(actions, n_actions, "actions"))
         v.check_finite(R_arr, "R", self)
+        v.check_value_scale(R_arr, self._gamma, n_states, self)
         set_(self, "_R", v.frozen(R_arr))
         set_(self, "_uniform", v.frozen(v.check_uniform(self, uniform)))
         set_(self, "_T", v.validated_T(self, T))

@@ -219,6 +219,30 @@ def check_finite(arr: np.ndarray, name: str, mdp: FiniteMDP) -> None:
         raise ValueError(f"{name}[{where}] is {arr[idx]}; values must be finite")
 
 
+#: The largest value bound a model may have: sqrt of float64's max, so that products and sums of
+#: values (residuals, spans, the LP's and LAPACK's intermediate terms) stay finite.
+VALUE_LIMIT = 1e150
+
+
+def check_value_scale(R: np.ndarray, gamma: float, n_states: int, mdp: FiniteMDP) -> None:
+    """Refuse rewards whose values could overflow: ``max|R| / (1 - gamma)`` (``max|R| S`` at gamma = 1).
+
+    At ``gamma = 1`` the bound is per state visited once; longer episodes are caught when a planner
+    finds its values non-finite.
+    """
+    r_max = float(np.abs(R).max(initial=0.0))
+    if gamma < 1:
+        bound, form = r_max / (1.0 - gamma), f"max|R| / (1 - gamma) = {r_max:g} / {1.0 - gamma:g}"
+    else:
+        bound, form = r_max * n_states, f"max|R| x S = {r_max:g} x {n_states}"
+    if not bound <= VALUE_LIMIT:
+        idx = tuple(int(i) for i in np.unravel_index(int(np.abs(R).argmax()), R.shape))
+        raise ValueError(
+            f"R[{mdp._where(idx[0], idx[1])}] = {R[idx]:g} bounds the values by {form} = {bound:g}, "
+            f"past {VALUE_LIMIT:g}: they would overflow float64; rescale the rewards"
+        )
+
+
 def check_labels(labels: Sequence[Hashable] | None, n: int, name: str) -> tuple[Hashable, ...] | None:
     """``n`` distinct hashable labels (lists become tuples), or ``None``."""
     if labels is None:

@@ -5,7 +5,9 @@ One internal module, so that no planner imports another's private helpers.
 
 from __future__ import annotations
 
-from typing import Literal
+import functools
+from collections.abc import Callable
+from typing import Any, Literal, ParamSpec, TypeVar
 
 import numpy as np
 
@@ -15,6 +17,35 @@ from bellkit.planning.bellman import greedy, q_backup, state_values
 from bellkit.planning.solution import Solution
 
 Stopping = Literal["span", "sup"]
+
+_P = ParamSpec("_P")
+_T = TypeVar("_T")
+
+#: The planners that take a ShardedMDP (rows on Ray workers); every other planner needs a FiniteMDP.
+SHARDED_PLANNERS = ("value_iteration (backend='ray')",)
+
+
+def finite_mdp_only(planner: Callable[_P, _T]) -> Callable[_P, _T]:
+    """The planner, refusing by name a first argument that is not a FiniteMDP.
+
+    A ShardedMDP is told which planners take one.
+    """
+
+    @functools.wraps(planner)
+    def checked(*args: _P.args, **kwargs: _P.kwargs) -> _T:
+        mdp: Any = args[0] if args else kwargs.get("mdp")
+        if not isinstance(mdp, FiniteMDP):
+            kind = type(mdp).__name__
+            hint = (
+                f"; a ShardedMDP is planned by {', '.join(SHARDED_PLANNERS)} only"
+                if kind == "ShardedMDP"
+                else ""
+            )
+            raise TypeError(f"{planner.__name__} takes a FiniteMDP, got {kind}{hint}")
+        return planner(*args, **kwargs)
+
+    return checked
+
 
 #: Sparse models with at least this many stored probabilities use the compiled sweep by default.
 COMPILED_MIN_NNZ = 200_000
@@ -55,8 +86,9 @@ def certified_solution(
     if gamma < 1:
         c = gamma / (1 - gamma)
         gap = V - V_cert
-        error_bound = gamma * bound if converged else float("nan")
-        policy_gap = c * float(gap.max() - gap.min())
+        floor = rounding_floor(V, gamma)
+        error_bound = max(gamma * bound, floor) if converged else float("nan")
+        policy_gap = max(c * float(gap.max() - gap.min()), floor)
     else:
         error_bound = policy_gap = float("nan")
     return Solution(
@@ -72,6 +104,17 @@ def certified_solution(
         policy_gap_bound=policy_gap,
         history=np.stack(history) if history is not None else None,
     )
+
+
+def rounding_floor(V: FloatArray, gamma: float) -> float:
+    """The smallest bound on ``||V - V*||`` that floating point can guarantee for values ``V``.
+
+    A backup's computed residual carries a rounding error of a few ulps of ``||V||_inf``, and the
+    bound divides it by ``1 - gamma``; so no certificate is below ``16 eps max(||V||_inf, 1) / (1 - gamma)``
+    (never exactly 0).
+    """
+    scale = max(float(np.abs(V).max(initial=0.0)), 1.0)
+    return 16 * float(np.finfo(np.float64).eps) * scale / max(1.0 - gamma, np.finfo(np.float64).eps)
 
 
 def stopping_test(d: FloatArray, gamma: float, stopping: Stopping) -> tuple[float, float, float]:

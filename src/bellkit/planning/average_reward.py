@@ -17,10 +17,11 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.linalg import splu
 
 from bellkit._types import FloatArray, IntArray
 from bellkit.mdp.model import FiniteMDP
-from bellkit.planning._common import check_args, uniform_or_empty
+from bellkit.planning._common import check_args, finite_mdp_only, uniform_or_empty
 from bellkit.planning.bellman import check_policy, greedy, masked_rewards, row_max
 from bellkit.planning.solution import Solution
 
@@ -30,6 +31,7 @@ __all__ = ["evaluate_average", "policy_iteration_average", "relative_value_itera
 _STALL_WINDOW = 100
 
 
+@finite_mdp_only
 def relative_value_iteration(
     mdp: FiniteMDP,
     tol: float = 1e-6,
@@ -103,6 +105,7 @@ def relative_value_iteration(
     return sol
 
 
+@finite_mdp_only
 def policy_iteration_average(
     mdp: FiniteMDP,
     initial_policy: Any = None,
@@ -119,7 +122,8 @@ def policy_iteration_average(
 
     Args:
         mdp: The model (its ``gamma`` is ignored).
-        initial_policy: Deterministic starting policy (default: greedy in ``R``).
+        initial_policy: Deterministic starting policy (default: one that reaches a terminal state
+            with probability 1 where the model has terminal states, else greedy in ``R``).
         max_iterations: Limit on improvement steps.
         reference_state: The state whose bias is 0.
         callback: Called as ``callback(k, states_changed)`` after every step.
@@ -137,14 +141,17 @@ def policy_iteration_average(
     if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
         raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
     ref = _check_reference(mdp, reference_state)
+    from bellkit.planning.policy_iteration import howard, proper_policy
+
     if initial_policy is None:
-        policy = greedy(masked_rewards(mdp))
+        # With terminal states, start from a policy that reaches them: its closed classes are the
+        # absorbing terminal states, which all earn 0, so its gain is one number.
+        policy = proper_policy(mdp) if mdp.terminal.any() else greedy(masked_rewards(mdp))
     else:
         det, _ = check_policy(mdp, initial_policy)
         if det is None:
             raise ValueError("initial_policy must be deterministic, shape (S,)")
         policy = det
-    from bellkit.planning.policy_iteration import howard
 
     backup = _average_backup(mdp)
 
@@ -161,17 +168,24 @@ def policy_iteration_average(
     return _solution(h, Q - gain, policy, gain, bound, k, converged, changes, "policy_iteration")
 
 
+@finite_mdp_only
 def evaluate_average(mdp: FiniteMDP, policy: Any, reference_state: int = 0) -> tuple[float, FloatArray]:
     """Gain and bias ``(g, h)`` of a unichain policy: ``g + h - T_pi h = R_pi``, ``h(ref) = 0``.
 
+    A chain with several closed recurrent classes of the same gain (every episode ending in an
+    absorbing state that earns 0, say) has that gain from every state; its bias is fixed by
+    ``h = 0`` at one state of each class, then shifted so that ``h(ref) = 0``.
+
     Raises:
-        ValueError: If the policy's chain has two closed recurrent classes (naming a state in
-            each): its gain then depends on the start and no single ``g`` exists.
+        ValueError: If the policy's chain has two closed recurrent classes with different gains
+            (naming a state in each): its gain then depends on the start and no single ``g`` exists.
     """
     ref = _check_reference(mdp, reference_state)
     det, sto = check_policy(mdp, policy)
     P, r = _average_chain(mdp, det, sto)
-    _require_unichain(mdp, P, "this policy")
+    classes, gains = _require_one_gain(mdp, P, r, "this policy")
+    if len(classes) > 1:
+        return gains[0], _bias_of_classes(P, r, classes, gains[0], ref)
     S = mdp.n_states
     # Unknowns x = h with x[ref] replaced by g: (I - P) h + g 1 = r, h[ref] = 0.
     M = sp.csr_array(sp.eye_array(S) - P).tolil()
@@ -179,8 +193,6 @@ def evaluate_average(mdp: FiniteMDP, policy: Any, reference_state: int = 0) -> t
     if S <= 2000:
         x = np.linalg.solve(M.toarray(), r)
     else:
-        from scipy.sparse.linalg import splu
-
         x = splu(sp.csc_array(M), permc_spec="COLAMD").solve(r)
     gain = float(x[ref])
     h = np.array(x, dtype=np.float64)
@@ -238,23 +250,69 @@ def _average_backup(mdp: FiniteMDP) -> Callable[[FloatArray], FloatArray]:
     return backup
 
 
-def _require_unichain(mdp: FiniteMDP, P: Any, what: str) -> None:
+def _class_gains(P: Any, r: FloatArray, classes: list[IntArray]) -> list[float]:
+    """The gain of each closed class: its stationary distribution times its rewards."""
+    P = sp.csr_array(P)
+    gains = []
+    for C in classes:
+        if len(C) == 1:
+            gains.append(float(r[C[0]]))
+            continue
+        M = sp.csr_array(sp.eye_array(len(C)) - P[C][:, C]).T.tolil()  # pi (I - P_CC) = 0
+        M[0, :] = np.ones((1, len(C)))  # ... with sum(pi) = 1 in place of one equation
+        b = np.zeros(len(C))
+        b[0] = 1.0
+        pi = np.linalg.solve(M.toarray(), b) if len(C) <= 2000 else splu(sp.csc_array(M)).solve(b)
+        gains.append(float(pi @ r[C]))
+    return gains
+
+
+def _require_one_gain(mdp: FiniteMDP, P: Any, r: FloatArray, what: str) -> tuple[list[IntArray], list[float]]:
+    """The chain's closed classes and their gains; refuse classes whose gains differ (a multichain model).
+
+    As ``docs/planning.md`` defines it, a model is multichain for the average criterion when some
+    policy has closed classes with different rewards per step; several closed classes with one gain
+    (absorbing states that all earn 0) have that gain from every start.
+    """
     classes = closed_classes(P)
-    if len(classes) > 1:
-        a, b = classes[0][0], classes[1][0]
+    if len(classes) <= 1:
+        return classes, []
+    gains = _class_gains(P, r, classes)
+    scale = max(1.0, float(np.abs(r).max(initial=0.0)))
+    lo, hi = int(np.argmin(gains)), int(np.argmax(gains))
+    if gains[hi] - gains[lo] > 1e-9 * scale:
+        a, b = classes[lo][0], classes[hi][0]
         raise ValueError(
-            f"the model is multichain: under {what} states {mdp.state_label(int(a))} and "
-            f"{mdp.state_label(int(b))} lie in different closed recurrent classes ({len(classes)} in all), "
-            "so the average reward depends on the start state. The average-reward planners need a "
-            "unichain model; use a discounted criterion (gamma < 1) instead."
+            f"the model is multichain: under {what} the closed class of state {mdp.state_label(int(a))} "
+            f"earns {gains[lo]:.6g} per step and that of state {mdp.state_label(int(b))} {gains[hi]:.6g} "
+            f"({len(classes)} closed classes), so the average reward depends on the start state. Policy "
+            "iteration needs one gain under every policy it meets; relative_value_iteration "
+            "(--method rvi) needs it only of the policies it ends on, or use gamma < 1."
         )
+    return classes, gains
+
+
+def _bias_of_classes(P: Any, r: FloatArray, classes: list[IntArray], gain: float, ref: int) -> FloatArray:
+    """``h`` with ``(I - P) h = r - g``, 0 at each closed class's first state, then ``h(ref) = 0``."""
+    S = P.shape[0]
+    M = sp.csr_array(sp.eye_array(S) - P).tolil()
+    rhs = np.asarray(r, dtype=np.float64) - gain
+    for C in classes:
+        rep = int(C[0])
+        M[rep, :] = np.zeros((1, S))
+        M[rep, rep] = 1.0
+        rhs[rep] = 0.0
+    h = (
+        np.linalg.solve(M.toarray(), rhs)
+        if S <= 2000
+        else splu(sp.csc_array(M), permc_spec="COLAMD").solve(rhs)
+    )
+    return np.asarray(h - h[ref], dtype=np.float64)
 
 
 def _raise_if_multichain(mdp: FiniteMDP, policy: IntArray, method: str, sweeps: int) -> None:
-    P, _ = _average_chain(mdp, policy, None)
-    classes = closed_classes(P)
-    if len(classes) > 1:
-        _require_unichain(mdp, P, f"the greedy policy ({method} stalled after {sweeps} sweeps)")
+    P, r = _average_chain(mdp, policy, None)
+    _require_one_gain(mdp, P, r, f"the greedy policy ({method} stalled after {sweeps} sweeps)")
 
 
 def closed_classes(P: Any) -> list[IntArray]:

@@ -6,10 +6,12 @@ import numpy as np
 
 from bellkit._types import FloatArray
 from bellkit.mdp.model import FiniteMDP
+from bellkit.planning._common import finite_mdp_only
 from bellkit.planning.bellman import greedy, q_backup, row_max
 from bellkit.planning.solution import Solution
 
 
+@finite_mdp_only
 def backward_induction(mdp: FiniteMDP, horizon: int, terminal_reward: FloatArray | None = None) -> Solution:
     """Optimal values and policies for a horizon of ``horizon`` steps.
 
@@ -42,6 +44,8 @@ def backward_induction(mdp: FiniteMDP, horizon: int, terminal_reward: FloatArray
         Q = q_backup(mdp, V)
         V = row_max(Q)
         history.append(Q)
+    scale = max(float(np.abs(V).max(initial=0.0)), 1.0)
+    floor = 16 * float(np.finfo(np.float64).eps) * scale * int(horizon)
     return Solution(
         V=V,
         Q=Q,
@@ -51,8 +55,8 @@ def backward_induction(mdp: FiniteMDP, horizon: int, terminal_reward: FloatArray
         residuals=np.zeros(0),
         stopping_rule="horizon",
         method="backward_induction",
-        error_bound=0.0,
-        policy_gap_bound=0.0,
+        error_bound=floor,  # exact up to rounding: a few ulps per stage, never a bound of exactly 0
+        policy_gap_bound=floor,
         history=np.stack(history),
     )
 

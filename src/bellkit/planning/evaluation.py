@@ -14,6 +14,7 @@ import scipy.sparse as sp
 
 from bellkit._types import FloatArray
 from bellkit.mdp.model import FiniteMDP
+from bellkit.planning._common import finite_mdp_only
 from bellkit.planning.bellman import check_policy, policy_model, policy_uniform
 
 __all__ = [
@@ -37,6 +38,7 @@ EvaluationMethod = Literal["auto", "dense", "direct", "iterative", "acyclic"]
 _METHODS = ("auto", "dense", "direct", "iterative", "acyclic")
 
 
+@finite_mdp_only
 def evaluate_policy(mdp: FiniteMDP, policy: Any, method: EvaluationMethod = "auto") -> FloatArray:
     """The exact value ``V^pi`` of a policy, from the lecture's Bellman equations.
 
@@ -268,6 +270,7 @@ def _acyclic(
     return out
 
 
+@finite_mdp_only
 def iterative_policy_evaluation(
     mdp: FiniteMDP, policy: Any, sweeps: int, initial: FloatArray | None = None
 ) -> FloatArray:

@@ -7,11 +7,16 @@ import scipy.sparse as sp
 
 from bellkit.mdp.graph import can_reach
 from bellkit.mdp.model import FiniteMDP
-from bellkit.planning._common import finish
+from bellkit.planning._common import finish, finite_mdp_only
 from bellkit.planning.checks import require_finite_values
 from bellkit.planning.solution import Solution
 
 
+#: Rewards above this are rescaled for HiGHS (whose infinity is 1e20).
+_LP_REWARD_SCALE = 1e6
+
+
+@finite_mdp_only
 def linear_programming(mdp: FiniteMDP) -> Solution:
     """Solve ``min sum_s V(s)`` s.t. ``V(s) >= R(s, a) + gamma sum_s' T(s, a, s') V(s')``.
 
@@ -60,7 +65,11 @@ def linear_programming(mdp: FiniteMDP) -> Solution:
     )
     A_ub = sp.csr_array(mdp.gamma * T_free - E)
     b_ub = -mdp.R.ravel()[pairs]
-    res = linprog(np.ones(free.size), A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs")
+    # HiGHS treats numbers past 1e20 as infinite; V* is linear in R, so large rewards are solved
+    # divided by a power of two (exact) and the values multiplied back.
+    r_max = float(np.abs(b_ub).max(initial=0.0))
+    scale = 2.0 ** int(np.ceil(np.log2(r_max))) if r_max > _LP_REWARD_SCALE else 1.0
+    res = linprog(np.ones(free.size), A_ub=A_ub, b_ub=b_ub / scale, bounds=(None, None), method="highs")
     if res.status in (2, 3) and mdp.gamma == 1:
         raise ValueError(
             f"linear_programming: no finite V* at gamma = 1 (HiGHS: {res.message.strip()}): some policy "
@@ -70,5 +79,5 @@ def linear_programming(mdp: FiniteMDP) -> Solution:
     if res.status != 0:
         raise RuntimeError(f"linear_programming: HiGHS did not find an optimum: {res.message}")
     V = np.zeros(S)
-    V[free] = res.x
+    V[free] = res.x * scale
     return finish(mdp, V, exact_bound(mdp, V), 1, True, [], "lp-optimal", "linear_programming", None)

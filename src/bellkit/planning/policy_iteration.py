@@ -9,7 +9,14 @@ import numpy as np
 
 from bellkit._types import FloatArray, IntArray
 from bellkit.mdp.model import FiniteMDP
-from bellkit.planning._common import COMPILED_MIN_NNZ, check_args, finish, stopping_test, uniform_or_empty
+from bellkit.planning._common import (
+    COMPILED_MIN_NNZ,
+    check_args,
+    finish,
+    finite_mdp_only,
+    stopping_test,
+    uniform_or_empty,
+)
 from bellkit.planning.bellman import (
     check_policy,
     greedy,
@@ -27,6 +34,7 @@ from bellkit.planning.solution import Solution
 __all__ = ["inexact_policy_iteration", "modified_policy_iteration", "policy_iteration", "proper_policy"]
 
 
+@finite_mdp_only
 def policy_iteration(
     mdp: FiniteMDP,
     initial_policy: Any = None,
@@ -123,6 +131,7 @@ def howard(
     return values, policy, k, converged, changes
 
 
+@finite_mdp_only
 def modified_policy_iteration(
     mdp: FiniteMDP,
     tol: float = 1e-6,
@@ -186,6 +195,7 @@ def modified_policy_iteration(
     return finish(mdp, V_cert, bound, k, converged, residuals, rule, "modified_policy_iteration", None)
 
 
+@finite_mdp_only
 def inexact_policy_iteration(
     mdp: FiniteMDP,
     tol: float = 1e-6,

@@ -62,6 +62,7 @@ class Solution:
         return self.V
 
     def __post_init__(self) -> None:
+        check_finite_values(self.V, self.Q, self.method)
         for name in ("V", "Q", "policy", "residuals", "history"):
             arr = getattr(self, name)
             if isinstance(arr, np.ndarray):
@@ -90,3 +91,21 @@ class Solution:
         from bellkit.planning.bellman import greedy
 
         return greedy(self.history[horizon - t])
+
+
+def check_finite_values(V: FloatArray, Q: FloatArray, method: str) -> None:
+    """Refuse values that overflowed: nothing non-finite is ever certified.
+
+    ``V`` must be finite; ``Q`` may hold ``-inf`` only (a disallowed action), never ``nan`` or ``+inf``.
+
+    Raises:
+        ValueError: Naming the first bad state.
+    """
+    bad_v = ~np.isfinite(V)
+    bad_q = np.isnan(Q) | (np.inf == Q)
+    if bad_v.any() or bad_q.any():
+        s = int(np.flatnonzero(bad_v)[0]) if bad_v.any() else int(np.argwhere(bad_q)[0][0])
+        raise ValueError(
+            f"{method}: the values are not finite (V[{s}] = {V[s]}): they overflowed float64, so "
+            "nothing can be certified; rescale the rewards"
+        )

@@ -26,6 +26,7 @@ from bellkit.planning._common import (
     Stopping,
     check_args,
     finish,
+    finite_mdp_only,
     stopping_test,
     uniform_or_empty,
 )
@@ -142,6 +143,7 @@ def value_iteration(
     return finish(mdp, V_cert, bound, t, converged, residuals, rule, "value_iteration", history)
 
 
+@finite_mdp_only
 def gauss_seidel_value_iteration(
     mdp: FiniteMDP,
     tol: float = 1e-6,
