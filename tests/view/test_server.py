@@ -10,6 +10,8 @@ import pytest
 from bellkit.view.server import STATIC
 from tests.view.conftest import Server
 
+JSON = {"Content-Type": "application/json"}
+
 
 class Answer:
     def __init__(self, status, headers, body):
@@ -29,7 +31,8 @@ class Client:
     def request(self, method, path, content=None, json_body=None):
         if json_body is not None:
             content = json.dumps(json_body).encode()
-        req = urllib.request.Request(self.url + path, data=content, method=method)
+        headers = {"Content-Type": "application/json"} if content is not None else {}
+        req = urllib.request.Request(self.url + path, data=content, method=method, headers=headers)
         try:
             with urllib.request.urlopen(req, timeout=60) as r:
                 return Answer(r.status, r.headers, r.read())
@@ -106,12 +109,15 @@ def test_server_survives_bad_requests_and_stops_cleanly_on_ctrl_c():
     assert "?model=robot-line" in srv.url
     base = srv.url.split("?")[0]
     for body in (b"{", b'{"model": 1}', b'{"model": "robot-line", "rewards": [[1e400, 0]]}', b"\xff"):
-        request = urllib.request.Request(base + "api/plan", data=body, method="POST")
+        request = urllib.request.Request(base + "api/plan", data=body, method="POST", headers=JSON)
         with pytest.raises(urllib.error.HTTPError) as info:
             urllib.request.urlopen(request, timeout=30)
         assert info.value.code == 400
     ok = urllib.request.urlopen(
-        urllib.request.Request(base + "api/plan", data=b'{"model": "robot-line"}', method="POST"), timeout=30
+        urllib.request.Request(
+            base + "api/plan", data=b'{"model": "robot-line"}', method="POST", headers=JSON
+        ),
+        timeout=30,
     )
     assert json.load(ok)["policy"][1] == "right"
     code, err = srv.stop()

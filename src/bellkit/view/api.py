@@ -119,6 +119,8 @@ def _options(body: Any, table: Mapping[str, Param | Registry], what: str) -> dic
         given = {name: body[name]} if name in body and body[name] is not None else {}
         if not given and isinstance(rule, Param) and rule.required:
             raise RequestError(name, f"the {what} request needs the field {name!r}")
+        if given and isinstance(rule, Param):
+            _json_type(name, rule, given[name])
         try:
             if given and isinstance(rule, Param) and callable(rule.kind):
                 out[name] = rule.kind(given[name])  # a checker of JSON values, not only of text
@@ -130,6 +132,23 @@ def _options(body: Any, table: Mapping[str, Param | Registry], what: str) -> dic
             ) from None
         out.setdefault(name, None if isinstance(rule, Registry) or rule.required else rule.default)
     return out
+
+
+def _json_type(name: str, rule: Param, value: Any) -> None:
+    """A JSON value of the field's own type: numbers as numbers (never text), integers as integers.
+
+    The command line reads text, so its grammar converts ``"0.9"``; a JSON request has types, and
+    ``"gamma": "0.9"`` or ``"seed": 1e30`` (a float) is refused rather than converted.
+    """
+    kind = rule.kind
+    if kind == "int" and (isinstance(value, bool) or not isinstance(value, int)):
+        raise RequestError(
+            name, f"{name} must be a JSON integer (no quotes, no decimal point), got {value!r}"
+        )
+    if kind == "float" and (isinstance(value, bool) or not isinstance(value, (int, float))):
+        raise RequestError(name, f"{name} must be a JSON number (no quotes), got {value!r}")
+    if kind == "bool" and not isinstance(value, bool):
+        raise RequestError(name, f"{name} must be true or false, got {value!r}")
 
 
 def _model_name(text: Any) -> str:
@@ -150,7 +169,66 @@ _MODEL_FIELDS: dict[str, Param | Registry] = {
 
 @functools.lru_cache(maxsize=32)
 def _load(name: str, slip: float | None) -> NamedMDP:
-    return resolve(name, slip=slip)
+    """A model the explorer accepts, kept for the next request (a refused one raises, and is never kept)."""
+    named = resolve(name, slip=slip)
+    _check_pairs(name, named.mdp.n_states, named.mdp.n_actions)
+    return named
+
+
+def _check_pairs(name: str, n_states: int, n_actions: int) -> None:
+    if n_states * n_actions > MAX_PAIRS:
+        raise RequestError(
+            "model",
+            f"{name} has {n_states:,} states x {n_actions} actions; the explorer plans on at most "
+            f"{MAX_PAIRS:,} pairs (bellkit solve takes any size)",
+        )
+
+
+@dataclass(frozen=True)
+class Size:
+    """A model's size, known from its name: states, actions and stored transition probabilities."""
+
+    n_states: int
+    n_actions: int
+    nnz: int
+    build_seconds: float = 0.0
+
+    @property
+    def pairs(self) -> int:
+        """States times actions."""
+        return self.n_states * self.n_actions
+
+
+def model_size(name: str, slip: float | None = None) -> Size:
+    """The size of the model ``name`` names, without building a large one.
+
+    ``random:SxAxK`` and ``slow-grid:N`` are sized from their parameters; every other name is a
+    fixed built-in or Gymnasium toy-text model, loaded (and kept) once it is known to fit.
+
+    Raises:
+        RequestError: For an unknown name, or a model over :data:`MAX_PAIRS`.
+    """
+    from bellkit.mdp.registry import RANDOM, SLOW_GRID
+
+    try:
+        if name.startswith("random"):
+            S, A, K = RANDOM.parse(name)
+            _check_pairs(name, S, A)
+            # many successors are the first K of a permutation of all S states, drawn per pair
+            build = 1e-7 * S * A * K + (5e-8 * S * A * S if K * K > S else 0.0)
+            return Size(S, A, S * A * K, build)
+        if name.startswith("slow-grid"):
+            n = SLOW_GRID.parse(name)
+            _check_pairs(name, n * n, 4)
+            return Size(n * n, 4, 2 * n * n * 4, 1e-7 * n * n * 4)
+        mdp = _load(name, slip).mdp
+    except RequestError:
+        raise
+    except ValueError as exc:
+        field = "slip" if slip is not None and "slip" in str(exc) else "model"
+        raise RequestError(field, str(exc)) from None
+    nnz = int(mdp.T.nnz) if mdp.is_sparse else int(np.count_nonzero(mdp.T))
+    return Size(mdp.n_states, mdp.n_actions, nnz)
 
 
 def _model(fields: Mapping[str, Any]) -> tuple[NamedMDP, FiniteMDP]:
@@ -158,22 +236,21 @@ def _model(fields: Mapping[str, Any]) -> tuple[NamedMDP, FiniteMDP]:
     name = fields["model"]
     try:
         named = _load(name, fields["slip"])
+    except RequestError:
+        raise
     except ValueError as exc:
         field = "slip" if fields["slip"] is not None and "slip" in str(exc) else "model"
         raise RequestError(field, str(exc)) from None
     mdp = named.mdp
-    if mdp.n_states * mdp.n_actions > MAX_PAIRS:
-        raise RequestError(
-            "model",
-            f"{name} has {mdp.n_states} states x {mdp.n_actions} actions; the explorer plans on at most "
-            f"{MAX_PAIRS:,} pairs (bellkit solve takes any size)",
-        )
     changes: dict[str, Any] = {}
     if fields["gamma"] is not None:
         changes["gamma"] = fields["gamma"]
     if fields["rewards"] is not None:
         changes["R"] = _rewards(fields["rewards"], mdp)
-    return named, mdp.replace(**changes) if changes else mdp
+    try:
+        return named, mdp.replace(**changes) if changes else mdp
+    except ValueError as exc:  # rewards whose values would overflow at this gamma, say
+        raise RequestError("rewards" if "R[" in str(exc) else "gamma", str(exc)) from None
 
 
 def _rewards(value: Any, mdp: FiniteMDP) -> FloatArray:
@@ -331,6 +408,136 @@ def _policy_labels(mdp: FiniteMDP, policy: IntArray) -> list[str | None]:
     return [None if mdp.terminal[s] else str(mdp.actions[a]) for s, a in enumerate(policy)]
 
 
+# ---------------------------------------------------------------------- what a request costs
+#: The most work one request may ask for: seconds of one core of a laptop, estimated from the
+#: request alone before anything is built (docs/view.md states it).
+WORK_BUDGET_S = 10.0
+#: The largest answer one request may produce (JSON bytes, estimated the same way).
+MAX_ANSWER_BYTES = 50_000_000
+#: The most memory one request's model and planner may take.
+MAX_REQUEST_MEMORY = 2_000_000_000
+#: Bytes of one number in an answer (JSON text, with its comma).
+_NUMBER_BYTES = 20
+
+
+@dataclass(frozen=True)
+class Cost:
+    """A request's estimated work: ``seconds`` of one core, ``answer_bytes`` and ``memory_bytes``."""
+
+    seconds: float
+    answer_bytes: int
+    memory_bytes: int = 0
+
+    def __add__(self, other: Cost) -> Cost:
+        return Cost(
+            self.seconds + other.seconds,
+            self.answer_bytes + other.answer_bytes,
+            max(self.memory_bytes, other.memory_bytes),
+        )
+
+
+def _sweep_seconds(size: Size) -> float:
+    """One Bellman backup of every pair (numpy sparse products)."""
+    return 2e-5 + 1e-8 * size.nnz + 3e-8 * size.pairs
+
+
+def _solve_seconds(size: Size) -> float:
+    """One exact policy evaluation: dense LAPACK up to 2000 states, a sparse LU beyond."""
+    S = size.n_states
+    return 1e-4 + (2e-10 * S**3 / 3 if S <= 2000 else 1e-6 * size.nnz)
+
+
+def _step_seconds(size: Size, method: str) -> float:
+    """One iteration of the planner ``method``: a sweep, or an evaluation and a sweep."""
+    if method in ("vi", "gs"):
+        return _sweep_seconds(size)
+    if method == "pi":
+        return _solve_seconds(size) + _sweep_seconds(size)
+    return 5 * _sweep_seconds(size) + _solve_seconds(size) / 5  # mpi, ipi: partial evaluations
+
+
+#: Fewer affordable iterations than this and a plan is refused rather than cut short.
+MIN_ITERATIONS = 20
+
+
+def plan_cost(size: Size, method: str, record: bool) -> tuple[Cost, int]:
+    """The work of ``/api/plan`` on a model of ``size``, and the iteration limit that keeps it in budget.
+
+    An iterative planner gets as many iterations as :data:`WORK_BUDGET_S` pays for (at most
+    :data:`MAX_ITERATIONS`), so its work is bounded by construction and an unfinished plan says
+    ``converged: false``; the estimate is the cost of those iterations (at least
+    :data:`MIN_ITERATIONS`). Linear programming (HiGHS) is one solve, estimated from the number of
+    stored probabilities.
+    """
+    from bellkit._memory import model_bytes
+
+    memory = model_bytes(size.n_states, size.n_actions, size.nnz) * (20 if method == "lp" else 2)
+    build = size.build_seconds
+    if method == "lp":
+        seconds, limit = 1e-3 + 1e-6 * size.nnz**1.5, MAX_ITERATIONS
+    else:
+        step = _step_seconds(size, method)
+        limit = int(min(MAX_ITERATIONS, max(WORK_BUDGET_S - build, 0.0) // step))
+        seconds = max(limit, MIN_ITERATIONS) * step
+    iterates = HISTORY_LIMIT + 1 if record else 1
+    return Cost(build + seconds, (iterates * 3 + 5) * size.pairs * _NUMBER_BYTES, memory), max(limit, 1)
+
+
+def learn_cost(size: Size, steps: int, frames: int, evaluate: bool) -> Cost:
+    """The work of ``/api/learn``: the steps, each frame (and its exact evaluation), and Q*."""
+    per_step = 4e-6 if steps <= PYTHON_STEPS else 2e-7
+    frame = 5e-7 * size.pairs + (_solve_seconds(size) if evaluate else 0.0)
+    star = Cost(30 * _step_seconds(size, "pi"), 0) if evaluate else Cost(0.0, 0)
+    return star + Cost(
+        size.build_seconds + steps * per_step + frames * frame, frames * 4 * size.pairs * _NUMBER_BYTES
+    )
+
+
+#: Seconds per pull of a bandit policy: a fixed part and a part per arm (measured on one core of
+#: this project's machine, rounded up; KL-UCB solves a root per arm).
+_PULL_SECONDS = {"klucb": (2.5e-5, 4.5e-7)}
+_PULL_SECONDS_DEFAULT = (1e-6, 5e-8)
+
+
+def bandit_cost(k: int, runs: int, steps: int, policies: list[str]) -> Cost:
+    """The work of ``/api/bandit``: every policy on ``runs`` x ``steps`` pulls of ``k`` arms."""
+    seconds = 0.0
+    for spec in policies:
+        fixed, per_arm = _PULL_SECONDS.get(spec.split(":")[0], _PULL_SECONDS_DEFAULT)
+        seconds += steps * (5e-5 + runs * (fixed + k * per_arm))
+    points = min(steps, CURVE_POINTS)
+    return Cost(seconds, len(policies) * 3 * points * _NUMBER_BYTES + points * _NUMBER_BYTES)
+
+
+def check_budget(cost: Cost, field: str, what: str) -> None:
+    """Refuse a request whose estimate is over the budget, naming the estimate, the budget and ``field``.
+
+    Raises:
+        RequestError: Over :data:`WORK_BUDGET_S`, :data:`MAX_ANSWER_BYTES` or the memory limit.
+    """
+    from bellkit._memory import available_bytes, fmt_bytes
+
+    if cost.seconds > WORK_BUDGET_S:
+        raise RequestError(
+            field,
+            f"{what} is estimated at {cost.seconds:.3g} s of work; the explorer does at most "
+            f"{WORK_BUDGET_S:g} s per request (docs/view.md; the bellkit command line has no such limit)",
+        )
+    if cost.answer_bytes > MAX_ANSWER_BYTES:
+        raise RequestError(
+            field,
+            f"{what} would answer about {fmt_bytes(cost.answer_bytes)}; the explorer sends at most "
+            f"{fmt_bytes(MAX_ANSWER_BYTES)} per request",
+        )
+    room = min(MAX_REQUEST_MEMORY, available_bytes())
+    if cost.memory_bytes > room:
+        raise RequestError(
+            field,
+            f"{what} needs about {fmt_bytes(cost.memory_bytes)} of memory; the explorer allows "
+            f"{fmt_bytes(room)} per request",
+        )
+
+
 # ---------------------------------------------------------------------- the endpoints
 def models(extra: str | None = None) -> dict[str, Any]:
     """``GET /api/models``: the menu, with each model's size, discount and slip.
@@ -396,13 +603,16 @@ def plan(body: Any) -> dict[str, Any]:
     from bellkit.planning.registry import plan as run_planner
 
     fields = _options(body, _PLAN_FIELDS, "plan")
-    named, mdp = _model(fields)
     code, record = fields["method"], fields["record"]
     if record and code != "vi":
         raise RequestError(
             "record", f"record gives value iteration's iterates; method is {PLANNERS[code].method}"
         )
-    options = {"tol": fields["tol"], "max_iterations": MAX_ITERATIONS}
+    size = model_size(fields["model"], fields["slip"])
+    cost, max_iterations = plan_cost(size, code, record)
+    check_budget(cost, "model", f"{PLANNERS[code].method} on {fields['model']}")
+    named, mdp = _model(fields)
+    options = {"tol": fields["tol"], "max_iterations": max_iterations}
     try:
         if record:
             first = run_planner(mdp, "vi", tol=fields["tol"], max_iterations=HISTORY_LIMIT - 1, record=True)
@@ -447,8 +657,8 @@ _LEARN_FIELDS: dict[str, Param | Registry] = {
     "algorithm": Param("algorithm", _algorithm, default="q_learning"),
     "steps": Param("steps", "int", low=1, high=1_000_000, default=10_000),
     "frames": Param("frames", "int", low=1, high=1_000, default=50),
-    "seed": Param("seed", "int", low=0, default=0),
-    "q_init": Param("q_init", default=0.0),
+    "seed": Param("seed", "int", low=0, high=2**63 - 1, default=0),
+    "q_init": Param("q_init", low=-1e100, high=1e100, default=0.0),
     "max_episode_steps": Param("max_episode_steps", "int", low=1, default=None),
 }
 
@@ -485,9 +695,14 @@ def learn(body: Any) -> dict[str, Any]:
     from bellkit.tabular import learn as run_learner
 
     fields = _options(body, _learn_table(), "learn")
-    named, mdp = _model(fields)
     if fields["frames"] > fields["steps"]:
         raise RequestError("frames", f"frames ({fields['frames']}) must be at most steps ({fields['steps']})")
+    size = model_size(fields["model"], fields["slip"])
+    cost = learn_cost(size, fields["steps"], fields["frames"], evaluate=True)
+    check_budget(
+        cost, "steps", f"{fields['steps']:,} steps with {fields['frames']} frames on {fields['model']}"
+    )
+    named, mdp = _model(fields)
     config_fields = {k: fields[k] for k in ("alpha", "epsilon") if fields[k] is not None}
     config = TabularConfig(
         algorithm=fields["algorithm"],
@@ -577,12 +792,12 @@ _BANDIT_FIELDS: dict[str, Param | Registry] = {
     "problem": Param("problem", _problem_name, default="testbed"),
     "means": Param("means", _arm_means, default=None),
     "k": Param("k", "int", low=2, high=1000, default=10),
-    "offset": Param("offset", default=0.0),
-    "sd": Param("sd", low=0.0, default=1.0),
+    "offset": Param("offset", low=-1e6, high=1e6, default=0.0),
+    "sd": Param("sd", low=0.0, high=1e6, default=1.0),
     "policies": Param("policies", _policies, default=["greedy", "eps:0.1", "eps:0.01"]),
     "steps": Param("steps", "int", low=1, high=100_000, default=1000),
     "runs": Param("runs", "int", low=1, high=10_000, default=200),
-    "seed": Param("seed", "int", low=0, default=0),
+    "seed": Param("seed", "int", low=0, high=2**63 - 1, default=0),
 }
 
 #: Curves longer than this are sent as block means of equal windows.
@@ -610,6 +825,13 @@ def bandit(body: Any) -> dict[str, Any]:
         raise RequestError(
             "runs", f"runs x steps x policies = {pulls:,} pulls; the explorer simulates at most {MAX_PULLS:,}"
         )
+    k = len(fields["means"]) if fields["means"] is not None else fields["k"]
+    cost = bandit_cost(k, fields["runs"], fields["steps"], fields["policies"])
+    check_budget(
+        cost,
+        "runs",
+        f"{len(fields['policies'])} policies x {fields['runs']} runs x {fields['steps']} steps of {k} arms",
+    )
     try:
         problem = make_problem(
             fields["problem"], fields["means"], k=fields["k"], offset=fields["offset"], sd=fields["sd"]

@@ -2,32 +2,61 @@
 
 - ``GET /`` the page, ``GET /static/...`` its script and style (from the package: no CDN, works
   offline), ``GET /api/models`` the menu, ``POST /api/plan``, ``/api/learn``, ``/api/bandit``.
-- Bodies are parsed as strict JSON (``NaN`` and ``Infinity`` are refused) and answers are strict
-  RFC 8259. A bad request gets ``400 {"error": ..., "field": ...}`` naming the field; an unknown
-  path 404, a wrong method 405; nothing a request sends stops the server.
-- The work of a request runs in a worker thread, so one slow plan does not block the page.
+- Only the user's own browser is served: the ``Host`` header must name the bound address
+  (``127.0.0.1``, ``localhost`` or the ``--host`` given, with the port), a request from another
+  page's ``Origin`` is refused, and a POST must be ``Content-Type: application/json`` (which a
+  foreign page cannot send without a CORS preflight, and none is ever granted). This closes DNS
+  rebinding and cross-site requests.
+- Bodies are read as a stream and cut off past :data:`MAX_BODY` bytes, then parsed as strict JSON
+  (``NaN`` and ``Infinity`` are refused); answers are strict RFC 8259. A bad request gets
+  ``400 {"error": ..., "field": ...}`` naming the field; an unknown path 404, a wrong method 405.
+- The work of a request runs in a small pool of worker processes (:class:`WorkerPool`), never in
+  the server's own process: the page, ``/api/models`` and the other requests answer at once while
+  a plan runs. At most :data:`WORKERS` requests run and :data:`QUEUE` wait; more get ``503`` with
+  ``Retry-After``. A request whose client goes away, or that runs past :data:`TIME_LIMIT_S`, has
+  its worker killed (and replaced). Ctrl-C stops the server within about a second.
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import json
+import multiprocessing
+import signal
 import socket
 import sys
 import threading
 import time
 import webbrowser
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
 from bellkit.view import api
 
-__all__ = ["STATIC", "bind", "create_app", "serve"]
+__all__ = [
+    "MAX_BODY",
+    "QUEUE",
+    "STATIC",
+    "TIME_LIMIT_S",
+    "WORKERS",
+    "WorkerPool",
+    "bind",
+    "create_app",
+    "serve",
+]
 
 #: The page's files, shipped inside the package.
 STATIC = Path(__file__).resolve().parent / "static"
 #: The largest request body accepted (a rewards table of 20,000 pairs fits easily).
 MAX_BODY = 2_000_000
+#: Worker processes: requests computed at once.
+WORKERS = 2
+#: Requests that may wait for a worker; beyond them the server answers 503.
+QUEUE = 6
+#: Wall-clock seconds a request may run before its worker is killed (the budget is 10 s of work).
+TIME_LIMIT_S = 60.0
 
 
 def _reject_constant(name: str) -> Any:
@@ -38,8 +67,275 @@ def _dumps(data: Any) -> bytes:
     return json.dumps(data, allow_nan=False, separators=(",", ":")).encode()
 
 
-def create_app(model: str | None = None) -> Any:
+def _error_body(message: str, field: str | None = None) -> bytes:
+    return _dumps({"error": message, "field": field})
+
+
+# ---------------------------------------------------------------------- the worker processes
+def _compute(name: str, body: Any) -> tuple[int, bytes]:
+    """One request, computed: the status and the JSON answer."""
+    try:
+        return 200, _dumps(api.POST_ROUTES[name](body))
+    except api.RequestError as exc:
+        return 400, _error_body(str(exc), exc.field)
+    except ValueError as exc:  # a library check the request tripped (same messages as the CLI)
+        return 400, _error_body(str(exc))
+    except MemoryError:
+        return 507, _error_body("the request needs more memory than this machine has available")
+    except Exception as exc:  # a bug: say so, keep the worker
+        return 500, _error_body(f"internal error ({type(exc).__name__}: {exc}); please report it")
+
+
+def _worker_main(conn: Any) -> None:
+    """A worker process: compute requests from ``conn`` until it closes (Ctrl-C is the server's)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    while True:
+        try:
+            name, body = conn.recv()
+        except (EOFError, OSError):
+            return
+        conn.send(_compute(name, body))
+
+
+class _Worker:
+    def __init__(self, ctx: Any) -> None:
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_worker_main, args=(child,), daemon=True, name="bellkit-view-worker")
+        self.proc.start()
+        child.close()
+
+    def kill(self) -> None:
+        """Stop the process now (a request it is running is lost)."""
+        with contextlib.suppress(OSError, ValueError):
+            self.proc.kill()
+            self.proc.join(2)
+        with contextlib.suppress(OSError):
+            self.conn.close()
+
+    def stop(self) -> None:
+        """Let an idle worker exit by itself (its pipe closes), killing it only if it does not."""
+        with contextlib.suppress(OSError):
+            self.conn.close()
+        with contextlib.suppress(OSError, ValueError):
+            self.proc.join(1)
+        if self.proc.is_alive():
+            self.kill()
+
+
+class BusyError(Exception):
+    """Every worker is busy and the queue is full."""
+
+
+class AbandonedError(Exception):
+    """The client went away, or the request ran past its time limit (its worker was killed)."""
+
+
+class WorkerPool:
+    """A few worker processes that compute requests; a request's worker can be killed and replaced.
+
+    Args:
+        size: Worker processes.
+        queue: Requests that may wait for one.
+        time_limit: Seconds a request may run before its worker is killed.
+    """
+
+    def __init__(self, size: int = WORKERS, queue: int = QUEUE, time_limit: float = TIME_LIMIT_S) -> None:
+        method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+        self._ctx = multiprocessing.get_context(method)
+        if method == "forkserver":
+            self._ctx.set_forkserver_preload(["bellkit.view.api", "numpy", "scipy.sparse"])
+        self.size, self.queue, self.time_limit = size, queue, time_limit
+        self._idle: list[_Worker] = []
+        self._busy: set[_Worker] = set()
+        self._lock = threading.Lock()
+        self._slots: asyncio.Semaphore | None = None
+        self._admitted = 0
+        self._closed = False
+
+    def start(self) -> None:
+        """Start the workers now (in the background), so the first request does not wait for them."""
+
+        def warm() -> None:
+            for _ in range(self.size):
+                worker = _Worker(self._ctx)
+                with self._lock:
+                    if self._closed:
+                        worker.kill()
+                        return
+                    self._idle.append(worker)
+
+        threading.Thread(target=warm, daemon=True, name="bellkit-view-warm").start()
+
+    def _take(self) -> _Worker:
+        with self._lock:
+            while self._idle:
+                worker = self._idle.pop()
+                if worker.proc.is_alive():
+                    self._busy.add(worker)
+                    return worker
+                worker.kill()
+        worker = _Worker(self._ctx)
+        with self._lock:
+            self._busy.add(worker)
+        return worker
+
+    def _give_back(self, worker: _Worker, healthy: bool) -> None:
+        with self._lock:
+            self._busy.discard(worker)
+            if healthy and not self._closed:
+                self._idle.append(worker)
+                return
+        worker.kill()
+
+    async def run(self, name: str, body: Any, gone: Callable[[], Awaitable[bool]]) -> tuple[int, bytes]:
+        """Compute ``POST /api/{name}`` with ``body`` in a worker; ``gone()`` says whether the client left.
+
+        Raises:
+            BusyError: When :attr:`size` requests run and :attr:`queue` wait already.
+            AbandonedError: When the client left or the time limit passed (the worker was killed).
+        """
+        if self._closed or self._admitted >= self.size + self.queue:
+            raise BusyError
+        if self._slots is None:
+            self._slots = asyncio.Semaphore(self.size)
+        self._admitted += 1
+        try:
+            async with self._slots:
+                if self._closed:
+                    raise AbandonedError("the server is stopping")
+                if await gone():
+                    raise AbandonedError("the client went away before its turn")
+                loop = asyncio.get_running_loop()
+                worker = await loop.run_in_executor(None, self._take)
+                healthy = False
+                try:
+                    worker.conn.send((name, body))
+                    await self._wait(worker, gone)
+                    status, answer = worker.conn.recv()
+                    healthy = True
+                    return status, answer
+                finally:
+                    self._give_back(worker, healthy)
+        finally:
+            self._admitted -= 1
+
+    async def _wait(self, worker: _Worker, gone: Callable[[], Awaitable[bool]]) -> None:
+        loop = asyncio.get_running_loop()
+        ready = loop.create_future()
+        fd = worker.conn.fileno()
+        loop.add_reader(fd, lambda: ready.done() or ready.set_result(None))
+        deadline = loop.time() + self.time_limit
+        try:
+            while True:
+                try:
+                    await asyncio.wait_for(asyncio.shield(ready), timeout=0.1)
+                    return
+                except TimeoutError:
+                    if not worker.proc.is_alive():
+                        why = (
+                            "the server is stopping"
+                            if self._closed
+                            else "the worker process died (out of memory?)"
+                        )
+                        raise AbandonedError(why) from None
+                    if await gone():
+                        raise AbandonedError("the client went away") from None
+                    if loop.time() > deadline:
+                        raise AbandonedError(f"the request ran past {self.time_limit:g} s") from None
+        finally:
+            loop.remove_reader(fd)
+
+    def abort(self) -> None:
+        """Stop taking requests and kill the busy workers: running requests end at once (Ctrl-C)."""
+        with self._lock:
+            self._closed = True
+            busy = list(self._busy)
+        for worker in busy:
+            worker.kill()
+
+    def close(self) -> None:
+        """Kill every worker (running requests then end as abandoned)."""
+        with self._lock:
+            self._closed = True
+            idle, busy = list(self._idle), list(self._busy)
+            self._idle.clear()
+        for worker in busy:
+            worker.kill()
+        for worker in idle:
+            worker.stop()
+
+
+# ---------------------------------------------------------------------- who may ask
+def allowed_hosts(host: str, port: int) -> frozenset[str] | None:
+    """The ``Host`` header values that name this server, or ``None`` (any) when bound to every address."""
+    if host in ("0.0.0.0", "::", ""):
+        return None
+    names = {"127.0.0.1", "localhost", "[::1]", f"[{host}]" if ":" in host else host}
+    return frozenset({*names, *(f"{n}:{port}" for n in names)})
+
+
+class Guard:
+    """ASGI middleware: only requests from this server's own page, with a JSON body that fits.
+
+    Refuses, before any route runs: a ``Host`` that does not name the bound address (403), an
+    ``Origin`` other than the server's own (403), a POST that is not ``application/json`` (415), and
+    a declared ``Content-Length`` over :data:`MAX_BODY` (413).
+    """
+
+    def __init__(self, app: Any, hosts: frozenset[str] | None) -> None:
+        self.app, self.hosts = app, hosts
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
+        refusal = self._refusal(scope["method"], headers)
+        if refusal is None:
+            await self.app(scope, receive, send)
+            return
+        status, message = refusal
+        body = _error_body(message)
+        await send(
+            {
+                "type": "http.response.start",
+                "status": status,
+                "headers": [
+                    (b"content-type", b"application/json"),
+                    (b"content-length", str(len(body)).encode()),
+                ],
+            }
+        )
+        await send({"type": "http.response.body", "body": body})
+
+    def _refusal(self, method: str, headers: dict[str, str]) -> tuple[int, str] | None:
+        host = headers.get("host", "").lower()
+        if self.hosts is not None and host not in self.hosts:
+            shown = sorted(h for h in self.hosts if ":" in h and not h.startswith("["))
+            return 403, f"Host {host!r} is not this server; the explorer answers only {', '.join(shown)}"
+        origin = headers.get("origin")
+        if origin is not None and origin.lower() != f"http://{host}":
+            return 403, f"requests from other pages (Origin {origin!r}) are refused; open http://{host}/"
+        if method == "POST":
+            kind = headers.get("content-type", "").split(";")[0].strip().lower()
+            if kind != "application/json":
+                return 415, f"a POST body must be Content-Type: application/json, got {kind or 'none'!r}"
+            length = headers.get("content-length")
+            if length is not None and (not length.isdigit() or int(length) > MAX_BODY):
+                return 413, f"the request body is {length} bytes; at most {MAX_BODY:,}"
+        return None
+
+
+def create_app(
+    model: str | None = None, hosts: frozenset[str] | None = None, pool: WorkerPool | None = None
+) -> Any:
     """The Starlette application; ``model`` is the one the page opens with.
+
+    Args:
+        model: The model the page opens with.
+        hosts: The ``Host`` values accepted (:func:`allowed_hosts`); ``None`` accepts any.
+        pool: The worker processes; by default one of :data:`WORKERS`, started with the app and
+            stopped with it.
 
     Raises:
         ModuleNotFoundError: Without the ``view`` extra (starlette).
@@ -47,17 +343,22 @@ def create_app(model: str | None = None) -> Any:
     from starlette.applications import Starlette
     from starlette.concurrency import run_in_threadpool
     from starlette.exceptions import HTTPException
-    from starlette.requests import Request
+    from starlette.requests import ClientDisconnect, Request
     from starlette.responses import FileResponse, Response
     from starlette.routing import Mount, Route
     from starlette.staticfiles import StaticFiles
 
+    workers = pool if pool is not None else WorkerPool()
+
     def answer(data: Any, status: int = 200) -> Response:
+        return raw(_dumps(data), status)
+
+    def raw(content: bytes, status: int = 200, headers: dict[str, str] | None = None) -> Response:
         return Response(
-            _dumps(data),
+            content,
             status_code=status,
             media_type="application/json",
-            headers={"Cache-Control": "no-store"},
+            headers={"Cache-Control": "no-store", **(headers or {})},
         )
 
     def error(status: int, message: str, field: str | None = None) -> Response:
@@ -66,33 +367,52 @@ def create_app(model: str | None = None) -> Any:
     async def index(request: Request) -> Response:
         return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
 
+    menu: dict[str, Any] = {}
+
     async def models(request: Request) -> Response:
-        data = await run_in_threadpool(api.models, model)
-        data["initial"] = model or api.MODELS[0].name
-        return answer(data)
+        if not menu:  # the menu's models are small and fixed: built once, then answered at once
+            menu.update(await run_in_threadpool(api.models, model))
+            menu["initial"] = model or api.MODELS[0].name
+        return answer(menu)
+
+    async def read_body(request: Request) -> bytes | None:
+        """The body, read as a stream; ``None`` once it passes :data:`MAX_BODY` (reading stops)."""
+        chunks, size = [], 0
+        async for chunk in request.stream():
+            size += len(chunk)
+            if size > MAX_BODY:
+                return None
+            chunks.append(chunk)
+        return b"".join(chunks)
 
     async def post(request: Request) -> Response:
         name = request.path_params["name"]
-        handler: Callable[[Any], dict[str, Any]] | None = api.POST_ROUTES.get(name)
-        if handler is None:
+        if name not in api.POST_ROUTES:
             return error(404, f"no endpoint /api/{name}; POST /api/plan, /api/learn or /api/bandit")
         if request.method != "POST":
             response = error(405, f"/api/{name} takes POST with a JSON body, not {request.method}")
             response.headers["Allow"] = "POST"
             return response
-        raw = await request.body()
-        if len(raw) > MAX_BODY:
-            return error(413, f"the request body is {len(raw):,} bytes; at most {MAX_BODY:,}")
         try:
-            body = json.loads(raw or b"{}", parse_constant=_reject_constant)
+            raw_body = await read_body(request)
+        except ClientDisconnect:
+            return error(400, "the client went away while sending the body")
+        if raw_body is None:
+            return error(413, f"the request body is over {MAX_BODY:,} bytes")
+        try:
+            body = json.loads(raw_body or b"{}", parse_constant=_reject_constant)
         except ValueError as exc:  # JSONDecodeError and our NaN refusal
             return error(400, f"the body is not valid JSON: {exc}")
         try:
-            return answer(await run_in_threadpool(handler, body))
-        except api.RequestError as exc:
-            return error(400, str(exc), exc.field)
-        except ValueError as exc:  # a library check the request tripped (same messages as the CLI)
-            return error(400, str(exc))
+            status, content = await workers.run(name, body, request.is_disconnected)
+        except BusyError:
+            message = (
+                f"the explorer is busy ({workers.size} requests running, {workers.queue} waiting); retry"
+            )
+            return raw(_error_body(message), 503, {"Retry-After": "1"})
+        except AbandonedError as exc:
+            return error(503, f"the request was stopped: {exc}")
+        return raw(content, status)
 
     async def not_found(request: Request, exc: Exception) -> Response:
         status = exc.status_code if isinstance(exc, HTTPException) else 500
@@ -104,7 +424,15 @@ def create_app(model: str | None = None) -> Any:
     async def crashed(request: Request, exc: Exception) -> Response:
         return error(500, f"internal error ({type(exc).__name__}: {exc}); please report it")
 
-    return Starlette(
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Any) -> AsyncIterator[None]:
+        workers.start()
+        try:
+            yield
+        finally:
+            workers.close()
+
+    app = Starlette(
         routes=[
             Route("/", index),
             Route("/api/models", models, methods=["GET"]),
@@ -112,7 +440,9 @@ def create_app(model: str | None = None) -> Any:
             Mount("/static", StaticFiles(directory=STATIC), name="static"),
         ],
         exception_handlers={HTTPException: not_found, Exception: crashed},
+        lifespan=lifespan,
     )
+    return Guard(app, hosts)
 
 
 def bind(host: str, port: int) -> socket.socket:
@@ -148,9 +478,28 @@ def serve(model: str | None, host: str, port: int, open_browser: bool) -> None:
     url = f"http://{shown}:{sock.getsockname()[1]}/"
     if model:
         url += f"?model={model}"
-    app = create_app(model)
-    config = uvicorn.Config(app, log_level="warning", access_log=False, lifespan="on")
-    server = uvicorn.Server(config)
+    if allowed_hosts(host, port) is None:
+        print(
+            f"bellkit view: warning: listening on {host} opens the explorer to the network: anyone who "
+            "can reach this machine can use it (use --host 127.0.0.1 to keep it to this machine)",
+            file=sys.stderr,
+            flush=True,
+        )
+    # A worker killed mid-request (its client left, Ctrl-C) cannot release what its libraries
+    # allocated; multiprocessing's resource tracker frees it at exit, and need not say so on stderr.
+    sys.warnoptions.append("ignore::UserWarning:multiprocessing.resource_tracker")
+    pool = WorkerPool()
+    app = create_app(model, allowed_hosts(host, sock.getsockname()[1]), pool)
+    config = uvicorn.Config(
+        app, log_level="warning", access_log=False, lifespan="on", timeout_graceful_shutdown=1
+    )
+
+    class _Server(uvicorn.Server):
+        def handle_exit(self, sig: int, frame: Any) -> None:
+            pool.abort()  # running requests answer 503 now, so the connections close at once
+            super().handle_exit(sig, frame)
+
+    server = _Server(config)
 
     def announce() -> None:
         while not server.started and not server.should_exit:

@@ -39,7 +39,13 @@ async function api(path, body) {
   const options = body === undefined ? {} : {
     method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body),
   };
-  const response = await fetch(path, options);
+  let response = await fetch(path, options);
+  for (let retry = 0; response.status === 503 && response.headers.get("Retry-After") && retry < 5; retry++) {
+    // the server is busy with other requests: wait as it asks, then try again
+    const wait = Math.min(Number(response.headers.get("Retry-After")) || 1, 5);
+    await new Promise((done) => setTimeout(done, wait * 1000));
+    response = await fetch(path, options);
+  }
   const data = await response.json();
   if (!response.ok) {
     const where = data.field ? ` (field ${data.field})` : "";
