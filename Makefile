@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-portable lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-bandits bench-dqn bench-sweep clean
+.PHONY: demo test test-portable lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-sweep clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -48,11 +48,14 @@ browser-deps:
 # SSE4.2 (no AVX) and numba compiled for a generic x86-64. No test pins float bits; these check that
 # "the same numbers" holds whatever instructions the machine has. The XLA cache is off so nothing
 # compiled for this CPU's full instruction set is reused.
-PORTABLE_XLA    := tests/deep/test_agent.py tests/deep/test_schedule.py tests/deep/test_files.py
-PORTABLE_NUMBA  := tests/tabular/test_backends.py tests/planning/test_value_iteration.py
+PORTABLE_XLA    := tests/deep/test_agent.py tests/deep/test_compiled.py
+PORTABLE_XLA_K  := lean_loop or test_resume_equals_uninterrupted or same_seed or do_not_depend_on_the_batch
+PORTABLE_NUMBA  := tests/tabular/test_backends.py
 test-portable: $(STAMP)
-	XLA_FLAGS=--xla_cpu_max_isa=SSE4_2 BELLKIT_XLA_CACHE=off $(BIN)/pytest -q -n 2 -p no:cacheprovider $(PORTABLE_XLA)
-	NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR=$(CURDIR)/.numba-generic $(BIN)/pytest -q -n 2 -p no:cacheprovider $(PORTABLE_NUMBA)
+	XLA_FLAGS=--xla_cpu_max_isa=SSE4_2 BELLKIT_XLA_CACHE=off \
+		$(BIN)/pytest -q -n 2 -p no:cacheprovider $(PORTABLE_XLA) -k "$(PORTABLE_XLA_K)"
+	NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR=$(CURDIR)/.numba-generic \
+		$(BIN)/pytest -q -n 2 -p no:cacheprovider $(PORTABLE_NUMBA)
 
 test: lint typecheck docs browser-deps pytest test-portable
 
@@ -74,6 +77,10 @@ bench-planning-scale: $(BENCH)/.installed
 		$(BENCH)/bin/python benchmarks/planning.py --suite $$suite --json benchmarks/results/planning-$$suite.json \
 			| tee benchmarks/results/planning-$$suite.txt; \
 	done
+
+# Not a timing: every input form of FiniteMDP.from_pymdptoolbox against pymdptoolbox's own PolicyIteration.
+bench-interop: $(BENCH)/.installed
+	$(BENCH)/bin/python benchmarks/interop_pymdptoolbox.py
 
 bench-bandits: $(BENCH)/.installed
 	$(BENCH)/bin/python benchmarks/bandits.py --json benchmarks/results/bandits.json

@@ -17,6 +17,7 @@ bit where the checkpoint stopped.
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -63,7 +64,7 @@ def _bit_generator(state: Any) -> np.random.BitGenerator:
 
 def tensor_digest(arrays: dict[str, np.ndarray]) -> str:
     """SHA-256 over every tensor's name, dtype, shape and bytes, in name order (format version 1)."""
-    return _digest_of(arrays).hexdigest()
+    return str(_digest_of(arrays).hexdigest())
 
 
 def file_digest(fmt: str, meta_text: str, arrays: dict[str, np.ndarray]) -> str:
@@ -73,11 +74,10 @@ def file_digest(fmt: str, meta_text: str, arrays: dict[str, np.ndarray]) -> str:
     for data, label in parts:
         h.update(f"|{label}|{len(data)}|".encode())
         h.update(data)
-    return h.hexdigest()
+    return str(h.hexdigest())
 
 
-def _digest_of(arrays: dict[str, np.ndarray]) -> Any:
-    import hashlib
+def _digest_of(arrays: dict[str, np.ndarray]) -> hashlib._Hash:
 
     h = hashlib.sha256()
     for name in sorted(arrays):

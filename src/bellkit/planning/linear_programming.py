@@ -11,7 +11,6 @@ from bellkit.planning._common import finish, finite_mdp_only
 from bellkit.planning.checks import require_finite_values
 from bellkit.planning.solution import Solution
 
-
 #: Rewards above this are rescaled for HiGHS (whose infinity is 1e20).
 _LP_REWARD_SCALE = 1e6
 

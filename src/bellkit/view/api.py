@@ -227,7 +227,8 @@ def model_size(name: str, slip: float | None = None) -> Size:
     except ValueError as exc:
         field = "slip" if slip is not None and "slip" in str(exc) else "model"
         raise RequestError(field, str(exc)) from None
-    nnz = int(mdp.T.nnz) if mdp.is_sparse else int(np.count_nonzero(mdp.T))
+    T: Any = mdp.T
+    nnz = int(T.nnz) if mdp.is_sparse else int(np.count_nonzero(T))
     return Size(mdp.n_states, mdp.n_actions, nnz)
 
 
