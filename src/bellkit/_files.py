@@ -56,7 +56,17 @@ def _umask() -> int:
 
 
 def _resolve(path: Path) -> tuple[Path, os.stat_result | None]:
-    """The file ``path`` names after following symlinks, and its status (``None`` if it does not exist)."""
+    """The file ``path`` names after following symlinks, and its status (``None`` if it does not exist).
+
+    A special file is named by ``path`` itself: ``/dev/stdout`` is a link to ``/proc/self/fd/1``,
+    whose target (``pipe:[1234]``) is no path, but opening the link reaches the pipe.
+    """
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        st = None
+    if st is not None and (stat.S_ISCHR(st.st_mode) or stat.S_ISFIFO(st.st_mode)):
+        return path, st
     real = Path(os.path.realpath(path))
     try:
         return real, os.stat(real)

@@ -157,3 +157,10 @@ def test_a_killed_collect_leaves_no_temporary_file(tmp_path):
         proc.send_signal(signal.SIGTERM)
         proc.wait(60)
         assert [p.name for p in tmp_path.iterdir() if p.name != "t.npz"] == []
+
+
+def test_dev_stdout_reaches_the_pipe_it_names():
+    """``/dev/stdout`` links to ``/proc/self/fd/1``, whose target (``pipe:[N]``) is no path: it is opened, not resolved."""
+    script = "from bellkit._files import atomic_output\nwith atomic_output('/dev/stdout') as tmp:\n    tmp.write_bytes(b'hello')\n"
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, timeout=60)
+    assert out.returncode == 0 and out.stdout == b"hello", out.stderr

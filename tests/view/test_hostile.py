@@ -190,3 +190,9 @@ def test_listening_on_every_address_warns():
         assert any("opens the explorer to the network" in line for line in srv.lines)
     finally:
         srv.stop()
+
+
+def test_deeply_nested_bodies_are_a_400(raw):
+    body = b"[" * 100_000 + b"]" * 100_000
+    status, _, answer = raw.request("POST", "/api/plan", JSON, body)
+    assert status == 400 and b"nests" in answer

@@ -408,6 +408,8 @@ def create_app(
             body = json.loads(raw_body or b"{}", parse_constant=_reject_constant)
         except ValueError as exc:  # JSONDecodeError and our NaN refusal
             return error(400, f"the body is not valid JSON: {exc}")
+        except RecursionError:
+            return error(400, "the body nests arrays or objects too deeply")
         try:
             status, content = await workers.run(name, body, request.is_disconnected)
         except BusyError:
