@@ -246,19 +246,20 @@ def test_resume_with_a_different_config_is_refused(cli, tmp_path):
     assert strict_json(out)["config"]["learning_starts"] == 50  # the checkpoint's config is reported
 
 
-def test_closed_stdout_or_stderr_is_no_traceback(tmp_path):
+def test_closed_stdout_or_stderr_is_no_traceback():
     """``bellkit solve robot-line >&-`` exits 2 with one line; ``2>&-`` still runs (notes go nowhere)."""
-    base = [sys.executable, "-m", "bellkit", "solve", "robot-line"]
-    closed_out = subprocess.run(base, stdout=None, stderr=subprocess.PIPE, text=True, close_fds=True,
-                                preexec_fn=lambda: os.close(1), timeout=120)  # fmt: skip
+
+    def shell(redirect: str, **kwargs):  # the shell closes the stream, as a user's would
+        line = f'exec "$0" -m bellkit solve robot-line {redirect}'
+        return subprocess.run(["sh", "-c", line, sys.executable], text=True, timeout=120, **kwargs)
+
+    closed_out = shell(">&-", stderr=subprocess.PIPE)
     assert closed_out.returncode == 2 and "Traceback" not in closed_out.stderr
     assert (
         closed_out.stderr.strip()
         == "bellkit: error: standard output is closed; redirect it (to a file or /dev/null)"
     )
-    closed_err = subprocess.run(
-        base, stdout=subprocess.PIPE, text=True, preexec_fn=lambda: os.close(2), timeout=120
-    )
+    closed_err = shell("2>&-", stdout=subprocess.PIPE)
     assert closed_err.returncode == 0 and "471.16" in closed_err.stdout
 
 

@@ -178,3 +178,39 @@ def test_bad_bandit_requests_name_the_field(body, field):
     with pytest.raises(api.RequestError) as info:
         api.bandit(body)
     assert info.value.field == field
+
+
+def test_rewards_that_overflow_are_a_request_error_not_a_false_certificate():
+    with pytest.raises(api.RequestError, match=r"bounds the values by .* past 1e\+150") as info:
+        api.plan({"model": "robot-line", "rewards": [[1e308, 1e308]] * 7})
+    assert info.value.field == "rewards"
+
+
+def test_refused_models_are_never_built_or_cached():
+    api._load.cache_clear()
+    for name in ("random:1000000x4x10", "slow-grid:100000"):
+        with pytest.raises(api.RequestError, match="at most 20,000 pairs"):
+            api.plan({"model": name})
+    assert api._load.cache_info().currsize == 0
+    api.plan({"model": "robot-line"})
+    assert api._load.cache_info().currsize == 1
+
+
+def test_cost_estimates_grow_with_what_the_request_asks():
+    small, big = api.Size(7, 2, 14), api.Size(5000, 4, 20_000_000)
+    # the bound of an iterative plan is its iteration limit's cost: within the budget by construction
+    assert (
+        api.plan_cost(small, "vi", False)[0].seconds
+        <= api.WORK_BUDGET_S
+        < api.plan_cost(big, "lp", False)[0].seconds
+    )
+    cheap = api.bandit_cost(10, 200, 1000, ["greedy"])
+    assert (
+        cheap.seconds
+        < api.bandit_cost(1000, 200, 1000, ["greedy"]).seconds
+        < api.bandit_cost(1000, 200, 1000, ["klucb"]).seconds
+    )
+    assert api.learn_cost(small, 1000, 10, True).seconds < api.learn_cost(small, 100_000, 10, True).seconds
+    # an iterative planner's limit is what the budget pays for
+    cost, limit = api.plan_cost(api.Size(4900, 4, 39_200), "vi", False)
+    assert limit < api.MAX_ITERATIONS and cost.seconds <= api.WORK_BUDGET_S * 1.01

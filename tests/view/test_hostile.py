@@ -107,7 +107,12 @@ def test_oversized_bodies_are_refused_declared_or_streamed(raw):
         ("/api/plan", {"model": "random:2000x4x2000", "method": "lp"}, "model", "estimated at"),
         ("/api/plan", {"model": "random:1000000x4x10"}, "model", "at most 20,000 pairs"),
         ("/api/plan", {"model": "slow-grid:100000"}, "model", "at most 20,000 pairs"),
-        ("/api/plan", {"model": "slow-grid:70", "record": True}, "model", "the explorer sends at most"),
+        (
+            "/api/learn",
+            {"model": "random:100x200x2", "steps": 1000, "frames": 500},
+            "steps",
+            "the explorer sends at most",
+        ),
         ("/api/learn", {"model": "Taxi-v4", "steps": 1_000_000, "frames": 1000}, "steps", "estimated at"),
         ("/api/plan", {"model": "robot-line", "gamma": "0.9"}, "gamma", "must be a JSON number"),
         ("/api/learn", {"model": "robot-line", "seed": 1e30}, "seed", "must be a JSON integer"),
@@ -176,10 +181,9 @@ def test_ctrl_c_stops_the_server_within_two_seconds_under_load():
     start = time.monotonic()
     srv.proc.send_signal(signal.SIGINT)
     _, err = srv.proc.communicate(timeout=30)
-    assert time.monotonic() - start < 2.0
-    assert (
-        srv.proc.returncode == 0 and "Traceback" not in err and err.strip().endswith("bellkit view: stopped")
-    )
+    assert time.monotonic() - start < 2.0, err
+    assert srv.proc.returncode == 0 and "Traceback" not in err, err
+    assert err.strip().endswith("bellkit view: stopped"), err
     for sock in socks:
         sock.close()
 

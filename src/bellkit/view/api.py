@@ -480,8 +480,18 @@ def plan_cost(size: Size, method: str, record: bool) -> tuple[Cost, int]:
         step = _step_seconds(size, method)
         limit = int(min(MAX_ITERATIONS, max(WORK_BUDGET_S - build, 0.0) // step))
         seconds = max(limit, MIN_ITERATIONS) * step
-    iterates = HISTORY_LIMIT + 1 if record else 1
-    return Cost(build + seconds, (iterates * 3 + 5) * size.pairs * _NUMBER_BYTES, memory), max(limit, 1)
+    numbers = 5 * size.pairs + (record_limit(size) * (size.pairs + 2 * size.n_states) if record else 0)
+    return Cost(build + seconds, numbers * _NUMBER_BYTES, memory), max(limit, 1)
+
+
+def record_limit(size: Size) -> int:
+    """How many iterates ``record`` sends: :data:`HISTORY_LIMIT`, fewer where they would not fit the answer.
+
+    Each iterate is ``Q`` and its greedy ``V`` and policy; ``history_complete`` tells the page whether
+    the last one sent is the converged plan.
+    """
+    room = MAX_ANSWER_BYTES // _NUMBER_BYTES - 5 * size.pairs
+    return int(max(2, min(HISTORY_LIMIT, room // (size.pairs + 2 * size.n_states))))
 
 
 def learn_cost(size: Size, steps: int, frames: int, evaluate: bool) -> Cost:
@@ -593,7 +603,7 @@ def plan(body: Any) -> dict[str, Any]:
         The model as drawn (``states``, ``actions``, ``R``, ``layout``, ...) and the plan: ``Q``,
         ``V``, ``policy`` (action labels, ``null`` at terminal states), ``policy_index``,
         ``iterations``, ``converged``, ``error_bound``; with ``record``, ``history`` (``history[t]``
-        is ``Q^t``, ``Q^0 = 0``, at most :data:`HISTORY_LIMIT` of them), ``history_V`` and
+        is ``Q^t``, ``Q^0 = 0``, at most :func:`record_limit` of them), ``history_V`` and
         ``history_policy``, and ``history_complete`` (whether the last iterate is the answer).
 
     Raises:
@@ -616,7 +626,8 @@ def plan(body: Any) -> dict[str, Any]:
     options = {"tol": fields["tol"], "max_iterations": max_iterations}
     try:
         if record:
-            first = run_planner(mdp, "vi", tol=fields["tol"], max_iterations=HISTORY_LIMIT - 1, record=True)
+            kept = record_limit(size) - 1
+            first = run_planner(mdp, "vi", tol=fields["tol"], max_iterations=kept, record=True)
             sol = first if first.converged else run_planner(mdp, "vi", **options)
             history = first.history
         else:

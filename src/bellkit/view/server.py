@@ -412,6 +412,10 @@ def create_app(
             return error(400, "the body nests arrays or objects too deeply")
         try:
             status, content = await workers.run(name, body, request.is_disconnected)
+        except asyncio.CancelledError:
+            # uvicorn cancels what is still running when it stops (Ctrl-C); the worker is gone
+            # already, and this answer ends the request instead of a logged traceback
+            return error(503, "the server is stopping")
         except BusyError:
             message = (
                 f"the explorer is busy ({workers.size} requests running, {workers.queue} waiting); retry"
