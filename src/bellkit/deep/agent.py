@@ -62,29 +62,22 @@ def _bit_generator(state: Any) -> np.random.BitGenerator:
     return bitgen
 
 
-def tensor_digest(arrays: dict[str, np.ndarray]) -> str:
-    """SHA-256 over every tensor's name, dtype, shape and bytes, in name order (format version 1)."""
-    return str(_digest_of(arrays).hexdigest())
-
-
 def file_digest(fmt: str, meta_text: str, arrays: dict[str, np.ndarray]) -> str:
-    """SHA-256 over a file's format name, its metadata text and every tensor (format version 2)."""
-    parts = [(part.encode(), label) for part, label in ((fmt, "format"), (meta_text, "meta"))]
-    h = _digest_of(arrays)
-    for data, label in parts:
-        h.update(f"|{label}|{len(data)}|".encode())
-        h.update(data)
-    return str(h.hexdigest())
+    """SHA-256 over a file's tensors, its format name and its metadata text (format version 2).
 
-
-def _digest_of(arrays: dict[str, np.ndarray]) -> hashlib._Hash:
-
+    Each tensor contributes its name, dtype, shape and bytes, in name order (all that version 1
+    covered); then the format and the metadata, each with its length.
+    """
     h = hashlib.sha256()
     for name in sorted(arrays):
         arr = np.ascontiguousarray(arrays[name])
         h.update(f"{name}|{arr.dtype.str}|{arr.shape}|".encode())
         h.update(arr.tobytes())
-    return h
+    for label, part in (("format", fmt), ("meta", meta_text)):
+        data = part.encode()
+        h.update(f"|{label}|{len(data)}|".encode())
+        h.update(data)
+    return h.hexdigest()
 
 
 # -- the metadata's schema: each field, the test it must pass and what that is in words ----------------
