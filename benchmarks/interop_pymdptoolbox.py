@@ -45,7 +45,6 @@ def _p_forms(P: np.ndarray) -> dict[str, Any]:
 
 def _r_forms(P: np.ndarray, R3: np.ndarray) -> dict[str, tuple[Any, Any]]:
     """``name -> (the form bellkit is given, the form pymdptoolbox is given)``."""
-    A, S, _ = P.shape
     R_sa = np.einsum("ast,ast->sa", P, R3)
     R_s = R_sa[:, 0].copy()
     return {
