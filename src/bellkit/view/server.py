@@ -104,20 +104,19 @@ class _Worker:
         self.proc.start()
         child.close()
 
-    def kill(self) -> None:
-        """Stop the process now (a request it is running is lost)."""
+    def kill(self, wait: bool = True) -> None:
+        """Stop the process now (a request it is running is lost); ``wait`` reaps it too."""
         with contextlib.suppress(OSError, ValueError):
             self.proc.kill()
-            self.proc.join(2)
+            if wait:
+                self.proc.join(2)
         with contextlib.suppress(OSError):
             self.conn.close()
 
-    def stop(self) -> None:
-        """Let an idle worker exit by itself (its pipe closes), killing it only if it does not."""
-        with contextlib.suppress(OSError):
-            self.conn.close()
+    def stop(self, deadline: float) -> None:
+        """Wait for an idle worker whose pipe was closed to exit; kill it if it has not by ``deadline``."""
         with contextlib.suppress(OSError, ValueError):
-            self.proc.join(1)
+            self.proc.join(max(deadline - time.monotonic(), 0.0))
         if self.proc.is_alive():
             self.kill()
 
@@ -167,6 +166,7 @@ class WorkerPool:
         threading.Thread(target=warm, daemon=True, name="bellkit-view-warm").start()
 
     def _take(self) -> _Worker:
+        multiprocessing.active_children()  # reap the workers killed since (no zombies pile up)
         with self._lock:
             while self._idle:
                 worker = self._idle.pop()
@@ -185,7 +185,7 @@ class WorkerPool:
             if healthy and not self._closed:
                 self._idle.append(worker)
                 return
-        worker.kill()
+        worker.kill(wait=False)  # in the event loop: never wait; _take reaps the dead
 
     async def run(self, name: str, body: Any, gone: Callable[[], Awaitable[bool]]) -> tuple[int, bytes]:
         """Compute ``POST /api/{name}`` with ``body`` in a worker; ``gone()`` says whether the client left.
@@ -209,9 +209,15 @@ class WorkerPool:
                 worker = await loop.run_in_executor(None, self._take)
                 healthy = False
                 try:
-                    worker.conn.send((name, body))
-                    await self._wait(worker, gone)
-                    status, answer = worker.conn.recv()
+                    try:
+                        if self._closed:  # stopped while the worker was being found
+                            raise AbandonedError("the server is stopping")
+                        worker.conn.send((name, body))
+                        await self._wait(worker, gone)
+                        status, answer = worker.conn.recv()
+                    except (EOFError, OSError):  # the worker was killed under the request
+                        why = "the server is stopping" if self._closed else "the worker process died"
+                        raise AbandonedError(why) from None
                     healthy = True
                     return status, answer
                 finally:
@@ -236,6 +242,8 @@ class WorkerPool:
                     await asyncio.wait_for(asyncio.shield(ready), timeout=0.1)
                     return
                 except TimeoutError:
+                    if self._closed:
+                        raise AbandonedError("the server is stopping") from None
                     if not worker.proc.is_alive():
                         why = (
                             "the server is stopping"
@@ -256,7 +264,7 @@ class WorkerPool:
             self._closed = True
             busy = list(self._busy)
         for worker in busy:
-            worker.kill()
+            worker.kill(wait=False)  # from the signal handler: no waiting; close() reaps them
 
     def close(self) -> None:
         """Kill every worker (running requests then end as abandoned)."""
@@ -266,8 +274,12 @@ class WorkerPool:
             self._idle.clear()
         for worker in busy:
             worker.kill()
-        for worker in idle:
-            worker.stop()
+        for worker in idle:  # closing the pipe tells an idle worker to exit...
+            with contextlib.suppress(OSError):
+                worker.conn.close()
+        deadline = time.monotonic() + 0.3
+        for worker in idle:  # ...which it does at once; one that does not is killed
+            worker.stop(deadline)
 
 
 # ---------------------------------------------------------------------- who may ask
