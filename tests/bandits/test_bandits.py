@@ -195,3 +195,10 @@ def test_user_policies_are_checked_every_step():
 
     with pytest.raises(ValueError, match="Broken.select returned invalid arms at step 3"):
         b.simulate(b.Testbed(), Broken(), 4, 10, seed=0)
+
+
+def test_thompson_with_the_beta_prior_refuses_rewards_outside_0_1_by_name():
+    """On the Gaussian testbed the Beta posterior does not exist: a clear error, not numpy's ``b <= 0``."""
+    with pytest.raises(ValueError, match="Beta prior needs rewards in \\[0, 1\\]; use ts:gaussian"):
+        b.simulate(b.Testbed(k=5), {"ts": b.ThompsonSampling()}, runs=2, steps=50, seed=0)
+    b.simulate(b.Testbed(k=5), {"ts": b.ThompsonSampling(prior="gaussian")}, runs=2, steps=50, seed=0)

@@ -261,7 +261,16 @@ class ThompsonSampling:
         return argmax_random(draw, rng)
 
     def update(self, state: Posterior, arms: IntArray, rewards: FloatArray, t: int) -> Posterior:
-        """Posterior update."""
+        """Posterior update.
+
+        Raises:
+            ValueError: For the Beta prior and a reward outside [0, 1] (its posterior is then not a Beta).
+        """
+        if self.prior == "beta" and rewards.size and (rewards.min() < 0 or rewards.max() > 1):
+            raise ValueError(
+                "Thompson sampling with the Beta prior needs rewards in [0, 1]; use ts:gaussian for "
+                "Gaussian rewards (the testbed), or a Bernoulli problem"
+            )
         rows = np.arange(arms.size)
         state.S[rows, arms] += rewards
         _sample_average(state.Q, state.N, arms, rewards, None)
