@@ -77,9 +77,10 @@ def test_closed_classes_with_one_gain_are_not_multichain():
     T[1, :, 1] = T[2, :, 2] = 1.0
     mdp = bk.FiniteMDP(T, [[1.0, 3.0], [0.0, 0.0], [0.0, 0.0]], 1.0)
     gain, h = evaluate_average(mdp, [1, 0, 0])
-    assert gain == 0.0 and h[0] == 0.0 and h[1] == h[2] == -3.0  # h(ref) = 0 and h(0) - h(end) = 3
+    assert gain == pytest.approx(0.0, abs=1e-12) and h[0] == 0.0  # h(ref) = 0 is set, not computed
+    np.testing.assert_allclose(h[1:], [-3.0, -3.0], atol=1e-12)  # h(0) - h(end) = 3
     sol = bk.policy_iteration(mdp, criterion="average")
-    assert sol.gain == 0.0 and sol.policy[0] == 1
+    assert sol.gain == pytest.approx(0.0, abs=1e-12) and sol.policy[0] == 1
 
 
 @pytest.mark.parametrize(
