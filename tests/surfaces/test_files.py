@@ -93,8 +93,8 @@ def test_other_special_files_are_refused_naming_what_they_are(tmp_path, capsys):
         code, err = _solve(sock_path, capsys)
         assert code == 2 and "is a socket; outputs are regular files, character devices or FIFOs" in err
         assert stat.S_ISSOCK(sock_path.stat().st_mode)
-        with pytest.raises(ValueError, match="is a socket"), atomic_output(sock_path):
-            pass
+        with pytest.raises(ValueError, match="is a socket"):
+            atomic_output(sock_path).__enter__()  # refused before a temporary file exists
     finally:
         server.close()
     with pytest.raises(ValueError, match="is a directory"):

@@ -6,6 +6,7 @@ Every test drives a real ``bellkit view`` subprocess over raw sockets on the loo
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import socket
@@ -84,12 +85,10 @@ def test_oversized_bodies_are_refused_declared_or_streamed(raw):
     sock = raw.open("POST", "/api/plan", {**JSON, "Transfer-Encoding": "chunked"})
     chunk = b"x" * 65536
     sent = 0
-    try:
+    with contextlib.suppress(OSError):  # the server closes the connection once it has answered
         while sent < 8_000_000:  # the server stops reading past its limit and answers
             sock.sendall(f"{len(chunk):x}\r\n".encode() + chunk + b"\r\n")
             sent += len(chunk)
-    except OSError:
-        pass  # the server closed the connection after answering
     status, _, body = Raw.read(sock)
     assert status == 413 and b"over 2,000,000 bytes" in body
     assert raw.request("GET", "/api/models")[0] == 200  # and it is still there

@@ -6,7 +6,7 @@ import numpy as np
 
 from bellkit._types import FloatArray
 from bellkit.mdp.model import FiniteMDP
-from bellkit.planning._common import finite_mdp_only
+from bellkit.planning._common import finite_mdp_only, rounding_floor
 from bellkit.planning.bellman import greedy, q_backup, row_max
 from bellkit.planning.solution import Solution
 
@@ -44,8 +44,7 @@ def backward_induction(mdp: FiniteMDP, horizon: int, terminal_reward: FloatArray
         Q = q_backup(mdp, V)
         V = row_max(Q)
         history.append(Q)
-    scale = max(float(np.abs(V).max(initial=0.0)), 1.0)
-    floor = 16 * float(np.finfo(np.float64).eps) * scale * int(horizon)
+    floor = rounding_floor(V, 0.0) * int(horizon)  # one backup's rounding per stage
     return Solution(
         V=V,
         Q=Q,

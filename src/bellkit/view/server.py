@@ -245,12 +245,7 @@ class WorkerPool:
                     if self._closed:
                         raise AbandonedError("the server is stopping") from None
                     if not worker.proc.is_alive():
-                        why = (
-                            "the server is stopping"
-                            if self._closed
-                            else "the worker process died (out of memory?)"
-                        )
-                        raise AbandonedError(why) from None
+                        raise AbandonedError("the worker process died (out of memory?)") from None
                     if await gone():
                         raise AbandonedError("the client went away") from None
                     if loop.time() > deadline:
