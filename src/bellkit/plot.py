@@ -116,7 +116,7 @@ def _mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     A point where no seed has a value yet gets mean 0 and no band; one with a single seed, no band.
     """
-    from bellkit.experiments.stats import mean_interval
+    from bellkit.stats import mean_interval
 
     mean, half = mean_interval(values, axis=0)
     return np.nan_to_num(mean), np.nan_to_num(half)

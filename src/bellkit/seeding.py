@@ -4,7 +4,11 @@ An entry point takes a :data:`~bellkit._types.Seed`: a non-negative int (``numpy
 included), a ``numpy.random.SeedSequence``, a ``numpy.random.Generator`` or ``None`` (fresh
 entropy). :func:`seed_sequence` turns any of them into the root ``SeedSequence``; runs and streams
 are its spawned children. A Generator contributes one draw, so the same Generator state gives the
-same runs.
+same runs. A SeedSequence is copied, never spawned from, so passing the same one twice gives the
+same numbers twice (as ``numpy.random.default_rng`` does).
+
+Where a run needs one integer (a JAX key, a Gymnasium reset), :func:`int_seed` gives it: an int is
+used as it is, any other form is reduced to one through :func:`seed_sequence`.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import numpy as np
 
 from bellkit._types import Seed
 
-__all__ = ["make_rng", "seed_sequence", "spawn_seeds"]
+__all__ = ["children", "int_seed", "make_rng", "seed_sequence", "spawn_seeds"]
 
 
 def seed_sequence(seed: Seed) -> np.random.SeedSequence:
@@ -24,7 +28,8 @@ def seed_sequence(seed: Seed) -> np.random.SeedSequence:
         TypeError: For any other type (floats, strings and bools are refused, not coerced).
     """
     if isinstance(seed, np.random.SeedSequence):
-        return seed
+        # A copy with its spawn counter at 0: spawning never changes the caller's object.
+        return np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key, pool_size=seed.pool_size)
     if isinstance(seed, np.random.Generator):
         return np.random.SeedSequence(int(seed.integers(0, 2**63)))
     if seed is None:
@@ -48,20 +53,50 @@ def make_rng(seed: Seed) -> np.random.Generator:
     return np.random.default_rng(seed_sequence(seed))
 
 
+def children(seed: Seed, n: int) -> list[np.random.SeedSequence]:
+    """The first ``n`` children of ``seed_sequence(seed)``: child ``i`` does not depend on ``n``.
+
+    Raises:
+        ValueError: For ``n < 1`` or a negative integer seed.
+        TypeError: For a seed of another type.
+    """
+    return seed_sequence(seed).spawn(_count(n))
+
+
+def int_seed(seed: Seed, bits: int = 32) -> int:
+    """One integer seed below ``2**bits``: an int as it is, any other form drawn from its SeedSequence.
+
+    Raises:
+        ValueError: For a negative integer or one of ``2**bits`` or more.
+        TypeError: For a seed of another type.
+    """
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        seed_sequence(seed)  # the same checks as everywhere
+        if seed >= 2**bits:
+            raise ValueError(f"seed must be a non-negative integer below 2**{bits}, got {seed}")
+        return int(seed)
+    state = seed_sequence(seed).generate_state(1, np.uint64)[0]
+    return int(state >> np.uint64(64 - bits))
+
+
 def spawn_seeds(seed: Seed, n: int, bits: int = 64) -> list[int]:
     """``n`` integer seeds, one per run, from the children of ``seed_sequence(seed)``.
 
     Args:
         seed: The entry seed.
         n: How many runs.
-        bits: 64, or 63 where the seeds go into SQLite (signed 64-bit integers).
+        bits: 64, 63 where the seeds go into SQLite (signed 64-bit integers), or 32 for JAX keys.
 
     Raises:
-        ValueError: For ``n < 1`` or ``bits`` not 63 or 64.
+        ValueError: For ``n < 1`` or ``bits`` not 32, 63 or 64.
     """
+    if bits not in (32, 63, 64):
+        raise ValueError(f"bits must be 32, 63 or 64, got {bits!r}")
+    shift = np.uint64(64 - bits)
+    return [int(c.generate_state(1, np.uint64)[0] >> shift) for c in children(seed, n)]
+
+
+def _count(n: int) -> int:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"the number of seeds must be a positive integer, got {n!r}")
-    if bits not in (63, 64):
-        raise ValueError(f"bits must be 63 or 64, got {bits!r}")
-    shift = np.uint64(64 - bits)
-    return [int(c.generate_state(1, np.uint64)[0] >> shift) for c in seed_sequence(seed).spawn(int(n))]
+    return int(n)

@@ -150,7 +150,7 @@ def doubly_robust(log: LoggedBandit, target: Any, reward_model: Any) -> Estimate
 
 
 def _clt(terms: FloatArray, method: str) -> Estimate:
-    from bellkit.experiments.stats import mean_interval
+    from bellkit.stats import mean_interval
 
     mean, half = mean_interval(terms, method="normal")
     value, h = float(mean), float(half)

@@ -44,7 +44,7 @@ class BanditResult:
     @staticmethod
     def mean_and_halfwidth(x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Per-step mean across runs and the half-width of its normal-theory 95% interval (0 for one run)."""
-        from bellkit.experiments.stats import mean_interval
+        from bellkit.stats import mean_interval
 
         mean, half = mean_interval(x, axis=0, method="normal")
         return mean, np.nan_to_num(half)

@@ -213,7 +213,7 @@ def run_eval(args: argparse.Namespace) -> int:
 def run_ablation(args: argparse.Namespace) -> int:
     """The three variants, their final returns with IQM intervals, and learning curves."""
     from bellkit.deep.ablation import ablation
-    from bellkit.experiments.stats import aggregate, probability_of_improvement
+    from bellkit.stats import aggregate, probability_of_improvement
 
     check_output(args.plot, "--plot")
     for name in ("seeds", "steps"):

@@ -61,7 +61,7 @@ def add_parser(sub: Any) -> None:
 
 def interval(x: np.ndarray) -> tuple[float, float, float]:
     """Mean and a 95% Student-t interval across seeds (non-finite values left out)."""
-    from bellkit.experiments.stats import mean_interval
+    from bellkit.stats import mean_interval
 
     mean, half = mean_interval(np.ravel(x))
     m, h = float(mean), float(half)

@@ -14,16 +14,14 @@
 from __future__ import annotations
 
 import contextlib
-import json
-import math
 import sys
-from collections.abc import Iterator, Mapping
-from pathlib import Path
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 
 from bellkit._files import atomic_output, check_output
+from bellkit._json import dumps, jsonable
 from bellkit.specs import parse_kwargs
 
 __all__ = [
@@ -63,31 +61,9 @@ def fmt_number(x: float, digits: int) -> str:
     return "0" if text in ("-0", "0.") else text
 
 
-def jsonable(value: Any) -> Any:
-    """``value`` as plain JSON data: non-finite floats become ``None``, numpy values plain Python."""
-    if isinstance(value, Mapping):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        x = float(value)
-        return x if math.isfinite(x) else None
-    if value is None or isinstance(value, str):
-        return value
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"cannot write {type(value).__name__} as JSON: {value!r}")
-
-
 def emit_json(document: Any, indent: int | None = None) -> None:
     """Write one strict RFC 8259 JSON document (and a newline) to stdout."""
-    text = json.dumps(jsonable(document), allow_nan=False, indent=indent)
+    text = dumps(document, indent=indent)
     sys.stdout.write(text + "\n")
     sys.stdout.flush()
 

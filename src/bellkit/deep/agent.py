@@ -33,6 +33,7 @@ from safetensors import safe_open
 from safetensors.numpy import save_file
 
 from bellkit._files import atomic_output
+from bellkit._types import Seed
 from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.hooks import Callback, StepInfo, make_hooks
@@ -40,6 +41,7 @@ from bellkit.deep.host_envs import HostEnvs
 from bellkit.deep.networks import MLPWeights, mlp_q
 from bellkit.deep.updates import DQNCore, Draws, Params, TrainState, allowed_action, masked_greedy
 from bellkit.gym_make import check_env_id, make_env
+from bellkit.seeding import int_seed
 
 MODEL_FORMAT = "bellkit-dqn-model"
 CHECKPOINT_FORMAT = "bellkit-dqn-checkpoint"
@@ -408,14 +410,14 @@ class DQN:
             ``VectorEnv`` with ``AutoresetMode.SAME_STEP``. Observations must be a ``Box``, actions a
             ``Discrete`` space.
         config: Hyperparameters; the defaults solve CartPole-v1.
-        seed: Seeds the network, exploration, replay sampling and the env resets.
+        seed: Seeds the network, exploration, replay sampling and the env resets: an int below
+            ``2**32`` as it is, any other :data:`~bellkit._types.Seed` through
+            :func:`bellkit.seeding.int_seed` (``self.seed`` is the int used).
     """
 
-    def __init__(self, env: EnvLike, config: DQNConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, env: EnvLike, config: DQNConfig | None = None, seed: Seed = 0) -> None:
         self.config = config if config is not None else DQNConfig()
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-        self.seed = int(seed)
+        self.seed = int_seed(seed)
         self.env, self.env_id = _make_envs(env, self.config.num_envs)
         self.obs_shape, self.num_actions = _spaces(self.env)
         masked = _has_masks(self.env, self.seed)
@@ -686,7 +688,7 @@ class DQN:
         return int(actions[0]) if single else actions
 
     def evaluate(
-        self, env: str | gym.Env[Any, Any] | None = None, episodes: int = 10, seed: int = 0
+        self, env: str | gym.Env[Any, Any] | None = None, episodes: int = 10, seed: Seed = 0
     ) -> np.ndarray:
         """Returns of ``episodes`` greedy episodes (resets seeded ``seed, seed + 1, ...``)."""
         target = env if env is not None else self.env_id
@@ -695,9 +697,10 @@ class DQN:
         made = isinstance(target, str)
         eval_env = _Replayable(make_env(target) if isinstance(target, str) else target)
         returns = np.zeros(episodes)
+        base = int_seed(seed)
         try:
             for ep in range(episodes):
-                obs, info = eval_env.reset(seed=seed + ep)
+                obs, info = eval_env.reset(seed=base + ep)
                 done = False
                 while not done:
                     mask = info.get("action_mask") if self.core.masked else None

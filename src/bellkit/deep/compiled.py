@@ -20,6 +20,7 @@ from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.envs import CartPole, EnvState, make_jax_env
 from bellkit.deep.updates import DQNCore, Params, TrainState
+from bellkit.seeding import int_seed
 
 
 @dataclass(frozen=True)
@@ -128,10 +129,28 @@ def evaluate_jax(core: DQNCore, params: Params, env: CartPole, key: jax.Array, e
     return returns
 
 
+def run_seeds(seeds: Seed | list[Seed] | tuple[Seed, ...] | range) -> list[int]:
+    """The integer seed of each run of :func:`train_many` (see its ``seeds``).
+
+    Raises:
+        ValueError: For no seeds, a negative one or one of ``2**32`` or more.
+        TypeError: For a seed of another type.
+    """
+    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
+        if seeds < 1:
+            raise ValueError(f"train_many needs at least one seed, got {seeds!r}")
+        return list(range(int(seeds)))
+    if isinstance(seeds, (list, tuple, range)):
+        if not seeds:
+            raise ValueError("train_many needs at least one seed")
+        return [int_seed(s) for s in seeds]
+    return [int_seed(seeds)]
+
+
 def train_many(
     config: DQNConfig,
     env: CartPole | str,
-    seeds: Seed | list[int] | tuple[int, ...] | range,
+    seeds: Seed | list[Seed] | tuple[Seed, ...] | range,
     total_steps: int,
     *,
     eval_episodes: int = 20,
@@ -141,7 +160,9 @@ def train_many(
     Args:
         config: Hyperparameters (the same meaning as for :class:`bellkit.deep.DQN`).
         env: A JAX env (:class:`bellkit.deep.envs.CartPole`) or its Gymnasium id.
-        seeds: The seeds; an int ``n`` means seeds ``0..n-1``.
+        seeds: An int ``n`` means seeds ``0..n-1``; a list, tuple or range names the seeds (each
+            any :data:`~bellkit._types.Seed` form); a SeedSequence, Generator or ``None`` is one
+            run, seeded as ``DQN(..., seed=...)`` would be (:func:`bellkit.seeding.int_seed`).
         total_steps: Environment steps per seed (summed over ``config.num_envs``). A last partial
             training phase is collected but not trained on.
         eval_episodes: Greedy evaluation episodes per seed after training.
@@ -151,12 +172,7 @@ def train_many(
         on short runs; over long ones XLA's batched matmuls may round differently (docs/dqn.md).
     """
     jax_env = make_jax_env(env) if isinstance(env, str) else env
-    if isinstance(seeds, int):
-        seed_list = list(range(seeds))
-    else:
-        seed_list = [int(s) for s in seeds]  # type: ignore[union-attr]
-    if not seed_list:
-        raise ValueError("train_many needs at least one seed")
+    seed_list = run_seeds(seeds)
     if total_steps < config.num_envs:
         raise ValueError(f"total_steps ({total_steps}) is smaller than num_envs ({config.num_envs})")
     if eval_episodes < 1:

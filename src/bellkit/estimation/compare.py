@@ -9,9 +9,9 @@ import numpy as np
 
 from bellkit._types import FloatArray, Seed
 from bellkit.estimation.agents import certainty_equivalence, rmax
-from bellkit.experiments.stats import median_interval
 from bellkit.mdp.model import FiniteMDP
-from bellkit.seeding import seed_sequence
+from bellkit.seeding import children, make_rng, seed_sequence
+from bellkit.stats import median_interval
 
 __all__ = ["METHODS", "ExplorationComparison", "compare_exploration", "median_interval"]
 
@@ -72,22 +72,21 @@ def compare_exploration(
 
     r_max = float(mdp.R.max())
     # One root for all three methods, from any kind of seed: the model-based runs take its children,
-    # Q-learning spawns the same children from a fresh copy (as it would from the seed itself).
+    # Q-learning spawns the same children from it (seeding never spawns from the caller's object).
     root = seed_sequence(seed)
-    children = np.random.SeedSequence(root.entropy, spawn_key=root.spawn_key).spawn(seeds)
     result: dict[str, FloatArray] = {name: np.full(seeds, np.inf) for name in METHODS}
-    for i, child in enumerate(children):
+    for i, child in enumerate(children(root, seeds)):
         ce = certainty_equivalence(
             mdp,
             steps,
             epsilon=epsilon,
             replan_every=replan_every,
             check_every=check_every,
-            seed=np.random.default_rng(child),
+            seed=make_rng(child),
         )
         if ce.steps_to_optimal is not None:
             result["certainty_equivalence"][i] = ce.steps_to_optimal
-        rm = rmax(mdp, steps, r_max=r_max, m=m, check_every=check_every, seed=np.random.default_rng(child))
+        rm = rmax(mdp, steps, r_max=r_max, m=m, check_every=check_every, seed=make_rng(child))
         if rm.steps_to_optimal is not None:
             result["rmax"][i] = rm.steps_to_optimal
         if progress is not None:
@@ -97,7 +96,7 @@ def compare_exploration(
         steps=steps,
         alpha=alpha,
         epsilon=epsilon,
-        seed=np.random.SeedSequence(root.entropy, spawn_key=root.spawn_key),
+        seed=root,
         n_seeds=seeds,
         n_checkpoints=max(1, steps // check_every),
     )

@@ -1,14 +1,14 @@
 """Many seeds and configurations: sweeps on a process pool or Ray, a results store, statistics."""
 
-from bellkit.experiments.stats import (
+from bellkit.experiments.store import ResultStore, RunRecord
+from bellkit.experiments.sweep import SweepResult, expand_grid, spawn_seeds, sweep
+from bellkit.stats import (
     Interval,
     aggregate,
     iqm,
     performance_profile,
     probability_of_improvement,
 )
-from bellkit.experiments.store import ResultStore, RunRecord
-from bellkit.experiments.sweep import SweepResult, expand_grid, spawn_seeds, sweep
 
 __all__ = [
     "Interval",

@@ -34,6 +34,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from bellkit import seeding
+from bellkit._types import Seed
 from bellkit.experiments.store import ResultStore, RunRecord
 
 RunFn = Callable[[dict[str, Any], int], Mapping[str, Any]]
@@ -59,12 +61,9 @@ def expand_grid(grid: Mapping[str, Sequence[Any]] | Sequence[Mapping[str, Any]])
     return configs
 
 
-def spawn_seeds(n: int, root_seed: int = 0) -> list[int]:
-    """``n`` integer seeds from ``SeedSequence(root_seed).spawn(n)`` (63-bit, so SQLite stores them)."""
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"seeds must be a positive integer or a list of ints, got {n!r}")
-    children = np.random.SeedSequence(root_seed).spawn(int(n))
-    return [int(c.generate_state(1, np.uint64)[0] >> np.uint64(1)) for c in children]
+def spawn_seeds(n: int, root_seed: Seed = 0) -> list[int]:
+    """``n`` run seeds: :func:`bellkit.seeding.spawn_seeds` of ``root_seed`` with 63 bits (for SQLite)."""
+    return seeding.spawn_seeds(root_seed, n, bits=63)
 
 
 def run_key(config: Mapping[str, Any], seed_index: int, seed: int) -> str:
@@ -75,9 +74,9 @@ def run_key(config: Mapping[str, Any], seed_index: int, seed: int) -> str:
 
 def versions() -> dict[str, str]:
     """Versions of the packages a result depends on."""
-    import bellkit
+    from bellkit._version import __version__
 
-    out = {"python": platform.python_version(), "numpy": np.__version__, "bellkit": bellkit.__version__}
+    out = {"python": platform.python_version(), "numpy": np.__version__, "bellkit": __version__}
     for name in ("scipy", "numba", "gymnasium", "jax"):
         mod = __import__("sys").modules.get(name)
         if mod is not None:
@@ -263,7 +262,7 @@ def sweep(
     executor: Executor | None = None,
     address: str | None = None,
     max_retries: int = 1,
-    root_seed: int = 0,
+    root_seed: Seed = 0,
     vectorize: bool | None = None,
     progress: bool = False,
 ) -> SweepResult:
@@ -273,7 +272,8 @@ def sweep(
         fn: The run function (module-level, so worker processes can import it), or a task object with
             ``__call__`` and optionally ``run_seeds`` (one call for many seeds).
         grid: ``{name: [values]}`` (the product is taken) or a list of configuration dicts.
-        seeds: Number of seeds (spawned from ``root_seed``) or an explicit list of ints.
+        seeds: Number of seeds (spawned from ``root_seed``) or an explicit list of seeds (each any
+            :data:`~bellkit._types.Seed` form; a non-integer one becomes one integer).
         backend: ``"local"`` (a process pool, or ``executor``) or ``"ray"`` (Ray core tasks).
         store: Results file (or an open :class:`ResultStore`); every finished run is committed at once.
         name: The sweep's name in the store (default: ``fn``'s name).
@@ -283,7 +283,7 @@ def sweep(
         executor: Any ``concurrent.futures.Executor`` to use instead of the default process pool.
         address: Ray only: ``None`` starts a local cluster, ``"auto"`` or ``"ray://host:10001"`` joins one.
         max_retries: Further attempts for a run that raised or whose worker died.
-        root_seed: Root of the seed sequence.
+        root_seed: Root of the seed sequence (an int, a SeedSequence, a Generator or None).
         vectorize: Use ``fn.run_seeds`` (one call for all seeds of a configuration); default: when present.
         progress: Show a progress bar.
 
@@ -313,7 +313,9 @@ def sweep(
             except ValueError as exc:
                 raise ValueError(f"configuration {config_label(cfg)}: {exc}") from None
     seed_list = (
-        spawn_seeds(seeds, root_seed) if isinstance(seeds, (int, np.integer)) else [int(s) for s in seeds]
+        spawn_seeds(seeds, root_seed)
+        if isinstance(seeds, (int, np.integer))
+        else [seeding.int_seed(s, bits=63) for s in seeds]
     )
     if not seed_list:
         raise ValueError("seeds is empty")

@@ -23,6 +23,7 @@ from bellkit._types import FloatArray, IntArray
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import check_args, finite_mdp_only, uniform_or_empty
 from bellkit.planning.bellman import check_policy, greedy, masked_rewards, row_max
+from bellkit.planning.howard import howard, proper_policy
 from bellkit.planning.solution import Solution
 
 __all__ = ["evaluate_average", "policy_iteration_average", "relative_value_iteration"]
@@ -141,8 +142,6 @@ def policy_iteration_average(
     if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
         raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
     ref = _check_reference(mdp, reference_state)
-    from bellkit.planning.policy_iteration import howard, proper_policy
-
     if initial_policy is None:
         # With terminal states, start from a policy that reaches them: its closed classes are the
         # absorbing terminal states, which all earn 0, so its gain is one number.

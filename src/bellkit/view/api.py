@@ -18,8 +18,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from bellkit._json import jsonable
 from bellkit._types import FloatArray, IntArray
-from bellkit.cli.output import jsonable
 from bellkit.mdp.model import FiniteMDP
 from bellkit.mdp.registry import NamedMDP, resolve, slip_default
 from bellkit.specs import Param, Registry, check_options

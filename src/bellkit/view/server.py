@@ -33,6 +33,7 @@ from collections.abc import AsyncIterator, Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
+from bellkit._json import dumps
 from bellkit.view import api
 
 __all__ = [
@@ -64,7 +65,7 @@ def _reject_constant(name: str) -> Any:
 
 
 def _dumps(data: Any) -> bytes:
-    return json.dumps(data, allow_nan=False, separators=(",", ":")).encode()
+    return dumps(data, separators=(",", ":")).encode()
 
 
 def _error_body(message: str, field: str | None = None) -> bytes:

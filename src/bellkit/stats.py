@@ -19,7 +19,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from bellkit._types import FloatArray
+from bellkit._types import FloatArray, Seed
+from bellkit.seeding import make_rng
 
 __all__ = [
     "Interval",
@@ -67,7 +68,7 @@ def _interval(
     vectorized: bool,
     confidence: float,
     reps: int,
-    seed: int,
+    seed: Seed,
 ) -> Interval:
     """``value`` with a percentile-bootstrap interval; each sample (task) is resampled on its own."""
     from scipy.stats import bootstrap
@@ -79,7 +80,7 @@ def _interval(
         confidence_level=confidence,
         method="percentile",
         vectorized=vectorized,
-        random_state=np.random.default_rng(seed),
+        random_state=make_rng(seed),
     )
     return Interval(
         value, float(res.confidence_interval.low), float(res.confidence_interval.high), confidence
@@ -150,7 +151,7 @@ _METRICS: dict[str, Callable[[FloatArray], float]] = {
 
 
 def aggregate(
-    scores: Any, metric: Metric = "iqm", confidence: float = 0.95, reps: int = 2000, seed: int = 0
+    scores: Any, metric: Metric = "iqm", confidence: float = 0.95, reps: int = 2000, seed: Seed = 0
 ) -> Interval:
     """An aggregate of ``(runs, tasks)`` scores with a stratified percentile-bootstrap interval.
 
@@ -172,7 +173,7 @@ def aggregate(
 
 
 def probability_of_improvement(
-    x: Any, y: Any, confidence: float = 0.95, reps: int = 2000, seed: int = 0
+    x: Any, y: Any, confidence: float = 0.95, reps: int = 2000, seed: Seed = 0
 ) -> Interval:
     """``P(X > Y)`` (ties count half), averaged over tasks: how often a run of ``x`` beats one of ``y``.
 
@@ -199,7 +200,7 @@ def probability_of_improvement(
 
 
 def performance_profile(
-    scores: Any, taus: Any, confidence: float = 0.95, reps: int = 2000, seed: int = 0
+    scores: Any, taus: Any, confidence: float = 0.95, reps: int = 2000, seed: Seed = 0
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Fraction of runs (averaged over tasks) scoring above each threshold, with bootstrap bands.
 
@@ -212,7 +213,7 @@ def performance_profile(
     def profile(a: FloatArray) -> FloatArray:
         return np.asarray((a[..., None] > t).mean(axis=0).mean(axis=0))
 
-    rng = np.random.default_rng(seed)
+    rng = make_rng(seed)
     runs = arr.shape[0]
     boot = np.empty((reps, t.size))
     for i in range(reps):
