@@ -20,8 +20,8 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray, Seed
-from bellkit.bandits.policies import argmax_random
 from bellkit.bandits.protocols import ContextualBanditLearner, ContextualProblem, FullInformationLearner
+from bellkit.choice import argmax_random
 from bellkit.seeding import make_rng
 from bellkit.specs import Form, Param, Registry, check_number
 

@@ -17,6 +17,7 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray
+from bellkit.choice import argmax_random
 from bellkit.specs import Form, Param, Registry, check_number
 
 __all__ = [
@@ -64,16 +65,6 @@ class Discounted(NamedTuple):
 
     S: FloatArray
     N: FloatArray
-
-
-def argmax_random(values: FloatArray, rng: np.random.Generator) -> IntArray:
-    """Row-wise argmax with ties broken uniformly at random (random numbers only for tied rows)."""
-    best = values == values.max(axis=1, keepdims=True)
-    arms = np.argmax(values, axis=1)
-    tied = np.flatnonzero(best.sum(axis=1) > 1)
-    if tied.size:
-        arms[tied] = np.argmax(rng.random((tied.size, values.shape[1])) * best[tied], axis=1)
-    return np.asarray(arms)
 
 
 def _sample_average(

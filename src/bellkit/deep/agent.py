@@ -34,12 +34,13 @@ from safetensors.numpy import save_file
 
 from bellkit._files import atomic_output
 from bellkit._types import Seed
+from bellkit.choice import masked_greedy
 from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.hooks import Callback, StepInfo, make_hooks
 from bellkit.deep.host_envs import HostEnvs
 from bellkit.deep.networks import MLPWeights, mlp_q
-from bellkit.deep.updates import DQNCore, Draws, Params, TrainState, allowed_action, masked_greedy
+from bellkit.deep.updates import DQNCore, Draws, Params, TrainState, allowed_action
 from bellkit.gym_make import check_env_id, make_env
 from bellkit.seeding import int_seed
 

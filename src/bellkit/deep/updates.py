@@ -18,6 +18,7 @@ import numpy as np
 import optax
 from jax.flatten_util import ravel_pytree
 
+from bellkit.choice import masked_greedy as masked_greedy  # the host's greedy choice, re-exported
 from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.networks import MLPWeights, QNetwork, batched_q
@@ -89,14 +90,6 @@ def allowed_action(mask: np.ndarray, uniform: np.ndarray) -> np.ndarray:
     k = np.minimum((uniform * counts).astype(np.int64), counts - 1)
     chosen: np.ndarray = np.argmax(np.cumsum(mask, axis=1) > k[:, None], axis=1).astype(np.int32)
     return chosen
-
-
-def masked_greedy(q: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
-    """``argmax_a Q(s, a)`` per row over the allowed actions (all of them without a mask)."""
-    if mask is not None:
-        q = np.where(mask, q, -np.inf)
-    greedy: np.ndarray = np.argmax(q, axis=1).astype(np.int32)
-    return greedy
 
 
 def td_target(batch: rb.Batch, q_next_target: jax.Array, q_next_online: jax.Array | None = None) -> jax.Array:

@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from bellkit._types import BoolArray, FloatArray, IntArray, Seed
-from bellkit.bandits.policies import argmax_random
+from bellkit.choice import greedy, near_best, random_among
 from bellkit.estimation.estimate import ModelEstimator
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import make_rng
@@ -193,13 +193,11 @@ def _run(
     checkpoints, optimal = [], []
     s, _ = env.reset(seed=int(rng.integers(2**31)))
     for t in range(1, steps + 1):
-        row = Q[int(s)]
         if rng.random() < epsilon:
             a = int(rng.integers(mdp.n_actions))
         else:
-            # Planned values equal up to rounding count as tied; the one tie-breaking rule picks among them.
-            near_best = row >= row.max() - 1e-12 * max(1.0, abs(row.max()))
-            a = int(argmax_random(near_best[None].astype(np.float64), rng)[0])
+            # Planned values equal up to rounding count as tied; one is picked at random.
+            a = int(random_among(near_best(Q[int(s)][None]), rng)[0])
         s_next, r, terminated, truncated, _ = env.step(a)
         est.update(int(s), a, float(r), int(s_next), bool(terminated))
         s = env.reset()[0] if terminated or truncated else s_next
@@ -207,7 +205,7 @@ def _run(
             Q = plan(est)
             replans += 1
         if t % check_every == 0:
-            policy = np.argmax(Q, axis=1)
+            policy = greedy(Q)
             checkpoints.append(t)
             optimal.append(float(mdp.initial @ evaluate_policy(mdp, policy)) >= best - tol)
     opt = np.asarray(optimal, dtype=bool)
@@ -215,7 +213,7 @@ def _run(
     return ModelBasedResult(
         method,
         Q,
-        np.argmax(Q, axis=1).astype(np.int64),
+        greedy(Q),
         np.asarray(checkpoints, dtype=np.int64),
         opt,
         first,

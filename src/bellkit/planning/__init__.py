@@ -1,8 +1,9 @@
 """Exact planning: evaluation, value and policy iteration and their variants, LP, backward induction."""
 
+from bellkit.choice import greedy
 from bellkit.planning.average_reward import relative_value_iteration
 from bellkit.planning.backward_induction import backward_induction
-from bellkit.planning.bellman import bellman_optimality, greedy, q_backup
+from bellkit.planning.bellman import bellman_optimality, q_backup
 from bellkit.planning.evaluation import evaluate_policy, iterative_policy_evaluation
 from bellkit.planning.linear_programming import linear_programming
 from bellkit.planning.policy_iteration import (

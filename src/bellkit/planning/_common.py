@@ -12,8 +12,9 @@ from typing import Any, Literal, ParamSpec, TypeVar
 import numpy as np
 
 from bellkit._types import FloatArray
+from bellkit.choice import greedy
 from bellkit.mdp.model import FiniteMDP
-from bellkit.planning.bellman import greedy, q_backup, state_values
+from bellkit.planning.bellman import q_backup, state_values
 from bellkit.planning.solution import Solution
 
 Stopping = Literal["span", "sup"]

@@ -20,9 +20,10 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from bellkit._types import FloatArray, IntArray
+from bellkit.choice import greedy, row_max
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import check_args, finite_mdp_only, uniform_or_empty
-from bellkit.planning.bellman import check_policy, greedy, masked_rewards, row_max
+from bellkit.planning.bellman import check_policy, masked_rewards
 from bellkit.planning.howard import howard, proper_policy
 from bellkit.planning.solution import Solution
 

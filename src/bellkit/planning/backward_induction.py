@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from bellkit._types import FloatArray
+from bellkit.choice import greedy, row_max
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import finite_mdp_only, rounding_floor
-from bellkit.planning.bellman import greedy, q_backup, row_max
+from bellkit.planning.bellman import q_backup
 from bellkit.planning.solution import Solution
 
 

@@ -1,4 +1,8 @@
-"""The Bellman operators as small pure functions (numpy reference implementations)."""
+"""The Bellman operators as small pure functions (numpy reference implementations).
+
+Greedy choice (``greedy``, ``improve``, ``row_max``, the tie tolerance) is :mod:`bellkit.choice`'s,
+importable from here too.
+"""
 
 from __future__ import annotations
 
@@ -8,17 +12,28 @@ import numpy as np
 import scipy.sparse as sp
 
 from bellkit._types import FloatArray, IntArray
+from bellkit.choice import TIE_TOLERANCE, first_true, greedy, improve, masked, row_max
 from bellkit.mdp.model import FiniteMDP
 
-#: Two action values closer than this (relative to their size) count as tied.
-TIE_TOLERANCE = 1e-12
+__all__ = [
+    "TIE_TOLERANCE",
+    "bellman_optimality",
+    "check_policy",
+    "first_true",
+    "greedy",
+    "improve",
+    "masked_rewards",
+    "policy_model",
+    "policy_uniform",
+    "q_backup",
+    "row_max",
+    "state_values",
+]
 
 
 def masked_rewards(mdp: FiniteMDP) -> FloatArray:
     """``R`` with ``-inf`` for disallowed actions, so that a max over actions never picks them."""
-    if mdp.allowed is None:
-        return mdp.R
-    return np.where(mdp.allowed, mdp.R, -np.inf)
+    return masked(mdp.R, mdp.allowed)
 
 
 def q_backup(mdp: FiniteMDP, V: FloatArray, R: FloatArray | None = None) -> FloatArray:
@@ -39,62 +54,6 @@ def q_backup(mdp: FiniteMDP, V: FloatArray, R: FloatArray | None = None) -> Floa
 def state_values(Q: FloatArray) -> FloatArray:
     """``V(s) = max_a Q(s, a)``."""
     return row_max(Q)
-
-
-#: Up to this many actions, row-wise max and argmax run column by column (numpy's reduction along
-#: a short last axis is about ten times slower).
-_COLUMNWISE_MAX_ACTIONS = 16
-
-
-def row_max(Q: FloatArray) -> FloatArray:
-    """``Q.max(axis=1)`` (the same numbers, NaN propagating), fast for few actions."""
-    if Q.ndim != 2 or Q.shape[1] > _COLUMNWISE_MAX_ACTIONS or Q.shape[1] == 0:
-        return np.asarray(Q.max(axis=1))
-    best = np.array(Q[:, 0], dtype=Q.dtype)
-    for a in range(1, Q.shape[1]):
-        np.maximum(best, Q[:, a], out=best)
-    return best
-
-
-def first_true(mask: np.ndarray) -> IntArray:
-    """``mask.argmax(axis=1)``: the first ``True`` column of each row (0 for none)."""
-    if mask.shape[1] > _COLUMNWISE_MAX_ACTIONS:
-        return np.asarray(mask.argmax(axis=1), dtype=np.int64)
-    out = np.zeros(mask.shape[0], dtype=np.int64)
-    for a in range(mask.shape[1] - 1, 0, -1):
-        out[mask[:, a]] = a
-    out[mask[:, 0]] = 0
-    return out
-
-
-def greedy(Q: FloatArray) -> IntArray:
-    """``argmax_a Q(s, a)``, ties (within round-off) broken towards the lowest action index."""
-    return first_true(_ties(Q))
-
-
-def improve(Q: FloatArray, policy: IntArray) -> IntArray:
-    """Policy iteration's improvement step: a greedy action, keeping ``policy[s]`` where it is tied for best.
-
-    Keeping the current action among ties is what stops policy iteration from cycling between
-    equally good policies; elsewhere the lowest greedy index is taken, as in :func:`greedy`.
-    """
-    threshold = _tie_threshold(row_max(Q))
-    switch = np.flatnonzero(~(Q[np.arange(Q.shape[0]), policy] >= threshold))
-    improved = np.array(policy, dtype=np.int64)
-    if switch.size:
-        improved[switch] = first_true(Q[switch] >= threshold[switch, None])
-    return improved
-
-
-def _ties(Q: FloatArray) -> np.ndarray:
-    """Mask ``(S, A)`` of the actions within :data:`TIE_TOLERANCE` (relative) of the best."""
-    return np.asarray(_tie_threshold(row_max(Q))[:, None] <= Q)
-
-
-def _tie_threshold(best: FloatArray) -> FloatArray:
-    """The least value tied with ``best`` (per state)."""
-    scale = np.maximum(1.0, np.abs(np.where(np.isfinite(best), best, 0.0)))
-    return np.asarray(best - TIE_TOLERANCE * scale)
 
 
 def bellman_optimality(mdp: FiniteMDP, V: FloatArray) -> FloatArray:

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray
+from bellkit.choice import first_true, improve
 from bellkit.mdp.model import FiniteMDP
-from bellkit.planning.bellman import improve
 
 __all__ = ["howard", "proper_policy"]
 
@@ -78,7 +78,7 @@ def proper_policy(mdp: FiniteMDP) -> IntArray:
         dist[nxt] = level
         reached |= nxt
         frontier = nxt
-    policy = np.argmax(allowed, axis=1).astype(np.int64)
+    policy = first_true(allowed)
     U = mdp.uniform.reshape(S, A) if mdp.uniform is not None else np.zeros((S, A))
     for s in np.flatnonzero(np.isfinite(dist) & ~mdp.terminal):
         for a in np.flatnonzero(allowed[s]):

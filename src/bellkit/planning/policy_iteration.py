@@ -8,6 +8,7 @@ from typing import Any, Literal
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray
+from bellkit.choice import greedy, improve
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import (
     COMPILED_MIN_NNZ,
@@ -19,8 +20,6 @@ from bellkit.planning._common import (
 )
 from bellkit.planning.bellman import (
     check_policy,
-    greedy,
-    improve,
     masked_rewards,
     policy_model,
     policy_uniform,

@@ -88,7 +88,7 @@ class Solution:
         horizon = self.history.shape[0] - 1
         if not 0 <= t < horizon:
             raise ValueError(f"t must be in 0..{horizon - 1}, got {t}")
-        from bellkit.planning.bellman import greedy
+        from bellkit.choice import greedy
 
         return greedy(self.history[horizon - t])
 

@@ -20,6 +20,7 @@ from typing import Literal
 import numpy as np
 
 from bellkit._types import FloatArray
+from bellkit.choice import greedy
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import (
     COMPILED_MIN_NNZ,
@@ -30,7 +31,7 @@ from bellkit.planning._common import (
     stopping_test,
     uniform_or_empty,
 )
-from bellkit.planning.bellman import greedy, masked_rewards, q_backup, state_values
+from bellkit.planning.bellman import masked_rewards, q_backup, state_values
 from bellkit.planning.checks import DIVERGENCE_CHECKS, raise_if_diverging, require_finite_values
 from bellkit.planning.sharded import ShardedMDP
 from bellkit.planning.solution import Solution

@@ -50,7 +50,7 @@ def save_q_table(path: str | Path, result: TabularResult, env: str) -> None:
             format=np.array(_FORMAT),
             version=np.array(_VERSION),
             Q=result.Q_seeds,
-            policy=np.argmax(result.Q_seeds, axis=-1),
+            policy=result.policy.reshape(result.n_seeds, -1),
             seeds=np.array(result.seeds, dtype=np.uint64),
             env=np.array(env),
             config=np.array(json.dumps(config)),

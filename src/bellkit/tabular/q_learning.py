@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray, Seed
+from bellkit.choice import greedy, masked
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import spawn_seeds
 from bellkit.tabular.config import ALGORITHMS, TabularConfig
@@ -99,8 +100,8 @@ class TabularResult:
 
     @property
     def policy(self) -> IntArray:
-        """Greedy policy ``(S,)`` (or ``(n_seeds, S)``), ties to the lowest action index."""
-        pol: IntArray = np.argmax(self.Q_seeds, axis=-1).astype(np.int64)
+        """Greedy policy ``(S,)`` (or ``(n_seeds, S)``), ties (within round-off) to the lowest index."""
+        pol: IntArray = greedy(self.Q_seeds)
         return pol[0] if self.n_seeds == 1 else pol
 
     @property
@@ -486,6 +487,4 @@ def greedy_start_value(mdp: FiniteMDP, policy: IntArray, evaluate: Any = None) -
 
 
 def _greedy_allowed(mdp: FiniteMDP, Q: FloatArray) -> IntArray:
-    if mdp.allowed is not None:
-        Q = np.where(mdp.allowed, Q, -np.inf)
-    return np.asarray(np.argmax(Q, axis=1), dtype=np.int64)
+    return greedy(masked(Q, mdp.allowed))

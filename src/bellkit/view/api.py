@@ -397,7 +397,7 @@ def _masked(mdp: FiniteMDP, table: FloatArray) -> Any:
 
 def _greedy(mdp: FiniteMDP, Q: FloatArray) -> tuple[FloatArray, IntArray]:
     """``V = max_a Q`` and the greedy policy over the allowed actions (ties to the lowest index)."""
-    from bellkit.planning.bellman import greedy, row_max
+    from bellkit.choice import greedy, row_max
 
     if mdp.allowed is not None:
         Q = np.where(mdp.allowed, Q, -np.inf)
