@@ -27,6 +27,7 @@ __all__ = [
     "Form",
     "Param",
     "Registry",
+    "check_count",
     "check_number",
     "check_options",
     "parse_bool",
@@ -47,8 +48,13 @@ def check_number(
     high_open: bool = False,
     integer: bool = False,
     finite: bool = False,
+    allowed: str | None = None,
 ) -> Any:
     """Check that ``value`` is a (finite unless a bound is infinite) number in the given range.
+
+    The one number check: configs, entry points, the spec grammar, the CLI and the explorer call
+    it (or :func:`check_count`, its integer case), so ``True`` is never a step count and ``nan``
+    never a probability anywhere.
 
     Args:
         name: What the value is, for the message (``epsilon``, ``UCB c``).
@@ -59,6 +65,7 @@ def check_number(
         high_open: Whether ``high`` itself is excluded.
         integer: Whether the value must be an integer (``bool`` is never accepted).
         finite: Whether infinities are refused.
+        allowed: The allowed form as the message states it (default: from the range, ``>= 1``).
 
     Returns:
         The value as ``int`` (``integer=True``) or ``float``.
@@ -69,23 +76,45 @@ def check_number(
     import numpy as np
 
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        kind = "an integer" if integer else "a number"
+        kind = allowed or ("an integer" if integer else "a number")
         raise ValueError(f"{name} must be {kind}, got {value!r}")
     if integer:
         if isinstance(value, (float, np.floating)) and not float(value).is_integer():
-            raise ValueError(f"{name} must be an integer, got {value!r}")
+            raise ValueError(f"{name} must be {allowed or 'an integer'}, got {value!r}")
         out: Any = int(value)
     else:
         out = float(value)
         if math.isnan(out):
-            raise ValueError(f"{name} must be a number, got nan")
+            raise ValueError(f"{name} must be {allowed or 'a number'}, got nan")
         if finite and not math.isfinite(out):
-            raise ValueError(f"{name} must be a finite number, got {value!r}")
+            raise ValueError(f"{name} must be {allowed or 'a finite number'}, got {value!r}")
     bad_low = low is not None and (out <= low if low_open else out < low)
     bad_high = high is not None and (out >= high if high_open else out > high)
     if bad_low or bad_high:
-        raise ValueError(f"{name} must be {_range_text(low, high, low_open, high_open)}, got {value!r}")
+        raise ValueError(
+            f"{name} must be {allowed or _range_text(low, high, low_open, high_open)}, got {value!r}"
+        )
     return out
+
+
+def check_count(name: str, value: Any, low: int = 1, none: bool = False) -> Any:
+    """:func:`check_number` for a count: an integer ``>= low`` (``None`` too when ``none``).
+
+    The message names the form: "a positive integer" (``low = 1``), "a non-negative integer"
+    (``low = 0``), else "an integer >= low"; "... or None" when ``none``.
+
+    Returns:
+        The value as ``int`` (or ``None``).
+
+    Raises:
+        ValueError: For a bool, a non-integral number, another type or a value below ``low``.
+    """
+    form = {1: "a positive integer", 0: "a non-negative integer"}.get(low, f"an integer >= {low}")
+    if none:
+        if value is None:
+            return None
+        form += " or None"
+    return check_number(name, value, low=low, integer=True, allowed=form)
 
 
 def _range_text(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bellkit._types import FloatArray, Seed
+from bellkit.specs import check_count, check_number
 
 if TYPE_CHECKING:
     from bellkit.bandits.env import BanditEnv
@@ -125,11 +126,11 @@ class Testbed:
     """Random-walk step of the means per step (0: stationary)."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.k, (int, np.integer)) or self.k < 2:
-            raise ValueError(f"Testbed needs k >= 2 arms, got {self.k!r}")
+        object.__setattr__(self, "k", check_count("Testbed k (arms)", self.k, low=2))
         for name in ("mean_sd", "reward_sd", "walk_sd"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"Testbed: {name} must be >= 0, got {getattr(self, name)}")
+            object.__setattr__(
+                self, name, check_number(f"Testbed: {name}", getattr(self, name), low=0.0, finite=True)
+            )
 
     def run_means(self, runs: int, rng: np.random.Generator) -> FloatArray:
         """A fresh set of arm means for each run ``(runs, k)``."""

@@ -16,6 +16,7 @@ import numpy as np
 from bellkit._types import BoolArray, FloatArray, IntArray, Seed
 from bellkit.bandits.protocols import BanditProblem, ContextualProblem
 from bellkit.seeding import seed_sequence
+from bellkit.specs import check_count
 
 __all__ = ["BanditResult", "lai_robbins_constant", "simulate"]
 
@@ -75,9 +76,7 @@ def simulate(
     Raises:
         ValueError: For non-positive ``runs`` or ``steps``.
     """
-    for name, v in (("runs", runs), ("steps", steps)):
-        if not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    runs, steps = check_count("runs", runs), check_count("steps", steps)
     if isinstance(problem, ContextualProblem) and not isinstance(problem, BanditProblem):
         raise ValueError(
             f"{type(problem).__name__} is a contextual problem: run it with "

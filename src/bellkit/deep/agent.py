@@ -43,6 +43,7 @@ from bellkit.deep.networks import MLPWeights, mlp_q
 from bellkit.deep.updates import DQNCore, Draws, Params, TrainState, allowed_action
 from bellkit.gym_make import check_env_id, make_env
 from bellkit.seeding import int_seed
+from bellkit.specs import check_number
 
 MODEL_FORMAT = "bellkit-dqn-model"
 CHECKPOINT_FORMAT = "bellkit-dqn-checkpoint"
@@ -577,10 +578,13 @@ class DQN:
 
     def _check_total_steps(self, total_steps: int) -> None:
         cfg = self.config
-        if isinstance(total_steps, bool) or not isinstance(total_steps, int) or total_steps < cfg.num_envs:
-            raise ValueError(
-                f"total_steps must be an integer >= num_envs ({cfg.num_envs}), got {total_steps!r}"
-            )
+        check_number(
+            "total_steps",
+            total_steps,
+            low=cfg.num_envs,
+            integer=True,
+            allowed=f"an integer >= num_envs ({cfg.num_envs})",
+        )
         if self.total_steps is not None and self._env_steps > 0 and total_steps != self.total_steps:
             raise ValueError(
                 f"this run was started with total_steps = {self.total_steps} (the epsilon schedule depends "

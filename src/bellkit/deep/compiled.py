@@ -21,6 +21,7 @@ from bellkit.deep.config import DQNConfig
 from bellkit.deep.envs import CartPole, EnvState, make_jax_env
 from bellkit.deep.updates import DQNCore, Params, TrainState
 from bellkit.seeding import int_seed
+from bellkit.specs import check_number
 
 
 @dataclass(frozen=True)
@@ -173,10 +174,14 @@ def train_many(
     """
     jax_env = make_jax_env(env) if isinstance(env, str) else env
     seed_list = run_seeds(seeds)
-    if total_steps < config.num_envs:
-        raise ValueError(f"total_steps ({total_steps}) is smaller than num_envs ({config.num_envs})")
-    if eval_episodes < 1:
-        raise ValueError(f"eval_episodes must be >= 1, got {eval_episodes}")
+    total_steps = check_number(
+        "total_steps",
+        total_steps,
+        low=config.num_envs,
+        integer=True,
+        allowed=f"an integer >= num_envs ({config.num_envs})",
+    )
+    eval_episodes = check_number("eval_episodes", eval_episodes, low=1, integer=True)
     core = DQNCore(config, jax_env.obs_shape, jax_env.obs_dtype, jax_env.num_actions)
     run = _run_fn(core, jax_env, total_steps, eval_episodes)
     keys = jnp.stack([jax.random.key_data(jax.random.key(s)) for s in seed_list])

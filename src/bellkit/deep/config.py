@@ -6,8 +6,22 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from bellkit.specs import check_count, check_number
+
 Loss = Literal["huber", "squared"]
 Activation = Literal["relu", "tanh"]
+
+
+#: The real-valued fields, each checked to be a number before its range.
+_REALS = (
+    "learning_rate",
+    "gamma",
+    "tau",
+    "exploration_fraction",
+    "exploration_initial_eps",
+    "exploration_final_eps",
+    "max_grad_norm",
+)
 
 
 @dataclass(frozen=True)
@@ -73,11 +87,13 @@ class DQNConfig:
         object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))
         positive = ("batch_size", "buffer_size", "target_update_interval", "train_freq", "n_step", "num_envs")
         for name in positive:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"DQNConfig.{name} must be a positive integer, got {value!r}")
-        if self.learning_starts < 0:
-            raise ValueError(f"DQNConfig.learning_starts must be >= 0, got {self.learning_starts!r}")
+            object.__setattr__(self, name, check_count(f"DQNConfig.{name}", getattr(self, name)))
+        starts = check_number("DQNConfig.learning_starts", self.learning_starts, low=0, integer=True)
+        object.__setattr__(self, "learning_starts", starts)
+        steps = check_number("DQNConfig.gradient_steps", self.gradient_steps, integer=True)
+        object.__setattr__(self, "gradient_steps", steps)
+        for name in _REALS:  # numbers first (never True, a string or NaN), then each field's range
+            object.__setattr__(self, name, check_number(f"DQNConfig.{name}", getattr(self, name)))
         if self.gradient_steps != -1 and self.gradient_steps < 1:
             raise ValueError(f"DQNConfig.gradient_steps must be >= 1 or -1, got {self.gradient_steps!r}")
         if not self.learning_rate > 0:

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from bellkit.deep.monitor import Monitor
+from bellkit.specs import check_number
 
 if TYPE_CHECKING:
     from bellkit.deep.agent import DQN
@@ -260,11 +261,9 @@ def make_hooks(
             ``eval_every`` or ``checkpoint_every``, or ``eval_every`` without an env to evaluate on.
     """
     for name, value in (("log_interval", log_interval), ("eval_episodes", eval_episodes)):
-        if value < 1:
-            raise ValueError(f"{name} must be >= 1, got {value}")
+        check_number(name, value, low=1, integer=True)
     for name, value in (("eval_every", eval_every), ("checkpoint_every", checkpoint_every)):
-        if value < 0:
-            raise ValueError(f"{name} must be >= 0, got {value}")
+        check_number(name, value, low=0, integer=True)
     evaluator = eval_env if eval_env is not None else agent.env_id
     if eval_every and evaluator is None:
         raise ValueError("eval_every needs eval_env (the training env has no id to copy)")

@@ -24,6 +24,7 @@ from bellkit.choice import greedy, near_best, random_among
 from bellkit.estimation.estimate import ModelEstimator
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import make_rng
+from bellkit.specs import check_count
 
 __all__ = ["ModelBasedResult", "certainty_equivalence", "optimistic_model", "rmax"]
 
@@ -122,8 +123,7 @@ def rmax(
     """
     from bellkit.planning import value_iteration
 
-    if not isinstance(m, (int, np.integer)) or m < 1:
-        raise ValueError(f"m must be a positive integer, got {m!r}")
+    m = check_count("m", m)
     if mdp.gamma >= 1:
         raise ValueError("rmax needs gamma < 1 (its optimistic values are r_max / (1 - gamma))")
     known_before = np.zeros((mdp.n_states, mdp.n_actions), dtype=bool)
@@ -179,8 +179,7 @@ def _run(
 ) -> ModelBasedResult:
     from bellkit.planning import evaluate_policy, policy_iteration
 
-    if not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+    steps = check_count("steps", steps)
     if not 0.0 <= epsilon <= 1.0:
         raise ValueError(f"epsilon must be in [0, 1], got {epsilon}")
     rng = make_rng(seed)

@@ -11,6 +11,7 @@ import numpy as np
 from bellkit._types import FloatArray, Seed
 from bellkit.estimation.transitions import Transitions
 from bellkit.seeding import make_rng
+from bellkit.specs import check_count
 
 __all__ = ["EpsilonGreedyPolicy", "collect"]
 
@@ -77,8 +78,7 @@ def collect(
         env.action_space, gym.spaces.Discrete
     ):
         raise ValueError("collect needs Discrete observation and action spaces")
-    if not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+    steps = check_count("steps", steps)
     S, A = int(env.observation_space.n), int(env.action_space.n)
     rng = make_rng(seed)
     act = _as_callable(policy, S, A)

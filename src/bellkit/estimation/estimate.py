@@ -25,6 +25,7 @@ import scipy.sparse as sp
 from bellkit._types import BoolArray, FloatArray, IntArray
 from bellkit.estimation.transitions import Transitions
 from bellkit.mdp.model import FiniteMDP
+from bellkit.specs import check_count
 
 __all__ = ["ModelEstimate", "ModelEstimator", "estimate_mdp"]
 
@@ -112,10 +113,7 @@ class ModelEstimator:
     """
 
     def __init__(self, n_states: int, n_actions: int) -> None:
-        for name, v in (("n_states", n_states), ("n_actions", n_actions)):
-            if not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        self.n_states, self.n_actions = int(n_states), int(n_actions)
+        self.n_states, self.n_actions = check_count("n_states", n_states), check_count("n_actions", n_actions)
         self._counts = sp.csr_array((self.n_states * self.n_actions, self.n_states), dtype=np.int64)
         self._pending: tuple[list[int], list[int]] = ([], [])
         self.visits = np.zeros((self.n_states, self.n_actions), dtype=np.int64)

@@ -37,6 +37,7 @@ import numpy as np
 from bellkit import seeding
 from bellkit._types import Seed
 from bellkit.experiments.store import ResultStore, RunRecord
+from bellkit.specs import check_number
 
 RunFn = Callable[[dict[str, Any], int], Mapping[str, Any]]
 Backend = Literal["local", "ray"]
@@ -300,10 +301,9 @@ def sweep(
     """
     if backend not in ("local", "ray"):
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
-    if max_retries < 0:
-        raise ValueError(f"max_retries must be >= 0, got {max_retries}")
-    if workers is not None and workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
+    max_retries = check_number("max_retries", max_retries, low=0, integer=True)
+    if workers is not None:
+        workers = check_number("workers", workers, low=1, integer=True)
     configs = expand_grid(grid)
     validate = getattr(fn, "validate", None)
     if callable(validate):

@@ -9,6 +9,7 @@ import numpy as np
 
 from bellkit._types import Seed
 from bellkit.seeding import make_rng
+from bellkit.specs import check_count
 
 if TYPE_CHECKING:
     from bellkit.mdp.model import FiniteMDP
@@ -39,10 +40,8 @@ class FiniteMDPEnv(gym.Env[np.int64, np.int64]):
     def __init__(
         self, mdp: FiniteMDP, seed: Seed = None, max_steps: int | None = None, strict: bool = False
     ) -> None:
-        if max_steps is not None and (not isinstance(max_steps, int) or max_steps < 1):
-            raise ValueError(f"max_steps must be a positive int or None, got {max_steps!r}")
         self.mdp = mdp
-        self.max_steps = max_steps
+        self.max_steps = check_count("max_steps", max_steps, none=True)
         self.observation_space = gym.spaces.Discrete(mdp.n_states)
         self.action_space = gym.spaces.Discrete(mdp.n_actions)
         self.strict = bool(strict)

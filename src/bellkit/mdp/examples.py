@@ -16,7 +16,7 @@ from bellkit._memory import model_bytes, require_memory
 from bellkit._types import FloatArray, Seed
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import seed_sequence
-from bellkit.specs import check_number
+from bellkit.specs import check_count, check_number
 
 __all__ = [
     "BUILTIN",
@@ -322,8 +322,7 @@ def _check_random_args(
         ("n_actions", n_actions),
         ("n_successors", n_successors),
     ):
-        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
-            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        check_count(name, v)
     if n_successors > n_states:
         raise ValueError(f"n_successors ({n_successors}) cannot exceed n_states ({n_states})")
     return seed_sequence(seed)
@@ -382,8 +381,7 @@ def slow_grid(n: int, gamma: float = 0.999, success: float = 0.9) -> FiniteMDP:
         ValueError: If ``n < 2``, ``success`` is not in ``(0, 1]``, or the model needs more memory than
             is available (estimated before anything is allocated).
     """
-    if not isinstance(n, (int, np.integer)) or n < 2:
-        raise ValueError(f"n must be an integer >= 2, got {n!r}")
+    n = check_count("n", n, low=2)
     if not 0 < success <= 1:
         raise ValueError(f"success must be in (0, 1], got {success!r}")
     S, A = int(n) * int(n), 4

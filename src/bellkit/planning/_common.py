@@ -16,6 +16,7 @@ from bellkit.choice import greedy
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning.bellman import q_backup, state_values
 from bellkit.planning.solution import Solution
+from bellkit.specs import check_count, check_number
 
 Stopping = Literal["span", "sup"]
 
@@ -138,9 +139,7 @@ def uniform_or_empty(mdp: FiniteMDP) -> FloatArray:
 
 def check_args(tol: float, max_iterations: int, stopping: str) -> None:
     """Refuse a non-positive ``tol``, a non-integer ``max_iterations`` or an unknown stopping rule."""
-    if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol must be a positive number, got {tol!r}")
-    if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
-        raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+    check_number("tol", tol, low=0.0, low_open=True, finite=True, allowed="a positive number")
+    check_count("max_iterations", max_iterations)
     if stopping not in ("span", "sup"):
         raise ValueError(f"stopping must be 'span' or 'sup', got {stopping!r}")

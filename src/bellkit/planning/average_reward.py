@@ -26,6 +26,7 @@ from bellkit.planning._common import check_args, finite_mdp_only, uniform_or_emp
 from bellkit.planning.bellman import check_policy, masked_rewards
 from bellkit.planning.howard import howard, proper_policy
 from bellkit.planning.solution import Solution
+from bellkit.specs import check_count
 
 __all__ = ["evaluate_average", "policy_iteration_average", "relative_value_iteration"]
 
@@ -140,8 +141,7 @@ def policy_iteration_average(
     References:
         Howard (1960); Puterman (1994), Section 8.6.
     """
-    if not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
-        raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+    max_iterations = check_count("max_iterations", max_iterations)
     ref = _check_reference(mdp, reference_state)
     if initial_policy is None:
         # With terminal states, start from a policy that reaches them: its closed classes are the

@@ -10,6 +10,7 @@ from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import finite_mdp_only, rounding_floor
 from bellkit.planning.bellman import q_backup
 from bellkit.planning.solution import Solution
+from bellkit.specs import check_count
 
 
 @finite_mdp_only
@@ -36,8 +37,7 @@ def backward_induction(mdp: FiniteMDP, horizon: int, terminal_reward: FloatArray
         ValueError: If ``horizon`` is not a positive integer, or ``terminal_reward`` has the wrong
             shape, a non-finite entry or a non-zero entry at a terminal state.
     """
-    if not isinstance(horizon, (int, np.integer)) or isinstance(horizon, bool) or horizon < 1:
-        raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
+    horizon = check_count("horizon", horizon)
     V = np.zeros(mdp.n_states) if terminal_reward is None else _check_terminal_reward(mdp, terminal_reward)
     Q = np.repeat(V[:, None], mdp.n_actions, axis=1)  # with no step to go, every action is worth h
     history = [Q]

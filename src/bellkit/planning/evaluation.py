@@ -16,6 +16,7 @@ from bellkit._types import FloatArray
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import finite_mdp_only
 from bellkit.planning.bellman import check_policy, policy_model, policy_uniform
+from bellkit.specs import check_count
 
 __all__ = [
     "DENSE_SOLVE_LIMIT",
@@ -292,8 +293,7 @@ def iterative_policy_evaluation(
     Raises:
         ValueError: If ``sweeps`` is not a non-negative integer, or ``initial`` has the wrong shape.
     """
-    if not isinstance(sweeps, (int, np.integer)) or isinstance(sweeps, bool) or sweeps < 0:
-        raise ValueError(f"sweeps must be a non-negative integer, got {sweeps!r}")
+    sweeps = check_count("sweeps", sweeps, low=0)
     V = np.zeros(mdp.n_states) if initial is None else np.array(initial, dtype=np.float64)
     if V.shape != (mdp.n_states,):
         raise ValueError(f"initial must have shape ({mdp.n_states},), got {V.shape}")

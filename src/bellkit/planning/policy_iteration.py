@@ -30,6 +30,7 @@ from bellkit.planning.checks import DIVERGENCE_CHECKS, raise_if_diverging, requi
 from bellkit.planning.evaluation import PolicyEvaluator, policy_sweeps
 from bellkit.planning.howard import howard, proper_policy
 from bellkit.planning.solution import Solution
+from bellkit.specs import check_count
 
 __all__ = ["inexact_policy_iteration", "modified_policy_iteration", "policy_iteration", "proper_policy"]
 
@@ -127,8 +128,7 @@ def modified_policy_iteration(
         problems", Management Science 24 (1978); Puterman (1994), Section 6.5.
     """
     check_args(tol, max_iterations, "span")
-    if not isinstance(sweeps, (int, np.integer)) or sweeps < 0:
-        raise ValueError(f"sweeps must be a non-negative integer, got {sweeps!r}")
+    sweeps = check_count("sweeps", sweeps, low=0)
     require_finite_values(mdp)
     gamma = mdp.gamma
     R = masked_rewards(mdp)

@@ -22,6 +22,7 @@ from bellkit._types import FloatArray, Seed
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import Stopping, certified_solution, check_args, stopping_test
 from bellkit.planning.solution import Solution
+from bellkit.specs import check_count
 
 __all__ = ["BuildBlock", "ShardedMDP", "ray_value_iteration"]
 
@@ -63,9 +64,7 @@ class ShardedMDP:
         build_block: BuildBlock,
         blocks: int | Sequence[int],
     ) -> None:
-        for name, v in (("n_states", n_states), ("n_actions", n_actions)):
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        n_states, n_actions = check_count("n_states", n_states), check_count("n_actions", n_actions)
         if not (isinstance(gamma, (int, float)) and 0 <= gamma < 1):
             raise ValueError(f"gamma must be in [0, 1) for a sharded model, got {gamma!r}")
         if not callable(build_block):
@@ -270,8 +269,7 @@ def ray_value_iteration(
     check_args(tol, max_iterations, stopping)
     if not isinstance(model, ShardedMDP):
         model = _shard(model, workers or 2)
-    if workers is not None and (not isinstance(workers, (int, np.integer)) or workers < 1):
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    workers = check_count("workers", workers, none=True)
     from bellkit._ray import ray_session
 
     with ray_session(address, workers) as ray:

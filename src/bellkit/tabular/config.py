@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from bellkit.specs import check_count, check_number
 from bellkit.tabular.exploration import Exploration, as_exploration
 from bellkit.tabular.schedules import Schedule
 from bellkit.tabular.step_sizes import StepSize, as_step_size
@@ -64,16 +65,13 @@ class TabularConfig:
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
             raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {self.algorithm!r}")
-        if not isinstance(self.steps, (int, np.integer)) or self.steps < 1:
-            raise ValueError(f"steps must be a positive integer, got {self.steps!r}")
-        if self.gamma is not None and not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
-        if self.max_episode_steps is not None and self.max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be positive or None, got {self.max_episode_steps}")
-        if not np.isfinite(self.q_init):
-            raise ValueError(f"q_init must be finite, got {self.q_init}")
-        if self.n_checkpoints < 1:
-            raise ValueError(f"n_checkpoints must be at least 1, got {self.n_checkpoints}")
+        object.__setattr__(self, "steps", check_count("steps", self.steps))
+        if self.gamma is not None:
+            object.__setattr__(self, "gamma", check_number("gamma", self.gamma, low=0.0, high=1.0))
+        limit = check_count("max_episode_steps", self.max_episode_steps, none=True)
+        object.__setattr__(self, "max_episode_steps", limit)
+        object.__setattr__(self, "q_init", check_number("q_init", self.q_init, finite=True))
+        object.__setattr__(self, "n_checkpoints", check_count("n_checkpoints", self.n_checkpoints))
         object.__setattr__(self, "alpha", as_step_size(self.alpha))
         object.__setattr__(self, "epsilon", as_exploration(self.epsilon))
 

@@ -32,6 +32,7 @@ from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.choice import greedy, masked
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import spawn_seeds
+from bellkit.specs import check_count
 from bellkit.tabular.config import ALGORITHMS, TabularConfig
 from bellkit.tabular.exploration import Exploration
 from bellkit.tabular.schedules import Schedule
@@ -146,8 +147,7 @@ def learn(
     Raises:
         ValueError: For a bad configuration, an env without Discrete spaces, or a missing gamma.
     """
-    if not isinstance(n_seeds, (int, np.integer)) or n_seeds < 1:
-        raise ValueError(f"n_seeds must be a positive integer, got {n_seeds!r}")
+    n_seeds = check_count("n_seeds", n_seeds)
     if backend not in ("auto", "python", "numba"):
         raise ValueError(f"backend must be 'auto', 'python' or 'numba', got {backend!r}")
     env, mdp = _resolve(env_or_mdp)
