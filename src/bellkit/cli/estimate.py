@@ -198,17 +198,19 @@ def run_estimate(args: argparse.Namespace) -> int:
 def run_explore(args: argparse.Namespace) -> int:
     """Entry point of ``bellkit explore``."""
     from bellkit.estimation.compare import compare_exploration
-    from bellkit.mdp.registry import resolve
+    from bellkit.mdp.registry import ModelRecord, resolve
 
     check_output(args.plot, "--plot")
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
     if args.steps is not None and args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
-    models = {name: resolve(name, seed=args.seed).mdp for name in args.envs}  # all named before any work
+    models = {name: resolve(name, seed=args.seed) for name in args.envs}  # all named before any work
     results = {}
-    for name, mdp in models.items():
-        steps = args.steps if args.steps is not None else (5_000 if name == "robot-line" else 50_000)
+    for name, named in models.items():
+        mdp = named.mdp
+        budget = named.record.explore_steps if named.record is not None else ModelRecord.explore_steps
+        steps = args.steps if args.steps is not None else budget
         check = max(1, steps // 100)
         label = f"{name}: {args.seeds} seeds x 3 methods x {steps:,} steps"
         with status(args.progress, label) as spinner:

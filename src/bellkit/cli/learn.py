@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     gym_kwargs = parse_kwargs(args.gym_kwargs)
     if args.backend == "python" and args.env in gym.registry:
         target: Any = make_env(args.env, **gym_kwargs)
-        name, limit, mdp = args.env, None, None
+        name, limit, mdp, goal_reward = args.env, None, None, False
         gamma = 0.99 if args.gamma is None else args.gamma
     else:
         named = resolve(args.env, gamma=args.gamma, seed=args.seed, **gym_kwargs)
@@ -94,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
             named.mdp,
             named.mdp.gamma,
         )
+        goal_reward = named.record is not None and named.record.goal_reward
     config = TabularConfig(
         algorithm=algo,
         steps=args.steps,
@@ -113,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     with status(args.progress, message):
         res = learn(target, config, seed=args.seed, n_seeds=args.seeds, backend=args.backend)
     summary = _summary(res, mdp)
-    if mdp is not None and name.startswith("FrozenLake"):
+    if mdp is not None and goal_reward:
         # Reward 1 only on reaching the goal: the undiscounted value is the success probability.
         summary["greedy success probability (exact)"] = list(interval(_success(mdp, res.policy)))
     if args.save:

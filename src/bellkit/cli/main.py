@@ -16,7 +16,7 @@ import zipfile
 from collections.abc import Iterator, Sequence
 from typing import Any
 
-from bellkit import __version__
+from bellkit._version import __version__
 
 #: Exit status of a user error (as argparse's own).
 EXIT_USAGE = 2

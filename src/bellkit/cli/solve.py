@@ -23,19 +23,11 @@ from bellkit.cli.output import (
     show_progress,
 )
 from bellkit.mdp.model import FiniteMDP
+from bellkit.mdp.registry import record
 from bellkit.planning.registry import PLANNERS, plan, planner_code
 from bellkit.planning.solution import Solution
 
 METHODS = {code: planner.description for code, planner in PLANNERS.items()}
-
-_ERRATA = {
-    "robot-line": (
-        "Lecture notes errata (see docs/lecture-errata.md): the notes label the t = 2 iterate Q^2 "
-        "again (it is Q^3); their Q_right^2 has 8 entries for 7 states (an extra 0); they print "
-        "Q_right(3) as 470.72 where the value is 470.7259..., i.e. 470.73; and pi* lists 6 "
-        "actions for 7 states (right in -1..4, left in 5)."
-    )
-}
 
 
 def add_parser(sub: Any) -> None:
@@ -282,8 +274,9 @@ def _print_tables(
         f"{METHODS.get(planner_code(sol.method), sol.method)}: {sol.iterations} iterations, "
         f"stopping rule {sol.stopping_rule}{bound}, {seconds:.3f} s"
     )
-    if name in _ERRATA and iterates is not None:
-        out.print(f"[dim]{_ERRATA[name]}[/dim]")
+    rec = record(name)
+    if rec is not None and rec.notes and iterates is not None:
+        out.print(f"[dim]{rec.notes}[/dim]")
 
 
 def _as_json(

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from bellkit.mdp.registry import resolve
 from bellkit.tour.report import Section
 
 Tick = Callable[[str], None]
@@ -150,10 +151,12 @@ def contextual(quick: bool, tick: Tick) -> Section:
 
 def robot_line(quick: bool, tick: Tick) -> Section:
     """The MDP of the notes, value iteration on Q, and exact policy evaluation."""
-    import bellkit as bk
+    from bellkit.mdp import examples
+    from bellkit.planning.evaluation import evaluate_policy
+    from bellkit.planning.value_iteration import value_iteration
 
     sec = Section(3, "The robot on a line: T, R, Q iterates, Q*, pi* and V^pi")
-    mdp = bk.examples.robot_line()
+    mdp = examples.robot_line()
     tick("model")
     states = list(mdp.states)
     sec.text(
@@ -172,7 +175,7 @@ def robot_line(quick: bool, tick: Tick) -> Section:
         caption="R(s, a)",
     )
     tick("value iteration")
-    sol = bk.value_iteration(mdp, tol=1e-9, record=True)
+    sol = value_iteration(mdp, tol=1e-9, record=True)
     H = sol.history
     assert H is not None  # record=True
 
@@ -217,7 +220,7 @@ def robot_line(quick: bool, tick: Tick) -> Section:
     )
     tick("policy evaluation")
     always_right = np.full(mdp.n_states, R_)
-    v = bk.evaluate_policy(mdp, always_right)
+    v = evaluate_policy(mdp, always_right)
     sec.text(
         "V^pi of the fixed policy 'always right', by solving the linear Bellman equations "
         "`(I - gamma T_pi) V = R_pi` exactly (no iteration):"
@@ -230,12 +233,15 @@ def robot_line(quick: bool, tick: Tick) -> Section:
 
 def estimation(quick: bool, tick: Tick) -> Section:
     """Estimate T and R from experience with the Laplace correction, then plan on the estimate."""
-    import bellkit as bk
+    from bellkit.estimation.collect import collect
+    from bellkit.estimation.estimate import estimate_mdp
+    from bellkit.planning.evaluation import evaluate_policy
+    from bellkit.planning.value_iteration import value_iteration
 
     sec = Section(4, "Estimating T and R from experience (Laplace correction), then planning")
-    mdp = bk.FiniteMDP.from_gymnasium("FrozenLake-v1", gamma=0.99)
+    mdp = resolve("FrozenLake-v1").mdp  # the named record, gamma 0.99
     T_true = mdp.to_dense().T
-    star = bk.value_iteration(mdp, tol=1e-9)
+    star = value_iteration(mdp, tol=1e-9)
     sizes = [1_000, 10_000, 100_000] if quick else [1_000, 10_000, 100_000, 1_000_000]
     sec.text(
         "FrozenLake 4x4 (gamma 0.99). Uniformly random actions for n steps; "
@@ -246,10 +252,10 @@ def estimation(quick: bool, tick: Tick) -> Section:
     rows, errs, gaps = [], [], []
     for n in sizes:
         tick(f"{n:,} transitions")
-        data = bk.collect(mdp, "random", steps=n, seed=0)
-        est = bk.estimate_mdp(data, mdp.n_states, mdp.n_actions, gamma=mdp.gamma, laplace=1.0)
-        plan = bk.value_iteration(est.mdp, tol=1e-9)
-        v = np.asarray(bk.evaluate_policy(mdp, plan.policy))
+        data = collect(mdp, "random", steps=n, seed=0)
+        est = estimate_mdp(data, mdp.n_states, mdp.n_actions, gamma=mdp.gamma, laplace=1.0)
+        plan = value_iteration(est.mdp, tol=1e-9)
+        v = np.asarray(evaluate_policy(mdp, plan.policy))
         T_hat = est.mdp.to_dense().T  # the Laplace part folded in
         live = ~mdp.terminal
         tv = 0.5 * np.abs(T_hat - T_true).sum(axis=2)[live].max()
@@ -280,9 +286,11 @@ def estimation(quick: bool, tick: Tick) -> Section:
 
 def q_learning(quick: bool, tick: Tick) -> Section:
     """Algorithm 2: the alpha = 1 story, convergence to Q*, FrozenLake."""
-    import bellkit as bk
+    from bellkit.mdp import examples
+    from bellkit.planning.value_iteration import value_iteration
     from bellkit.tabular import CountStep
     from bellkit.tabular.lecture import robot_line_story
+    from bellkit.tabular.q_learning import q_learning
 
     sec = Section(5, "Q-learning with epsilon-greedy exploration")
     tick("the alpha = 1 story")
@@ -295,10 +303,10 @@ def q_learning(quick: bool, tick: Tick) -> Section:
         ["pass", *map(str, range(-1, 6))],
         [[str(i + 1), *(f"{x:g}" for x in np.round(q, 3))] for i, q in enumerate(story)],
     )
-    mdp = bk.examples.robot_line()
+    mdp = examples.robot_line()
     steps, seeds = (20_000, 4) if quick else (200_000, 16)
     tick("convergence to Q*")
-    res = bk.q_learning(mdp, steps=steps, alpha=CountStep(0.6), epsilon=0.3, seed=0, n_seeds=seeds)
+    res = q_learning(mdp, steps=steps, alpha=CountStep(0.6), epsilon=0.3, seed=0, n_seeds=seeds)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.0, 3.4))
     assert res.q_error is not None  # the model is known
@@ -314,16 +322,16 @@ def q_learning(quick: bool, tick: Tick) -> Section:
         fig, "q-convergence", "Q-learning on the robot line (alpha = 1/N^0.6, epsilon = 0.3): distance to Q*."
     )
     optimal = int(
-        (np.asarray(res.policy).reshape(seeds, -1) == bk.value_iteration(mdp).policy).all(axis=1).sum()
+        (np.asarray(res.policy).reshape(seeds, -1) == value_iteration(mdp).policy).all(axis=1).sum()
     )
     sec.text(
         f"After {steps:,} steps the greedy policy is pi* on {optimal} of {seeds} seeds; "
         f"||Q - Q*|| falls from {m[0]:.1f} to {m[-1]:.2f}."
     )
     tick("FrozenLake")
-    lake = bk.FiniteMDP.from_gymnasium("FrozenLake-v1", gamma=0.99)
+    lake = resolve("FrozenLake-v1").mdp  # the named record, gamma 0.99
     steps, seeds = (100_000, 4) if quick else (1_000_000, 8)
-    res = bk.q_learning(lake, steps=steps, alpha=CountStep(0.6), epsilon=0.5, seed=0, n_seeds=seeds)
+    res = q_learning(lake, steps=steps, alpha=CountStep(0.6), epsilon=0.5, seed=0, n_seeds=seeds)
     gv, best = res.greedy_value, res.optimal_value
     assert gv is not None and best is not None  # the model is known
     fig, ax = plt.subplots(figsize=(6.0, 3.4))

@@ -21,7 +21,8 @@ import numpy as np
 from bellkit._json import jsonable
 from bellkit._types import FloatArray, IntArray
 from bellkit.mdp.model import FiniteMDP
-from bellkit.mdp.registry import NamedMDP, resolve, slip_default
+from bellkit.mdp.registry import MODELS as REGISTERED
+from bellkit.mdp.registry import NamedMDP, resolve, slip_default, title
 from bellkit.specs import Param, Registry, check_options
 
 __all__ = [
@@ -80,17 +81,9 @@ _COMPASS = {
     "left": "W",
 }
 
-MODELS: tuple[ViewModel, ...] = (
-    ViewModel("robot-line", "The lecture's robot on a line: 7 states, R(0, left) = 1, R(4, right) = 100"),
-    ViewModel("gridworld-5x5", "Sutton & Barto, Example 3.5: the 5x5 grid with A and B"),
-    ViewModel("gridworld-4x4", "Sutton & Barto, Example 4.1: the 4x4 grid with terminal corners"),
-    ViewModel("gambler", "Sutton & Barto, Example 4.3: the gambler's problem (p = 0.4)"),
-    ViewModel("FrozenLake-v1", "Gymnasium's 4x4 frozen lake (slippery)"),
-    ViewModel("FrozenLake8x8-v1", "Gymnasium's 8x8 frozen lake (slippery)"),
-    ViewModel("CliffWalking-v1", "Gymnasium's cliff walk (Sutton & Barto, Example 6.6)"),
-    ViewModel("slow-grid:10", "A 10x10 grid that mixes slowly (gamma near 1)", ("N", "S", "W", "E")),
-    ViewModel("mdptoolbox-small", "pymdptoolbox's two-state example"),
-    ViewModel("Taxi-v4", "Gymnasium's taxi (500 states)"),
+#: The explorer's menu: the named models whose record lists them (:data:`bellkit.mdp.registry.MODELS`).
+MODELS: tuple[ViewModel, ...] = tuple(
+    ViewModel(rec.menu, title(rec.menu), rec.arrows) for rec in REGISTERED if rec.menu is not None
 )
 
 #: The planners the page offers, by their ``Solution.method`` names.
@@ -208,19 +201,14 @@ def model_size(name: str, slip: float | None = None) -> Size:
     Raises:
         RequestError: For an unknown name, or a model over :data:`MAX_PAIRS`.
     """
-    from bellkit.mdp.registry import RANDOM, SLOW_GRID
+    from bellkit.mdp.registry import record
 
     try:
-        if name.startswith("random"):
-            S, A, K = RANDOM.parse(name)
+        rec = record(name)
+        if rec is not None and rec.size is not None and rec.parse is not None:
+            S, A, nnz, build = rec.size(rec.parse(name))
             _check_pairs(name, S, A)
-            # many successors are the first K of a permutation of all S states, drawn per pair
-            build = 1e-7 * S * A * K + (5e-8 * S * A * S if K * K > S else 0.0)
-            return Size(S, A, S * A * K, build)
-        if name.startswith("slow-grid"):
-            n = SLOW_GRID.parse(name)
-            _check_pairs(name, n * n, 4)
-            return Size(n * n, 4, 2 * n * n * 4, 1e-7 * n * n * 4)
+            return Size(S, A, nnz, build)
         mdp = _load(name, slip).mdp
     except RequestError:
         raise
@@ -280,16 +268,9 @@ def _short(value: Any) -> str:
 
 
 # ---------------------------------------------------------------------- the model as drawn
-def _view_model(name: str) -> ViewModel | None:
-    return next((m for m in MODELS if m.name == name), None)
-
-
 def _arrows(named: NamedMDP) -> list[str | None] | None:
-    menu = _view_model(named.name)
-    if menu is not None and menu.arrows is not None:
-        return list(menu.arrows)
-    if named.name.startswith("slow-grid"):
-        return ["N", "S", "W", "E"]
+    if named.record is not None and named.record.arrows is not None:
+        return list(named.record.arrows)
     labels = [str(a) for a in named.mdp.actions]
     if not any(label in _COMPASS for label in labels):
         return None
@@ -304,18 +285,18 @@ def layout(named: NamedMDP) -> dict[str, Any]:
         cell, a ``marks`` letter per state (``S``, ``G``, ``H``, ...) and the action ``arrows``.
     """
     mdp, S = named.mdp, named.mdp.n_states
-    marks: list[str] = [""] * S
-    if named.name == "robot-line":
+    marks: list[str] = list(named.marks) if named.marks is not None else [""] * S
+    if named.record is not None and named.record.layout == "line":
         kind, rows, cols = "line", 1, S
         cells = [[0, s] for s in range(S)]
-        marks[mdp.state_index(0)] = "start"
     elif named.grid is not None:
         kind, (rows, cols) = "grid", named.grid
         if all(isinstance(x, tuple) for x in mdp.states):
             cells = [[int(x[0]), int(x[1])] for x in mdp.states]  # type: ignore[index]
         else:
             cells = [list(divmod(s, cols)) for s in range(S)]
-        marks = _grid_marks(named, marks)
+        for s in np.flatnonzero(mdp.terminal):  # a goal, where the record marks nothing else
+            marks[int(s)] = marks[int(s)] or "G"
     else:
         kind = "wrap"
         cols = min(S, max(2, math.ceil(math.sqrt(S * 2))))
@@ -331,30 +312,6 @@ def layout(named: NamedMDP) -> dict[str, Any]:
     }
 
 
-def _grid_marks(named: NamedMDP, marks: list[str]) -> list[str]:
-    mdp = named.mdp
-    if named.name == "gridworld-5x5":
-        for label, mark in (((0, 1), "A"), ((0, 3), "B"), ((4, 1), "A'"), ((2, 3), "B'")):
-            marks[mdp.state_index(label)] = mark
-        return marks
-    if named.name == "gridworld-4x4":
-        return ["end" if t else "" for t in mdp.terminal]
-    if named.name.startswith("FrozenLake"):
-        from bellkit.gym_make import make_env
-
-        desc = make_env(named.name).unwrapped.desc
-        return [ch.decode() for ch in np.asarray(desc).ravel()]
-    if named.name.startswith("CliffWalking"):
-        from bellkit.gym_make import make_env
-
-        base: Any = make_env(named.name).unwrapped
-        marks = ["C" if c else "" for c in np.asarray(base._cliff).ravel()]
-        marks[int(base.start_state_index)] = "S"
-    for s in np.flatnonzero(mdp.terminal):
-        marks[int(s)] = marks[int(s)] or "G"
-    return marks
-
-
 @functools.lru_cache(maxsize=32)
 def _layout(name: str, slip: float | None) -> dict[str, Any]:
     """:func:`layout` of a loaded model, kept: a slider drag re-plans without rebuilding envs."""
@@ -362,10 +319,9 @@ def _layout(name: str, slip: float | None) -> dict[str, Any]:
 
 
 def _describe(named: NamedMDP, mdp: FiniteMDP, slip: float | None) -> dict[str, Any]:
-    menu = _view_model(named.name)
     return {
         "model": named.name,
-        "title": menu.title if menu is not None else named.name,
+        "title": title(named.name),
         "gamma": mdp.gamma,
         "slip": _slip(named.name, slip),
         "states": [_label(x) for x in mdp.states],
@@ -560,11 +516,10 @@ def models(extra: str | None = None) -> dict[str, Any]:
     out = []
     for name in [*names, *([extra] if extra and extra not in names else [])]:
         _, mdp = _model({"model": _model_name(name), "gamma": None, "slip": None, "rewards": None})
-        menu = _view_model(name)
         out.append(
             {
                 "name": name,
-                "title": menu.title if menu is not None else name,
+                "title": title(name),
                 "n_states": mdp.n_states,
                 "n_actions": mdp.n_actions,
                 "gamma": mdp.gamma,
