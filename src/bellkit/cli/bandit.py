@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from bellkit.cli.output import atomic_output, check_output, console, emit_json, status
+from bellkit.specs import check_number
 
 
 def add_parser(sub: Any) -> None:
@@ -62,8 +63,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_output(args.plot, "--plot")
     for name in ("runs", "steps"):
-        if getattr(args, name) < 1:
-            raise ValueError(f"--{name} must be >= 1, got {getattr(args, name)}")
+        check_number(f"--{name}", getattr(args, name), low=1, integer=True)
     if args.problem == "digits":
         return _digits(args)
     problem = _problem(args)

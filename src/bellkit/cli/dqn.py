@@ -18,6 +18,7 @@ from bellkit.cli.output import (
     show_progress,
     status,
 )
+from bellkit.specs import check_number
 
 #: A file that cannot be verified is refused unless the user says so.
 NO_VERIFY_HELP = "load a file that has no SHA-256 of its contents (or an older one) without checking it"
@@ -121,11 +122,9 @@ def run_train(args: argparse.Namespace) -> int:
     for name in ("save", "checkpoint"):
         check_output(getattr(args, name), f"--{name}")
     for name in ("steps", "seeds", "eval_episodes", "checkpoint_every"):
-        value = getattr(args, name)
-        if value is not None and value < 1:
-            raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {value}")
-    if args.eval_every < 0:
-        raise ValueError(f"--eval-every must be >= 0, got {args.eval_every}")
+        if getattr(args, name) is not None:
+            check_number(f"--{name.replace('_', '-')}", getattr(args, name), low=1, integer=True)
+    check_number("--eval-every", args.eval_every, low=0, integer=True)
     check_env_id(args.env)
     config, steps = _config(args)
     start = time.perf_counter()
@@ -195,8 +194,7 @@ def run_eval(args: argparse.Namespace) -> int:
     """Evaluate a saved agent."""
     from bellkit.deep import DQN
 
-    if args.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    check_number("--episodes", args.episodes, low=1, integer=True)
     agent = DQN.load(args.model, env=args.env, verify=not args.no_verify)
     returns = agent.evaluate(episodes=args.episodes, seed=args.seed)
     row = _summary_row(returns)
@@ -217,8 +215,7 @@ def run_ablation(args: argparse.Namespace) -> int:
 
     check_output(args.plot, "--plot")
     for name in ("seeds", "steps"):
-        if getattr(args, name) < 1:
-            raise ValueError(f"--{name} must be >= 1, got {getattr(args, name)}")
+        check_number(f"--{name}", getattr(args, name), low=1, integer=True)
     label = f"training 3 variants x {args.seeds} seeds on {args.env}"
     with status(args.progress, label) as spinner:
 

@@ -18,6 +18,7 @@ from bellkit.cli.output import (
     show_progress,
     status,
 )
+from bellkit.specs import check_number
 
 
 def add_parsers(sub: Any) -> None:
@@ -90,10 +91,8 @@ def run_collect(args: argparse.Namespace) -> int:
     from bellkit.mdp.registry import resolve
 
     check_output(args.out, "--out")
-    if args.steps < 1:
-        raise ValueError(f"--steps must be >= 1, got {args.steps}")
-    if not 0.0 <= args.epsilon <= 1.0:
-        raise ValueError(f"--epsilon must be in [0, 1], got {args.epsilon}")
+    check_number("--steps", args.steps, low=1, integer=True)
+    check_number("--epsilon", args.epsilon, low=0.0, high=1.0)
     kwargs = parse_kwargs(args.gym_kwargs)
     env = make_env(args.env, **kwargs) if args.env in gym.registry else resolve(args.env, seed=args.seed).mdp
     policy: Any = "random"
@@ -201,10 +200,9 @@ def run_explore(args: argparse.Namespace) -> int:
     from bellkit.mdp.registry import ModelRecord, resolve
 
     check_output(args.plot, "--plot")
-    if args.seeds < 1:
-        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
-    if args.steps is not None and args.steps < 1:
-        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    check_number("--seeds", args.seeds, low=1, integer=True)
+    if args.steps is not None:
+        check_number("--steps", args.steps, low=1, integer=True)
     models = {name: resolve(name, seed=args.seed) for name in args.envs}  # all named before any work
     results = {}
     for name, named in models.items():

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from bellkit.cli.output import atomic_output, check_output, console, emit_json, parse_kwargs, status
+from bellkit.specs import check_number
 from bellkit.tabular.parsing import parse_alpha, parse_exploration
 
 ALGOS = {
@@ -104,8 +105,7 @@ def run(args: argparse.Namespace) -> int:
         q_init=args.q_init,
         max_episode_steps=limit if args.max_episode_steps is None else args.max_episode_steps,
     )
-    if args.seeds < 1:
-        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    check_number("--seeds", args.seeds, low=1, integer=True)
     from bellkit.tabular.fast import kernels_loaded
 
     message = f"{ALGOS[algo]} on {name}: {args.seeds} seeds x {args.steps:,} steps"

@@ -26,6 +26,7 @@ from bellkit.mdp.model import FiniteMDP
 from bellkit.mdp.registry import record
 from bellkit.planning.registry import PLANNERS, plan, planner_code
 from bellkit.planning.solution import Solution
+from bellkit.specs import check_number
 
 METHODS = {code: planner.description for code, planner in PLANNERS.items()}
 
@@ -111,8 +112,7 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``bellkit solve``."""
     from bellkit.mdp.registry import resolve
 
-    if args.decimals < 0:
-        raise ValueError(f"--decimals must be >= 0, got {args.decimals}")
+    check_number("--decimals", args.decimals, low=0, integer=True)
     check_output(args.out, "--out")
     check_output(args.plot, "--plot")
     if args.method is None:
@@ -128,8 +128,7 @@ def run(args: argparse.Namespace) -> int:
     n_iterates = args.show_iterates
     if n_iterates is None:
         n_iterates = 3 if args.method == "vi" and mdp.n_states <= 8 else 0
-    if n_iterates < 0:
-        raise ValueError(f"--show-iterates must be >= 0, got {n_iterates}")
+    check_number("--show-iterates", n_iterates, low=0, integer=True)
     if n_iterates and args.method != "vi":
         raise ValueError("--show-iterates applies to --method vi only")
     start = time.perf_counter()

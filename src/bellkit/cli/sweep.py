@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from bellkit.cli.output import atomic_output, check_output, console, emit_json, show_progress
+from bellkit.specs import check_number
 
 _KEYS = {"name", "algorithm", "env", "seeds", "root_seed", "metric", "grid", "fixed", "env_kwargs", "policy"}
 
@@ -111,8 +112,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--plot {args.plot!r} is a file; it names the folder for the figures")
     fixed = {**spec["fixed"], **_overrides(args.set)}
     if args.seeds is not None:
-        if args.seeds < 1:
-            raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+        check_number("--seeds", args.seeds, low=1, integer=True)
         spec["seeds"] = args.seeds
     grid = [{**fixed, **cfg} for cfg in _product(spec["grid"])]
     db = args.db or str(Path(args.file).with_suffix(".sqlite"))
