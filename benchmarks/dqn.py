@@ -281,7 +281,7 @@ t = time.perf_counter()
 for _ in range(2000): np.argmax(mlp_q(weights, obs, np), axis=1)
 act_us = (time.perf_counter() - t) / 2000 * 1e6
 from bellkit.deep.host_envs import HostEnvs
-from bellkit.deep.agent import _Replayable
+from bellkit.deep.host_envs import Replayable as _Replayable
 from bellkit.gym_make import make_env
 envs = HostEnvs([_Replayable(make_env("CartPole-v1"))]); envs.reset(seed=0)
 actions = np.random.default_rng(0).integers(2, size=(20_000, 1))

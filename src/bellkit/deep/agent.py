@@ -8,205 +8,51 @@ staged steps in the replay buffer, refreshes the target, runs the phase's gradie
 ``lax.scan`` and draws the next flips, so the device is called once per ``train_freq`` steps, not
 once per step, and the numbers are those of acting and storing one step at a time.
 
-Saving writes safetensors (weights) with the configuration as JSON in the file's header; nothing
-is pickled. A checkpoint holds the whole run (buffer, optimizer, counters, PRNG key and the
-environments' RNG states and actions since their last reset), and a resumed run continues bit for
-bit where the checkpoint stopped.
+This module is the loop. Files and checkpoints are :mod:`bellkit.deep.persistence`'s, the host's
+counters (steps, returns, losses) :mod:`bellkit.deep.bookkeeping`'s, and the environments bellkit
+steps (and records for a checkpoint) :mod:`bellkit.deep.host_envs`'.
 """
 
 from __future__ import annotations
 
 import functools
-import hashlib
-import json
 import math
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import equinox as eqx
 import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
-from safetensors import safe_open
-from safetensors.numpy import save_file
 
-from bellkit._files import atomic_output
 from bellkit._types import Seed
 from bellkit.choice import masked_greedy
 from bellkit.deep import replay as rb
+from bellkit.deep.bookkeeping import RunCounts
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.hooks import Callback, StepInfo, make_hooks
-from bellkit.deep.host_envs import HostEnvs
+from bellkit.deep.host_envs import HostEnvs, Replayable
 from bellkit.deep.networks import MLPWeights, mlp_q
+from bellkit.deep.persistence import (
+    BIT_GENERATORS,
+    CHECKPOINT_FORMAT,
+    MODEL_FORMAT,
+    file_digest,
+    load_model,
+    resume_run,
+    save_checkpoint,
+    save_model,
+)
 from bellkit.deep.updates import DQNCore, Draws, Params, TrainState, allowed_action
 from bellkit.gym_make import check_env_id, make_env
 from bellkit.seeding import int_seed
 from bellkit.specs import check_number
 
-MODEL_FORMAT = "bellkit-dqn-model"
-CHECKPOINT_FORMAT = "bellkit-dqn-checkpoint"
-FORMAT_VERSION = 2  # 2: the SHA-256 covers the metadata too
+# The file formats are bellkit.deep.persistence's, importable from here too.
+__all__ = ["BIT_GENERATORS", "CHECKPOINT_FORMAT", "DQN", "MODEL_FORMAT", "file_digest"]
 
 EnvLike = str | gym.Env[Any, Any] | VectorEnv[Any, Any, Any]
-
-
-#: The numpy bit generators a checkpoint may name (the name is looked up, so it is checked first).
-BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
-
-
-def _bit_generator(state: Any) -> np.random.BitGenerator:
-    """A fresh numpy bit generator of the kind ``state`` names, with that state; only allow-listed kinds."""
-    name = state.get("bit_generator") if isinstance(state, dict) else None
-    if name not in BIT_GENERATORS:
-        raise ValueError(f"checkpoint names bit generator {name!r}; allowed: {', '.join(BIT_GENERATORS)}")
-    bitgen: np.random.BitGenerator = getattr(np.random, name)()
-    bitgen.state = state
-    return bitgen
-
-
-def file_digest(fmt: str, meta_text: str, arrays: dict[str, np.ndarray]) -> str:
-    """SHA-256 over a file's tensors, its format name and its metadata text (format version 2).
-
-    Each tensor contributes its name, dtype, shape and bytes, in name order (all that version 1
-    covered); then the format and the metadata, each with its length.
-    """
-    h = hashlib.sha256()
-    for name in sorted(arrays):
-        arr = np.ascontiguousarray(arrays[name])
-        h.update(f"{name}|{arr.dtype.str}|{arr.shape}|".encode())
-        h.update(arr.tobytes())
-    for label, part in (("format", fmt), ("meta", meta_text)):
-        data = part.encode()
-        h.update(f"|{label}|{len(data)}|".encode())
-        h.update(data)
-    return h.hexdigest()
-
-
-# -- the metadata's schema: each field, the test it must pass and what that is in words ----------------
-def _is_int(x: Any, low: int = 0) -> bool:
-    return isinstance(x, int) and not isinstance(x, bool) and x >= low
-
-
-def _is_number(x: Any) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool)
-
-
-def _is_record(x: Any) -> bool:
-    return (
-        isinstance(x, dict)
-        and {"seed", "rng", "actions"} <= set(x)
-        and (x["seed"] is None or _is_int(x["seed"]))
-        and (x["rng"] is None or isinstance(x["rng"], dict))
-        and isinstance(x.get("options"), dict | type(None))
-        and isinstance(x["actions"], list)
-        and all(_is_int(a) for a in x["actions"])
-    )
-
-
-_MODEL_FIELDS: dict[str, tuple[Any, str]] = {
-    "config": (lambda x: isinstance(x, dict), "an object of DQNConfig fields"),
-    "seed": (_is_int, "a non-negative integer"),
-    "env_id": (lambda x: x is None or isinstance(x, str), "a string or null"),
-    "obs_shape": (
-        lambda x: isinstance(x, list) and all(_is_int(d, 1) for d in x),
-        "a list of positive integers",
-    ),
-    "num_actions": (lambda x: _is_int(x, 1), "a positive integer"),
-}
-_CHECKPOINT_FIELDS: dict[str, tuple[Any, str]] = {
-    **_MODEL_FIELDS,
-    "total_steps": (lambda x: x is None or _is_int(x, 1), "a positive integer or null"),
-    "env_steps": (_is_int, "a non-negative integer"),
-    "vec_steps": (_is_int, "a non-negative integer"),
-    "running": (lambda x: isinstance(x, list) and all(map(_is_number, x)), "a list of numbers"),
-    "episode_returns": (lambda x: isinstance(x, list) and all(map(_is_number, x)), "a list of numbers"),
-    "episode_ends": (lambda x: isinstance(x, list) and all(map(_is_int, x)), "a list of integers"),
-    "losses": (
-        lambda x: (
-            isinstance(x, list)
-            and all(isinstance(v, list) and len(v) == 2 and _is_int(v[0]) and _is_number(v[1]) for v in x)
-        ),
-        "a list of [step, loss] pairs",
-    ),
-    "env_records": (
-        lambda x: x is None or (isinstance(x, list) and all(map(_is_record, x))),
-        "null or a list of env records {seed, rng, options, actions}",
-    ),
-    "predict_rng": (lambda x: isinstance(x, dict), "a numpy bit generator state"),
-}
-
-
-def _check_meta(meta: dict[str, Any], fields: dict[str, tuple[Any, str]], path: Path) -> None:
-    """Every field the file must carry is there and of its form; else one error naming the field."""
-    for name, (valid, form) in fields.items():
-        if name not in meta:
-            raise ValueError(f"{path}: the metadata has no {name!r}; the file is incomplete or not bellkit's")
-        if not valid(meta[name]):
-            raise ValueError(f"{path}: metadata {name!r} = {meta[name]!r:.80} is not {form}")
-    config = meta["config"]
-    try:
-        DQNConfig.from_dict(config)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{path}: its configuration is not valid ({exc})") from None
-    if fields is _CHECKPOINT_FIELDS:
-        n = int(config.get("num_envs", 1))
-        if len(meta["running"]) != n:
-            raise ValueError(f"{path}: metadata 'running' has {len(meta['running'])} values for {n} envs")
-        if meta["env_records"] is not None and len(meta["env_records"]) != n:
-            raise ValueError(
-                f"{path}: metadata 'env_records' has {len(meta['env_records'])} records for {n} envs"
-            )
-        if len(meta["episode_ends"]) != len(meta["episode_returns"]):
-            raise ValueError(f"{path}: metadata 'episode_ends' and 'episode_returns' differ in length")
-        if meta["env_steps"] != meta["vec_steps"] * n:
-            raise ValueError(
-                f"{path}: metadata env_steps = {meta['env_steps']} is not vec_steps x num_envs "
-                f"({meta['vec_steps']} x {n})"
-            )
-
-
-class _Replayable(gym.Wrapper[Any, Any, Any, Any]):
-    """Records what rebuilds this env's state without pickling it: how it was last reset, then the actions."""
-
-    def __init__(self, env: gym.Env[Any, Any]) -> None:
-        super().__init__(env)
-        self.record: dict[str, Any] = {"seed": None, "rng": None, "actions": []}
-        masks = getattr(env.unwrapped, "action_masks", None)
-        self._action_masks = masks if callable(masks) else None
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
-        rng = None if seed is not None else self.env.unwrapped.np_random.bit_generator.state
-        obs, info = self.env.reset(seed=seed, options=options)
-        self.record = {"seed": seed, "rng": rng, "options": options, "actions": []}
-        return obs, self._with_mask(info)
-
-    def step(self, action: Any) -> Any:
-        self.record["actions"].append(int(action))
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        return obs, reward, terminated, truncated, self._with_mask(info)
-
-    def _with_mask(self, info: dict[str, Any]) -> dict[str, Any]:
-        """The info with ``action_mask`` from ``env.action_masks()`` where the env has that method."""
-        if self._action_masks is None or "action_mask" in info:
-            return info
-        return {**info, "action_mask": np.asarray(self._action_masks(), np.bool_)}
-
-    def restore(self, record: dict[str, Any]) -> Any:
-        """Put the env back in the state the record describes; returns the current observation."""
-        if record["seed"] is not None:
-            obs, _ = self.env.reset(seed=record["seed"], options=record.get("options"))
-        else:
-            state = record["rng"]
-            bitgen = _bit_generator(state)
-            bitgen.state = state
-            self.env.unwrapped.np_random = np.random.Generator(bitgen)
-            obs, _ = self.env.reset(options=record.get("options"))
-        for a in record["actions"]:
-            obs, *_ = self.env.step(a)
-        self.record = json.loads(json.dumps(record))
-        return obs
 
 
 def _make_envs(env: EnvLike, num_envs: int) -> tuple[HostEnvs | VectorEnv[Any, Any, Any], str | None]:
@@ -218,7 +64,7 @@ def _make_envs(env: EnvLike, num_envs: int) -> tuple[HostEnvs | VectorEnv[Any, A
     if isinstance(env, str):
         env_id = env
         check_env_id(env_id)  # unknown ids fail here, named
-        return HostEnvs([_Replayable(make_env(env_id)) for _ in range(num_envs)]), env_id
+        return HostEnvs([Replayable(make_env(env_id)) for _ in range(num_envs)]), env_id
     if isinstance(env, VectorEnv):
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         if mode != AutoresetMode.SAME_STEP:
@@ -232,7 +78,7 @@ def _make_envs(env: EnvLike, num_envs: int) -> tuple[HostEnvs | VectorEnv[Any, A
     if isinstance(env, gym.Env):
         if num_envs != 1:
             raise ValueError(f"a single env was given but DQNConfig.num_envs is {num_envs}; pass an env id")
-        return HostEnvs([_Replayable(env)]), (env.spec.id if env.spec is not None else None)
+        return HostEnvs([Replayable(env)]), (env.spec.id if env.spec is not None else None)
     raise TypeError(f"env must be a Gymnasium env id, Env or VectorEnv, got {type(env).__name__}")
 
 
@@ -265,104 +111,10 @@ def _spaces(vec: HostEnvs | VectorEnv[Any, Any, Any]) -> tuple[tuple[int, ...], 
     return tuple(int(d) for d in obs_space.shape), int(act_space.n)
 
 
-def _leaves_to_numpy(tree: Any, prefix: str) -> dict[str, np.ndarray]:
-    out = {}
-    for i, leaf in enumerate(jax.tree.leaves(tree)):
-        arr = jax.random.key_data(leaf) if jnp.issubdtype(leaf.dtype, jax.dtypes.prng_key) else leaf
-        out[f"{prefix}/{i:04d}"] = np.asarray(arr)
-    return out
-
-
-def _numpy_to_leaves(template: Any, arrays: dict[str, np.ndarray], prefix: str, path: Path) -> Any:
-    leaves, treedef = jax.tree.flatten(template)
-    new = []
-    for i, leaf in enumerate(leaves):
-        name = f"{prefix}/{i:04d}"
-        if name not in arrays:
-            raise ValueError(
-                f"{path}: tensor {name!r} is missing; the file does not match this configuration"
-            )
-        is_key = jnp.issubdtype(leaf.dtype, jax.dtypes.prng_key)
-        ref = jax.random.key_data(leaf) if is_key else leaf
-        arr = arrays[name]
-        if arr.shape != ref.shape or arr.dtype != ref.dtype:
-            raise ValueError(
-                f"{path}: tensor {name!r} has shape {arr.shape} {arr.dtype}, expected {ref.shape} {ref.dtype}"
-            )
-        new.append(jax.random.wrap_key_data(jnp.asarray(arr)) if is_key else jnp.asarray(arr))
-    extra = sorted(
-        k
-        for k in arrays
-        if k.startswith(prefix + "/") and k not in {f"{prefix}/{i:04d}" for i in range(len(leaves))}
-    )
-    if extra:
-        raise ValueError(
-            f"{path}: unexpected tensor(s) {extra[:3]}; the file does not match this configuration"
-        )
-    return jax.tree.unflatten(treedef, new)
-
-
-def _read(path: Path, expected: str, verify: bool = True) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """A bellkit file's tensors and metadata, checked: format, SHA-256 (when ``verify``), schema."""
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
-    try:
-        with safe_open(str(path), "np") as f:
-            header = f.metadata() or {}
-            arrays = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (safe_open has no __iter__)
-    except Exception as exc:  # safetensors raises its own error types for malformed files
-        raise ValueError(f"{path}: not a safetensors file ({exc})") from exc
-    if header.get("format") != expected:
-        raise ValueError(f"{path}: expected a {expected!r} file, found format {header.get('format')!r}")
-    if "meta" not in header:
-        raise ValueError(
-            f"{path}: a safetensors file without bellkit's 'meta' metadata; not written by bellkit"
-        )
-    try:
-        meta: dict[str, Any] = json.loads(header["meta"])
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: its 'meta' metadata is not valid JSON ({exc})") from None
-    if not isinstance(meta, dict):
-        raise ValueError(f"{path}: its 'meta' metadata is not a JSON object")
-    version = meta.get("version")
-    if version not in (1, FORMAT_VERSION):
-        raise ValueError(f"{path}: format version {version!r} is not supported (1 or {FORMAT_VERSION})")
-    if verify:
-        digest = header.get("sha256")
-        if digest is None or version != FORMAT_VERSION:
-            what = (
-                "no SHA-256"
-                if digest is None
-                else f"format version {version}, whose SHA-256 covers the tensors only"
-            )
-            raise ValueError(
-                f"{path}: the file has {what}, so its contents cannot be verified; "
-                "load it with verify=False (--no-verify) if you trust it"
-            )
-        if digest != file_digest(expected, header["meta"], arrays):
-            raise ValueError(
-                f"{path}: the contents do not match the file's SHA-256; the file is corrupt or edited"
-            )
-    _check_meta(meta, _CHECKPOINT_FIELDS if expected == CHECKPOINT_FORMAT else _MODEL_FIELDS, path)
-    return arrays, meta
-
-
-def _write(path: Path, arrays: dict[str, np.ndarray], fmt: str, meta: dict[str, Any]) -> None:
-    """Write atomically: a killed process leaves the previous file intact, never half a file.
-
-    The SHA-256 in the header covers the format and the metadata as well as every tensor.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    meta_text = json.dumps({"version": FORMAT_VERSION, **meta})
-    metadata = {"format": fmt, "meta": meta_text, "sha256": file_digest(fmt, meta_text, arrays)}
-    with atomic_output(path) as tmp:
-        save_file(arrays, str(tmp), metadata=metadata)
-
-
 # Jitted once per DQNCore (a frozen, hashable dataclass): agents with equal configurations and
 # spaces share the compiled code. The training state is donated, so the buffer is updated in place.
 @functools.partial(jax.jit, static_argnames=("core",), donate_argnames=("state",))
-def _catch_up(
+def _device_phase(
     core: DQNCore,
     state: TrainState,
     keys: jax.Array,
@@ -425,15 +177,10 @@ class DQN:
         masked = _has_masks(self.env, self.seed)
         self.core = DQNCore(self.config, self.obs_shape, jnp.float32, self.num_actions, masked)
         self.total_steps: int | None = None
-        self.episode_returns: list[float] = []
-        self.episode_ends: list[int] = []
-        self.losses: list[tuple[int, float]] = []
+        self.counts = RunCounts(self.config.num_envs)
         self._obs: np.ndarray | None = None
         self._action: np.ndarray | None = None
         self._mask: np.ndarray | None = None  # the actions allowed in _obs (envs with action masks)
-        self._running = np.zeros(self.config.num_envs)
-        self._env_steps = 0
-        self._vec_steps = 0
         self._predict_rng = np.random.default_rng(self.seed)
         self._horizon = np.int32(1)
         self.state = _init(self.core, np.uint32(self.seed))
@@ -472,7 +219,7 @@ class DQN:
 
     def _catch_up(self, train: bool, next_act: int) -> jax.Array:
         """Hand the staged steps to the device (and train if ``train``); draw flips from act ``next_act``."""
-        state, loss, draws = _catch_up(
+        state, loss, draws = _device_phase(
             self.core, self._state, self._keys, np.int32(self._used), self._staged,
             np.int32(self._staged_count), np.int32(self._pending_targets), np.bool_(train),
             np.int32(next_act * self.config.num_envs), self._horizon,
@@ -512,7 +259,28 @@ class DQN:
     @property
     def env_steps(self) -> int:
         """Environment steps so far (summed over the vector envs)."""
-        return self._env_steps
+        return self.counts.env_steps
+
+    _env_steps = env_steps
+
+    @property
+    def _vec_steps(self) -> int:
+        return self.counts.vec_steps
+
+    @property
+    def episode_returns(self) -> list[float]:
+        """The undiscounted return of each finished episode, in the order they ended."""
+        return self.counts.episode_returns
+
+    @property
+    def episode_ends(self) -> list[int]:
+        """The environment step at which each finished episode ended."""
+        return self.counts.episode_ends
+
+    @property
+    def losses(self) -> list[tuple[int, float]]:
+        """``(env_steps, mean loss)`` of each training phase."""
+        return self.counts.losses
 
     def learn(
         self,
@@ -624,33 +392,18 @@ class DQN:
             if buffer is not None:
                 buffer[row] = value
         self._staged_count += 1
-        self._vec_steps += 1
-        self._env_steps += self.config.num_envs
-        ended = self._end_episodes(reward, ended_envs)
+        ended = self.counts.step(reward, ended_envs)
         due = self.core.decisions(self._vec_steps, self._env_steps)
         self._pending_targets += bool(due.update_target)
         step_loss = math.nan
         if due.train:
             step_loss = float(self._catch_up(train=True, next_act=self._vec_steps))
-            self.losses.append((self._env_steps, step_loss))
+            self.counts.losses.append((self._env_steps, step_loss))
         elif self._staged_count == len(self._staged.action):
             self._catch_up(train=False, next_act=self._vec_steps)
         self._obs, self._mask = next_obs, mask
         self._action, epsilon = self._choose(next_obs, mask)
         return StepInfo(self._env_steps, ended, step_loss, epsilon)
-
-    def _end_episodes(self, reward: np.ndarray, ended_envs: list[int]) -> tuple[float, ...]:
-        """Add the rewards to the running returns; record and reset those of the envs whose episode ended."""
-        self._running += reward
-        if not ended_envs:
-            return ()
-        ended = []
-        for i in ended_envs:
-            ended.append(float(self._running[i]))
-            self.episode_returns.append(float(self._running[i]))
-            self.episode_ends.append(self._env_steps)
-            self._running[i] = 0.0
-        return tuple(ended)
 
     # -- using the policy ---------------------------------------------------------------------------
     @property
@@ -700,7 +453,7 @@ class DQN:
         if target is None:
             raise ValueError("evaluate needs env (the training env has no id to copy)")
         made = isinstance(target, str)
-        eval_env = _Replayable(make_env(target) if isinstance(target, str) else target)
+        eval_env = Replayable(make_env(target) if isinstance(target, str) else target)
         returns = np.zeros(episodes)
         base = int_seed(seed)
         try:
@@ -718,22 +471,10 @@ class DQN:
                 eval_env.close()
         return returns
 
-    # -- files --------------------------------------------------------------------------------------
-    def _meta(self) -> dict[str, Any]:
-        return {
-            "config": self.config.to_dict(),
-            "seed": self.seed,
-            "env_id": self.env_id,
-            "obs_shape": list(self.obs_shape),
-            "num_actions": self.num_actions,
-        }
-
+    # -- files (bellkit.deep.persistence) ---------------------------------------------------------
     def save(self, path: str | Path) -> Path:
         """Write the online weights and the configuration (safetensors + JSON header; no pickle)."""
-        out = Path(path)
-        layered = eqx.filter(self.core.model(self.state.params), eqx.is_array)
-        _write(out, _leaves_to_numpy(layered, "params"), MODEL_FORMAT, self._meta())
-        return out
+        return save_model(self, path)
 
     @classmethod
     def load(cls, path: str | Path, env: EnvLike | None = None, *, verify: bool = True) -> DQN:
@@ -748,63 +489,11 @@ class DQN:
         Raises:
             ValueError: For a file that is not bellkit's, corrupt, edited or unverifiable.
         """
-        p = Path(path)
-        arrays, meta = _read(p, MODEL_FORMAT, verify)
-        agent = cls._from_meta(meta, env, p)
-        template = eqx.filter(agent.core.model(agent.state.params), eqx.is_array)
-        params = agent.core.params_of(_numpy_to_leaves(template, arrays, "params", p))
-        target = jnp.copy(params)  # a separate buffer: the state is donated to jitted calls
-        agent.state = agent.state._replace(params=params, target_params=target)
-        return agent
-
-    @classmethod
-    def _from_meta(cls, meta: dict[str, Any], env: EnvLike | None, path: Path, same_env: bool = False) -> DQN:
-        target = env if env is not None else meta.get("env_id")
-        if target is None:
-            raise ValueError(f"{path}: the file names no env id; pass env=")
-        if same_env and meta["env_id"] is not None:
-            given = target if isinstance(target, str) else getattr(getattr(target, "spec", None), "id", None)
-            if given is not None and given != meta["env_id"]:
-                raise ValueError(
-                    f"{path}: the run was on {meta['env_id']!r} and cannot resume on {given!r}; "
-                    "a run continues on the env it was started on"
-                )
-        agent = cls(target, DQNConfig.from_dict(meta["config"]), seed=int(meta["seed"]))
-        if list(agent.obs_shape) != meta["obs_shape"] or agent.num_actions != meta["num_actions"]:
-            raise ValueError(
-                f"{path}: saved for observations {tuple(meta['obs_shape'])} and "
-                f"{meta['num_actions']} actions, "
-                f"but the env has {agent.obs_shape} and {agent.num_actions}"
-            )
-        return agent
+        return load_model(cls, path, env, verify)
 
     def save_checkpoint(self, path: str | Path) -> Path:
         """Write the whole run so that :meth:`resume` continues it exactly (atomic replace)."""
-        envs = getattr(self.env, "envs", None)
-        records = None
-        if envs is not None and all(isinstance(e, _Replayable) for e in envs):
-            records = [e.record for e in envs]
-        meta = {
-            **self._meta(),
-            "total_steps": self.total_steps,
-            "env_steps": self._env_steps,
-            "vec_steps": self._vec_steps,
-            "running": self._running.tolist(),
-            "episode_returns": self.episode_returns,
-            "episode_ends": self.episode_ends,
-            "losses": self.losses,
-            "env_records": records,
-            "predict_rng": self._predict_rng.bit_generator.state,
-        }
-        arrays = _leaves_to_numpy(self.state, "state")
-        if self._obs is not None and self._action is not None:
-            arrays["obs"] = np.asarray(self._obs)
-            arrays["action"] = np.asarray(self._action)
-            if self._mask is not None:
-                arrays["mask"] = np.asarray(self._mask)
-        out = Path(path)
-        _write(out, arrays, CHECKPOINT_FORMAT, meta)
-        return out
+        return save_checkpoint(self, path)
 
     @classmethod
     def resume(
@@ -833,47 +522,4 @@ class DQN:
             ValueError: For a malformed, corrupt, edited or unverifiable file, another env id than the
                 run's, or a ``config`` that differs (naming the fields).
         """
-        p = Path(path)
-        arrays, meta = _read(p, CHECKPOINT_FORMAT, verify)
-        if config is not None:
-            saved = DQNConfig.from_dict(meta["config"]).to_dict()
-            wanted = config.to_dict()
-            differ = [
-                f"{k} (checkpoint {saved[k]!r}, asked {wanted[k]!r})" for k in saved if saved[k] != wanted[k]
-            ]
-            if differ:
-                raise ValueError(
-                    f"{p}: a resumed run keeps the checkpoint's configuration, which differs in "
-                    + "; ".join(differ)
-                )
-        agent = cls._from_meta(meta, env, p, same_env=True)
-        agent.state = _numpy_to_leaves(agent.state, arrays, "state", p)
-        agent.total_steps = meta["total_steps"]
-        agent._env_steps = int(meta["env_steps"])
-        agent._vec_steps = int(meta["vec_steps"])
-        agent._running = np.asarray(meta["running"], dtype=np.float64)
-        agent.episode_returns = [float(x) for x in meta["episode_returns"]]
-        agent.episode_ends = [int(x) for x in meta["episode_ends"]]
-        agent.losses = [(int(s), float(v)) for s, v in meta["losses"]]
-        agent._predict_rng = np.random.Generator(_bit_generator(meta["predict_rng"]))
-        if "obs" in arrays:
-            n = agent.config.num_envs
-            expected = {"obs": (n, *agent.obs_shape), "action": (n,), "mask": (n, agent.num_actions)}
-            for name, shape in expected.items():
-                if name in arrays and arrays[name].shape != shape:
-                    raise ValueError(f"{p}: tensor {name!r} has shape {arrays[name].shape}, expected {shape}")
-            if "action" not in arrays or not np.issubdtype(arrays["action"].dtype, np.integer):
-                raise ValueError(f"{p}: the checkpoint's next actions are missing or not integers")
-            agent._obs = arrays["obs"].astype(np.float32)
-            agent._action = arrays["action"]
-            agent._mask = arrays["mask"].astype(np.bool_) if "mask" in arrays else None
-            records = meta["env_records"]
-            envs = getattr(agent.env, "envs", None)
-            if records is None or envs is None or not all(isinstance(e, _Replayable) for e in envs):
-                raise ValueError(
-                    f"{p}: the environments' state was not recorded (the run used an env bellkit did not "
-                    "wrap); resume needs the env id"
-                )
-            for sub, record in zip(envs, records, strict=True):
-                sub.restore(record)
-        return agent
+        return resume_run(cls, path, env, config, verify)

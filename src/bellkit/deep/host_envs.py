@@ -9,6 +9,7 @@ twice CartPole's own step; the agent uses it for the envs it makes itself.
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import gymnasium as gym
@@ -80,3 +81,61 @@ class HostEnvs:
         """Close every env."""
         for env in self.envs:
             env.close()
+
+
+#: The numpy bit generators a checkpoint may name (the name is looked up, so it is checked first).
+BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
+
+
+def bit_generator(state: Any) -> np.random.BitGenerator:
+    """A fresh numpy bit generator of the kind ``state`` names, with that state; only allow-listed kinds."""
+    name = state.get("bit_generator") if isinstance(state, dict) else None
+    if name not in BIT_GENERATORS:
+        raise ValueError(f"checkpoint names bit generator {name!r}; allowed: {', '.join(BIT_GENERATORS)}")
+    bitgen: np.random.BitGenerator = getattr(np.random, name)()
+    bitgen.state = state
+    return bitgen
+
+
+class Replayable(gym.Wrapper[Any, Any, Any, Any]):
+    """Records what rebuilds this env's state without pickling it: how it was last reset, then the actions."""
+
+    def __init__(self, env: gym.Env[Any, Any]) -> None:
+        super().__init__(env)
+        self.record: dict[str, Any] = {"seed": None, "rng": None, "actions": []}
+        masks = getattr(env.unwrapped, "action_masks", None)
+        self._action_masks = masks if callable(masks) else None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        """Reset, recording the seed (or the RNG state it starts from) and forgetting the actions."""
+        rng = None if seed is not None else self.env.unwrapped.np_random.bit_generator.state
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.record = {"seed": seed, "rng": rng, "options": options, "actions": []}
+        return obs, self._with_mask(info)
+
+    def step(self, action: Any) -> Any:
+        """Step, recording the action."""
+        self.record["actions"].append(int(action))
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated, self._with_mask(info)
+
+    def _with_mask(self, info: dict[str, Any]) -> dict[str, Any]:
+        """The info with ``action_mask`` from ``env.action_masks()`` where the env has that method."""
+        if self._action_masks is None or "action_mask" in info:
+            return info
+        return {**info, "action_mask": np.asarray(self._action_masks(), np.bool_)}
+
+    def restore(self, record: dict[str, Any]) -> Any:
+        """Put the env back in the state the record describes; returns the current observation."""
+        if record["seed"] is not None:
+            obs, _ = self.env.reset(seed=record["seed"], options=record.get("options"))
+        else:
+            state = record["rng"]
+            bitgen = bit_generator(state)
+            bitgen.state = state
+            self.env.unwrapped.np_random = np.random.Generator(bitgen)
+            obs, _ = self.env.reset(options=record.get("options"))
+        for a in record["actions"]:
+            obs, *_ = self.env.step(a)
+        self.record = json.loads(json.dumps(record))
+        return obs
