@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Literal, ParamSpec, TypeVar
 
 import numpy as np
@@ -15,6 +16,7 @@ from bellkit._types import FloatArray
 from bellkit.choice import greedy
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning.bellman import q_backup, state_values
+from bellkit.planning.checks import DIVERGENCE_CHECKS
 from bellkit.planning.solution import Solution
 from bellkit.specs import check_count, check_number
 
@@ -53,6 +55,81 @@ def finite_mdp_only(planner: Callable[_P, _T]) -> Callable[_P, _T]:
 COMPILED_MIN_NNZ = 200_000
 
 
+#: One step of a planner: ``V -> (V_next, d)``, where ``d = V_next - V`` (as the step computes it).
+Step = Callable[[FloatArray], tuple[FloatArray, FloatArray]]
+
+
+@dataclass(frozen=True)
+class Iterates:
+    """Where a certified value-iteration loop stopped (:func:`certified_iteration`).
+
+    Attributes:
+        V: The last iterate ``V_t``.
+        bound: The stopping test's bound on ``||V_t + shift - V*||_inf``.
+        shift: MacQueen's constant shift (0 under the sup-norm rule).
+        iterations: Steps taken.
+        converged: Whether ``bound <= tol``.
+        residuals: The residual of each step.
+        rule: The stopping rule that fired: ``span``, ``sup`` or ``max-iterations``.
+    """
+
+    V: FloatArray
+    bound: float
+    shift: float
+    iterations: int
+    converged: bool
+    residuals: list[float]
+    rule: str
+
+    def certified(self, terminal: np.ndarray) -> FloatArray:
+        """``V_t + shift``, with ``V*(terminal) = 0`` exactly: the values the bound is about."""
+        return np.where(terminal, 0.0, self.V + self.shift) if self.shift else self.V
+
+
+def certified_iteration(
+    step: Step,
+    V: FloatArray,
+    gamma: float,
+    tol: float,
+    max_iterations: int,
+    stopping: Stopping,
+    callback: Callable[[int, float], None] | None,
+    *,
+    between: Callable[[FloatArray, FloatArray], FloatArray] | None = None,
+    diverging: Callable[[FloatArray, int], None] | None = None,
+) -> Iterates:
+    """The one loop of every planner that iterates a Bellman operator towards ``V*``, with its certificate.
+
+    Each step ``V_next, d = step(V)`` is tested by :func:`stopping_test` (the sup-norm rule, or
+    MacQueen's span rule with its shift) until the bound is at most ``tol``. Between steps,
+    ``between(V_next, d)`` may move the iterate on (modified policy iteration's partial evaluation,
+    inexact policy iteration's solve); the test of the next step holds for any ``V``. At
+    ``gamma = 1``, ``diverging(V, t)`` runs at the steps :data:`DIVERGENCE_CHECKS` names.
+
+    Returns:
+        The :class:`Iterates`; :func:`finish` (or :func:`certified_solution` where the rows live
+        elsewhere) makes the Solution from ``Iterates.certified``.
+    """
+    residuals: list[float] = []
+    bound, shift, converged, t = np.inf, 0.0, False, 0
+    for t in range(1, max_iterations + 1):
+        V_next, d = step(V)
+        residual, bound, shift = stopping_test(d, gamma, stopping)
+        residuals.append(residual)
+        V = V_next
+        if callback is not None:
+            callback(t, residual)
+        if bound <= tol:
+            converged = True
+            break
+        if diverging is not None and gamma >= 1 and t in DIVERGENCE_CHECKS:
+            diverging(V, t)
+        if between is not None:
+            V = between(V, d)
+    rule = ("span" if stopping == "span" and gamma < 1 else "sup") if converged else "max-iterations"
+    return Iterates(V, bound, shift, t, converged, residuals, rule)
+
+
 def finish(
     mdp: FiniteMDP,
     V_cert: FloatArray,
@@ -68,6 +145,14 @@ def finish(
     Q = q_backup(mdp, V_cert)
     args = (V_cert, bound, iterations, converged, residuals, rule, method, history)
     return certified_solution(mdp.gamma, mdp.terminal, Q, *args)
+
+
+def finish_iterates(
+    mdp: FiniteMDP, it: Iterates, method: str, history: list[FloatArray] | None = None
+) -> Solution:
+    """:func:`finish` of where :func:`certified_iteration` stopped."""
+    V_cert = it.certified(mdp.terminal)
+    return finish(mdp, V_cert, it.bound, it.iterations, it.converged, it.residuals, it.rule, method, history)
 
 
 def certified_solution(

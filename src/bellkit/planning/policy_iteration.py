@@ -12,10 +12,11 @@ from bellkit.choice import greedy, improve
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import (
     COMPILED_MIN_NNZ,
+    certified_iteration,
     check_args,
     finish,
+    finish_iterates,
     finite_mdp_only,
-    stopping_test,
     uniform_or_empty,
 )
 from bellkit.planning.bellman import (
@@ -26,7 +27,7 @@ from bellkit.planning.bellman import (
     q_backup,
     state_values,
 )
-from bellkit.planning.checks import DIVERGENCE_CHECKS, raise_if_diverging, require_finite_values
+from bellkit.planning.checks import raise_if_diverging, require_finite_values
 from bellkit.planning.evaluation import PolicyEvaluator, policy_sweeps
 from bellkit.planning.howard import howard, proper_policy
 from bellkit.planning.solution import Solution
@@ -138,26 +139,30 @@ def modified_policy_iteration(
     else:
         V = np.zeros(mdp.n_states)
     apply_policy = _policy_sweeper(mdp)
-    residuals: list[float] = []
-    bound, shift, converged, k = np.inf, 0.0, False, 0
-    for k in range(1, max_iterations + 1):
+    policy = np.zeros(mdp.n_states, dtype=np.int64)
+
+    def step(V: FloatArray) -> tuple[FloatArray, FloatArray]:
+        nonlocal policy
         Q = q_backup(mdp, V, R)
         policy = greedy(Q)
         LV = Q.max(axis=1)
-        residual, bound, shift = stopping_test(LV - V, gamma, "span")
-        residuals.append(residual)
-        V = LV
-        if callback is not None:
-            callback(k, residual)
-        if bound <= tol:
-            converged = True
-            break
-        if gamma >= 1 and k in DIVERGENCE_CHECKS:
-            raise_if_diverging(mdp, policy, "modified policy iteration", k)
-        V = apply_policy(policy, V, sweeps)
-    rule = ("span" if gamma < 1 else "sup") if converged else "max-iterations"
-    V_cert = np.where(mdp.terminal, 0.0, V + shift) if shift else V  # V*(terminal) = 0 exactly
-    return finish(mdp, V_cert, bound, k, converged, residuals, rule, "modified_policy_iteration", None)
+        return LV, LV - V
+
+    def diverging(V: FloatArray, k: int) -> None:
+        raise_if_diverging(mdp, policy, "modified policy iteration", k)
+
+    it = certified_iteration(
+        step,
+        V,
+        gamma,
+        tol,
+        max_iterations,
+        "span",
+        callback,
+        between=lambda V, d: apply_policy(policy, V, sweeps),
+        diverging=diverging,
+    )
+    return finish_iterates(mdp, it, "modified_policy_iteration")
 
 
 @finite_mdp_only
@@ -201,25 +206,21 @@ def inexact_policy_iteration(
     R = masked_rewards(mdp)
     policy = greedy(R) if gamma < 1 else proper_policy(mdp)
     evaluate = PolicyEvaluator(mdp)
-    V = evaluate(policy)
-    residuals: list[float] = []
-    bound, shift, converged, k = np.inf, 0.0, False, 0
-    for k in range(1, max_iterations + 1):
+
+    def step(V: FloatArray) -> tuple[FloatArray, FloatArray]:
+        nonlocal policy
         Q = q_backup(mdp, V, R)
         policy = improve(Q, policy)
         d = state_values(Q) - V
-        residual, bound, shift = stopping_test(d, gamma, "span")
-        residuals.append(residual)
-        V = V + d
-        if callback is not None:
-            callback(k, residual)
-        if bound <= tol:
-            converged = True
-            break
-        V = evaluate(policy, atol=forcing * float(np.linalg.norm(d)))
-    rule = ("span" if gamma < 1 else "sup") if converged else "max-iterations"
-    V_cert = np.where(mdp.terminal, 0.0, V + shift) if shift else V
-    return finish(mdp, V_cert, bound, k, converged, residuals, rule, "inexact_policy_iteration", None)
+        return V + d, d
+
+    def between(V: FloatArray, d: FloatArray) -> FloatArray:
+        return evaluate(policy, atol=forcing * float(np.linalg.norm(d)))
+
+    it = certified_iteration(
+        step, evaluate(policy), gamma, tol, max_iterations, "span", callback, between=between
+    )
+    return finish_iterates(mdp, it, "inexact_policy_iteration")
 
 
 def exact_bound(mdp: FiniteMDP, V: FloatArray) -> float:

@@ -20,7 +20,7 @@ import scipy.sparse as sp
 
 from bellkit._types import FloatArray, Seed
 from bellkit.mdp.model import FiniteMDP
-from bellkit.planning._common import Stopping, certified_solution, check_args, stopping_test
+from bellkit.planning._common import Stopping, certified_iteration, certified_solution, check_args
 from bellkit.planning.solution import Solution
 from bellkit.specs import check_count
 
@@ -289,26 +289,17 @@ def ray_value_iteration(
             return out
 
         S, gamma = model.n_states, model.gamma
-        V = np.zeros(S)
-        residuals: list[float] = []
-        bound, shift, converged, t = np.inf, 0.0, False, 0
-        for t in range(1, max_iterations + 1):
+
+        def step(V: FloatArray) -> tuple[FloatArray, FloatArray]:
             V_next = gather("sweep", V, (S,))
-            residual, bound, shift = stopping_test(V_next - V, gamma, stopping)
-            residuals.append(residual)
-            V = V_next
-            if callback is not None:
-                callback(t, residual)
-            if bound <= tol:
-                converged = True
-                break
-        rule = ("span" if stopping == "span" else "sup") if converged else "max-iterations"
-        V_cert = V + shift
-        Q = gather("q", V_cert, (S, model.n_actions))
+            return V_next, V_next - V
+
+        it = certified_iteration(step, np.zeros(S), gamma, tol, max_iterations, stopping, callback)
         terminal = np.zeros(S, dtype=bool)
-        return certified_solution(
-            gamma, terminal, Q, V_cert, bound, t, converged, residuals, rule, "value_iteration", None
-        )
+        V_cert = it.certified(terminal)
+        Q = gather("q", V_cert, (S, model.n_actions))
+        args = (V_cert, it.bound, it.iterations, it.converged, it.residuals, it.rule, "value_iteration", None)
+        return certified_solution(gamma, terminal, Q, *args)
 
 
 def _shard(mdp: FiniteMDP, blocks: int) -> ShardedMDP:

@@ -25,14 +25,14 @@ from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import (
     COMPILED_MIN_NNZ,
     Stopping,
+    certified_iteration,
     check_args,
-    finish,
+    finish_iterates,
     finite_mdp_only,
-    stopping_test,
     uniform_or_empty,
 )
 from bellkit.planning.bellman import masked_rewards, q_backup, state_values
-from bellkit.planning.checks import DIVERGENCE_CHECKS, raise_if_diverging, require_finite_values
+from bellkit.planning.checks import raise_if_diverging, require_finite_values
 from bellkit.planning.sharded import ShardedMDP
 from bellkit.planning.solution import Solution
 
@@ -115,33 +115,26 @@ def value_iteration(
         raise ValueError("workers and address apply to backend='ray' only")
     check_args(tol, max_iterations, stopping)
     require_finite_values(mdp)
-    gamma = mdp.gamma
     sweep = _sweeper(mdp, backend, record)
-    V = np.zeros(mdp.n_states)  # V^1 = max_a Q^1 = 0
     history = [np.zeros((mdp.n_states, mdp.n_actions))] if record else None
-    residuals: list[float] = []
-    bound, shift, converged, t = np.inf, 0.0, False, 0
-    for t in range(1, max_iterations + 1):
+
+    def step(V: FloatArray) -> tuple[FloatArray, FloatArray]:
         if history is not None:
             Q = q_backup(mdp, V)  # Q^{t+1} = R + gamma T max_a' Q^t
             history.append(Q)
             V_next = state_values(Q)
         else:
             V_next = sweep(V)
-        d = V_next - V
-        residual, bound, shift = stopping_test(d, gamma, stopping)
-        residuals.append(residual)
-        V = V_next
-        if callback is not None:
-            callback(t, residual)
-        if bound <= tol:
-            converged = True
-            break
-        if gamma >= 1 and t in DIVERGENCE_CHECKS:
-            raise_if_diverging(mdp, greedy(q_backup(mdp, V)), "value iteration", t)
-    rule = ("span" if stopping == "span" and gamma < 1 else "sup") if converged else "max-iterations"
-    V_cert = np.where(mdp.terminal, 0.0, V + shift) if shift else V  # V*(terminal) = 0 exactly
-    return finish(mdp, V_cert, bound, t, converged, residuals, rule, "value_iteration", history)
+        return V_next, V_next - V
+
+    def diverging(V: FloatArray, t: int) -> None:
+        raise_if_diverging(mdp, greedy(q_backup(mdp, V)), "value iteration", t)
+
+    V0 = np.zeros(mdp.n_states)  # V^1 = max_a Q^1 = 0
+    it = certified_iteration(
+        step, V0, mdp.gamma, tol, max_iterations, stopping, callback, diverging=diverging
+    )
+    return finish_iterates(mdp, it, "value_iteration", history)
 
 
 @finite_mdp_only
@@ -178,25 +171,18 @@ def gauss_seidel_value_iteration(
     T = mdp.csr()
     R_flat = np.ascontiguousarray(masked_rewards(mdp).ravel())
     uniform = uniform_or_empty(mdp)
-    V = np.zeros(mdp.n_states)
-    c = gamma / (1 - gamma) if gamma < 1 else 1.0
-    residuals: list[float] = []
-    bound, converged, t = np.inf, False, 0
-    for t in range(1, max_iterations + 1):
-        change = gauss_seidel_sweep_csr(
-            T.indptr, T.indices, T.data, R_flat, gamma, V, mdp.terminal, mdp.n_actions, uniform
-        )
-        residuals.append(float(change))
-        if callback is not None:
-            callback(t, float(change))
-        bound = c * float(change)
-        if bound <= tol:
-            converged = True
-            break
-        if gamma >= 1 and t in DIVERGENCE_CHECKS:
-            raise_if_diverging(mdp, greedy(q_backup(mdp, V)), "Gauss-Seidel", t)
-    rule = "sup" if converged else "max-iterations"
-    return finish(mdp, V, bound, t, converged, residuals, rule, "gauss_seidel", None)
+
+    def step(V: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """One in-place sweep; its largest change stands for ``d`` (the sup-norm rule reads only that)."""
+        args = (T.indptr, T.indices, T.data, R_flat, gamma, V, mdp.terminal, mdp.n_actions, uniform)
+        return V, np.array([float(gauss_seidel_sweep_csr(*args))])
+
+    def diverging(V: FloatArray, t: int) -> None:
+        raise_if_diverging(mdp, greedy(q_backup(mdp, V)), "Gauss-Seidel", t)
+
+    V0 = np.zeros(mdp.n_states)
+    it = certified_iteration(step, V0, gamma, tol, max_iterations, "sup", callback, diverging=diverging)
+    return finish_iterates(mdp, it, "gauss_seidel")
 
 
 def _sweeper(mdp: FiniteMDP, backend: Backend, record: bool) -> Callable[[FloatArray], FloatArray]:
