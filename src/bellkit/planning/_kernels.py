@@ -8,12 +8,43 @@ Each row's sum runs in index order, as scalar code. Letting LLVM reassociate it
 faster on one host and 2.7x slower on another (2026-12-16, S = 10^6: 0.60 s against 0.22 s per
 sweep on 2 threads); the scalar loop is the robust choice, and its results are the sequential
 sums, deterministic everywhere.
+
+The row backup is written once (:func:`row_backup`, and :func:`state_backup` over a state's rows);
+the sweeps call it, inlined by numba (``inline="always"``: left to LLVM the call stayed, and a
+sweep took 2.5x (Gauss-Seidel 5x) as long, S = 200,000, 2026-12-17).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
+
+
+@njit(cache=True, nogil=True, inline="always")
+def row_backup(indptr, indices, data, R_flat, gamma, V, row, uniform, mass, count):  # type: ignore[no-untyped-def]
+    """``R[row] + gamma * (sum_k T[row, k] V[k] + uniform[row] * mass / count)``: one row's backup.
+
+    The one compiled row backup, called by every sweep below. The sum runs in index order;
+    ``mass / count`` is the mean of ``V`` (``count = 1`` when the caller passes the mean itself);
+    ``uniform`` is empty for a model without a uniform part.
+    """
+    acc = 0.0
+    for k in range(indptr[row], indptr[row + 1]):
+        acc += data[k] * V[indices[k]]
+    if uniform.shape[0] > 0:
+        acc += uniform[row] * mass / count
+    return R_flat[row] + gamma * acc
+
+
+@njit(cache=True, nogil=True, inline="always")
+def state_backup(indptr, indices, data, R_flat, gamma, V, s, n_actions, uniform, mass, count):  # type: ignore[no-untyped-def]
+    """``max_a`` of :func:`row_backup` over the rows ``s*A .. s*A + A - 1`` of state ``s``."""
+    best = -np.inf
+    for a in range(n_actions):
+        q = row_backup(indptr, indices, data, R_flat, gamma, V, s * n_actions + a, uniform, mass, count)
+        if q > best:
+            best = q
+    return best
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -23,52 +54,26 @@ def bellman_max_csr(indptr, indices, data, R_flat, gamma, V, terminal, n_actions
     0 at terminal states. ``uniform`` is the uniform part of each row (an empty array for none);
     ``mean_v`` is the mean of ``V`` over all states.
     """
-    n_states = out.shape[0]
-    spread = uniform.shape[0] > 0
-    for s in prange(n_states):
+    for s in prange(out.shape[0]):
         if terminal[s]:
             out[s] = 0.0
-            continue
-        best = -np.inf
-        base = s * n_actions
-        for a in range(n_actions):
-            row = base + a
-            acc = 0.0
-            for k in range(indptr[row], indptr[row + 1]):
-                acc += data[k] * V[indices[k]]
-            if spread:
-                acc += uniform[row] * mean_v
-            q = R_flat[row] + gamma * acc
-            if q > best:
-                best = q
-        out[s] = best
+        else:
+            out[s] = state_backup(indptr, indices, data, R_flat, gamma, V, s, n_actions, uniform, mean_v, 1.0)
 
 
 @njit(cache=True, nogil=True)
 def gauss_seidel_sweep_csr(indptr, indices, data, R_flat, gamma, V, terminal, n_actions, uniform):  # type: ignore[no-untyped-def]
     """One in-place Gauss-Seidel sweep over states in index order; returns ``max |change|``."""
     n_states = V.shape[0]
-    spread = uniform.shape[0] > 0
     total = 0.0
-    if spread:
+    if uniform.shape[0] > 0:
         for s in range(n_states):
             total += V[s]
     largest = 0.0
     for s in range(n_states):
         if terminal[s]:
             continue
-        best = -np.inf
-        base = s * n_actions
-        for a in range(n_actions):
-            row = base + a
-            acc = 0.0
-            for k in range(indptr[row], indptr[row + 1]):
-                acc += data[k] * V[indices[k]]
-            if spread:
-                acc += uniform[row] * total / n_states
-            q = R_flat[row] + gamma * acc
-            if q > best:
-                best = q
+        best = state_backup(indptr, indices, data, R_flat, gamma, V, s, n_actions, uniform, total, n_states)
         change = abs(best - V[s])
         if change > largest:
             largest = change
@@ -82,19 +87,12 @@ def policy_sweep_csr(  # type: ignore[no-untyped-def]
     indptr, indices, data, R_flat, gamma, V, terminal, n_actions, policy, out, uniform, mean_v
 ):
     """``out = R_pi + gamma T_pi V`` for a deterministic policy (0 at terminal states)."""
-    n_states = out.shape[0]
-    spread = uniform.shape[0] > 0
-    for s in prange(n_states):
+    for s in prange(out.shape[0]):
         if terminal[s]:
             out[s] = 0.0
-            continue
-        row = s * n_actions + policy[s]
-        acc = 0.0
-        for k in range(indptr[row], indptr[row + 1]):
-            acc += data[k] * V[indices[k]]
-        if spread:
-            acc += uniform[row] * mean_v
-        out[s] = R_flat[row] + gamma * acc
+        else:
+            row = s * n_actions + policy[s]
+            out[s] = row_backup(indptr, indices, data, R_flat, gamma, V, row, uniform, mean_v, 1.0)
 
 
 @njit(cache=True, nogil=True)
