@@ -81,6 +81,7 @@ bench-planning-scale: $(BENCH)/.installed
 # Not a timing: every input form of FiniteMDP.from_pymdptoolbox against pymdptoolbox's own PolicyIteration.
 bench-interop: $(BENCH)/.installed
 	$(BENCH)/bin/python benchmarks/interop_pymdptoolbox.py
+	$(BENCH)/bin/python benchmarks/interop_quantecon.py
 
 bench-bandits: $(BENCH)/.installed
 	$(BENCH)/bin/python benchmarks/bandits.py --json benchmarks/results/bandits.json

@@ -104,9 +104,7 @@ def test_every_arrow_between_rooms_runs_down():
 def test_no_module_imports_itself_round_a_circle():
     """Modules, not rooms: Howard's loop once made policy_iteration and average_reward a circle."""
     imports = _imports(_modules())
-    graph = {
-        m: {t for t, top in targets if top or m not in FACADES} for m, targets in imports.items()
-    }
+    graph = {m: {t for t, top in targets if top or m not in FACADES} for m, targets in imports.items()}
     # a package's __init__ re-exports its modules: the package is a facade over them
     graph = {m: {t for t in ts if not m.startswith(t + ".")} for m, ts in graph.items()}
     cycles = _cycles(graph)

@@ -427,6 +427,40 @@ class FiniteMDP:
         mdp: FiniteMDP = from_pymdptoolbox(P, R, gamma, **kwargs)
         return mdp
 
+    @classmethod
+    def from_quantecon(
+        cls, R: Any, Q: Any, beta: float, s_indices: Any = None, a_indices: Any = None, **kwargs: Any
+    ) -> FiniteMDP:
+        """A model from QuantEcon's ``DiscreteDP(R, Q, beta[, s_indices, a_indices])``.
+
+        The product form (``R[s, a]`` with ``-inf`` for an infeasible action, ``Q[s, a, s']``) and
+        the state-action-pair form (dense or sparse ``Q``, pairs in any order) both map to
+        ``allowed``. See :func:`bellkit.mdp.interop.from_quantecon`.
+        """
+        from bellkit.mdp.interop import from_quantecon
+
+        mdp: FiniteMDP = from_quantecon(R, Q, beta, s_indices, a_indices, **kwargs)
+        return mdp
+
+    def to_quantecon(self, form: str = "auto") -> Any:
+        """QuantEcon's ``DiscreteDP`` arguments: ``DiscreteDP(*mdp.to_quantecon())``.
+
+        See :func:`bellkit.mdp.interop.to_quantecon` (``form``: ``"auto"``, ``"product"`` or
+        ``"pairs"``).
+        """
+        from bellkit.mdp.interop import to_quantecon
+
+        return to_quantecon(self, form)  # type: ignore[arg-type]
+
+    def to_pymdptoolbox(self) -> Any:
+        """Pymdptoolbox's ``(P, R, discount)``: ``mdptoolbox.mdp.PolicyIteration(*mdp.to_pymdptoolbox())``.
+
+        See :func:`bellkit.mdp.interop.to_pymdptoolbox`.
+        """
+        from bellkit.mdp.interop import to_pymdptoolbox
+
+        return to_pymdptoolbox(self)
+
     def save(self, path: str | Path) -> None:
         """Save to ``.npz`` (no pickle); labels must be JSON-serialisable.
 
