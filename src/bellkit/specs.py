@@ -97,6 +97,10 @@ def check_number(
     return out
 
 
+#: The largest count the compiled drivers and numpy's int64 hold.
+_MAX_COUNT = 2**63 - 1
+
+
 def check_count(name: str, value: Any, low: int = 1, none: bool = False) -> Any:
     """:func:`check_number` for a count: an integer ``>= low`` (``None`` too when ``none``).
 
@@ -107,14 +111,18 @@ def check_count(name: str, value: Any, low: int = 1, none: bool = False) -> Any:
         The value as ``int`` (or ``None``).
 
     Raises:
-        ValueError: For a bool, a non-integral number, another type or a value below ``low``.
+        ValueError: For a bool, a non-integral number, another type, a value below ``low`` or
+            one above ``2**63 - 1``.
     """
     form = {1: "a positive integer", 0: "a non-negative integer"}.get(low, f"an integer >= {low}")
     if none:
         if value is None:
             return None
         form += " or None"
-    return check_number(name, value, low=low, integer=True, allowed=form)
+    count = check_number(name, value, low=low, integer=True, allowed=form)
+    if count > _MAX_COUNT:
+        raise ValueError(f"{name} must be at most 2**63 - 1 (a 64-bit count), got {value!r}")
+    return count
 
 
 def _range_text(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:

@@ -226,6 +226,9 @@ def test_pymdptoolbox_has_no_masks_so_a_masked_model_is_refused_by_name():
         (([0, 1, 2], [[1.0], [1.0]], 0.9, [0, 0], [0, 1]), r"R must be \(L,\) = \(2,\)"),
         (([0, 1], [[1.0]], 0.9, [0, 0], [0, 1]), r"Q must be \(L, S\) with L = 2"),
         (([[0, 1]], np.full((1, 2, 1), 1.0), 1.5), "gamma"),
+        (([0.0], [[1.0]], 0.9, [0], [10**15]), "is 1,000,000,000,000,001 state-action pairs; at most"),
+        (([0.0], [[1.0]], 0.9, [0], [2**63 - 1]), "state-action pairs; at most"),
+        (([0.0], sp.csr_matrix([[1.0]]), 0.9, [0], [2**40 - 1]), "needs about .* of memory"),
         (([0.0, 0.0], [[0.5, 0.4], [0.0, 1.0]], 0.9, [0, 1], [0, 0]), "sum"),
     ],
 )

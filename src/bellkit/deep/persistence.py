@@ -261,18 +261,7 @@ def save_model(agent: DQN, path: str | Path) -> Path:
 
 
 def load_model(cls: type[DQN], path: str | Path, env: EnvLike | None = None, verify: bool = True) -> DQN:
-    """An agent with the saved weights, ready to ``predict`` (or to learn again, with a new buffer).
-
-    Args:
-        cls: The agent class (:class:`~bellkit.deep.agent.DQN`).
-        path: A file written by :meth:`save`.
-        env: The env to attach; defaults to the saved env id.
-        verify: Check the file's SHA-256 (of its metadata and tensors); a file without one is
-            refused unless this is False.
-
-    Raises:
-        ValueError: For a file that is not bellkit's, corrupt, edited or unverifiable.
-    """
+    """:meth:`DQN.load <bellkit.deep.agent.DQN.load>`: an agent of class ``cls`` with the saved weights."""
     p = Path(path)
     arrays, meta = _read(p, MODEL_FORMAT, verify)
     agent = _from_meta(cls, meta, env, p)
@@ -337,25 +326,7 @@ def resume_run(
     config: DQNConfig | None = None,
     verify: bool = True,
 ) -> DQN:
-    """The run saved by :meth:`save_checkpoint`, ready to ``learn(total_steps)`` on.
-
-    With an env id (or an env DQN wrapped itself) the environments are put back in the state they
-    had, by replaying their actions since their last reset from the recorded RNG state; the run then
-    continues exactly as if it had not stopped.
-
-    Args:
-        cls: The agent class (:class:`~bellkit.deep.agent.DQN`).
-        path: The checkpoint.
-        env: The env (default: the id saved in the checkpoint).
-        config: If given, it must equal the checkpoint's configuration (a resumed run keeps its
-            configuration; this guards against believing otherwise).
-        verify: Check the file's SHA-256 (of its metadata and tensors); a file without one is
-            refused unless this is False.
-
-    Raises:
-        ValueError: For a malformed, corrupt, edited or unverifiable file, another env id than the
-            run's, or a ``config`` that differs (naming the fields).
-    """
+    """:meth:`DQN.resume <bellkit.deep.agent.DQN.resume>`: the run in the checkpoint, as a ``cls``."""
     p = Path(path)
     arrays, meta = _read(p, CHECKPOINT_FORMAT, verify)
     if config is not None:

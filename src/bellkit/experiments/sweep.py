@@ -252,7 +252,7 @@ def config_label(config: Mapping[str, Any]) -> str:
 def sweep(
     fn: RunFn | Any,
     grid: Mapping[str, Sequence[Any]] | Sequence[Mapping[str, Any]],
-    seeds: int | Sequence[int] = 5,
+    seeds: int | Sequence[Seed] = 5,
     *,
     backend: Backend = "local",
     store: str | Path | ResultStore = "bellkit-results.sqlite",

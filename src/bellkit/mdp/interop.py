@@ -245,10 +245,17 @@ def _pair_form(R: Any, Q: Any, s_indices: Any, a_indices: Any) -> tuple[Any, np.
             "finite and an infeasible pair is left out"
         )
     sparse_q = sp.issparse(Q)
-    Q_rows = sp.csr_array(Q) if sparse_q else np.asarray(Q, dtype=np.float64)
+    Q_rows: Any = sp.csr_array(Q) if sparse_q else np.asarray(Q, dtype=np.float64)
     if Q_rows.ndim != 2 or Q_rows.shape[0] != L:
         raise ValueError(f"Q must be (L, S) with L = {L} pairs in the pair form; got shape {Q_rows.shape}")
     S, A = int(Q_rows.shape[1]), int(a_idx.max()) + 1
+    if S * A > _MAX_PAIRS:
+        raise ValueError(
+            f"{S} states x {A} actions (a_indices up to {A - 1}) is {S * A:,} state-action pairs; "
+            f"at most {_MAX_PAIRS:,} fit in memory"
+        )
+    stored = (int(Q_rows.nnz) + S * A if sparse_q else S * A * S) * 8
+    require_memory(S * A * 17 + stored, f"the model of QuantEcon's pair form ({S} states, {A} actions)")
     if s_idx.max() >= S:
         i = int(np.argmax(s_idx >= S))
         raise ValueError(f"s_indices[{i}] = {s_idx[i]} is not a state of Q's {S} columns (0..{S - 1})")
@@ -275,6 +282,10 @@ def _pair_form(R: Any, Q: Any, s_indices: Any, a_indices: Any) -> tuple[Any, np.
         dense[missing, missing // A] = 1.0
         T = dense.reshape(S, A, S)
     return T, R_sa.reshape(S, A), allowed.reshape(S, A)
+
+
+#: More state-action pairs than this cannot be indexed (and would not fit anyway).
+_MAX_PAIRS = 2**40
 
 
 def _indices(values: Any, name: str) -> np.ndarray:

@@ -162,6 +162,20 @@ def _random(dims: tuple[int, int, int], gamma: float = 0.9, seed: Seed = None) -
     return examples.random_mdp(*dims, seed=seed, gamma=gamma)
 
 
+def _lake(name: str, title: str) -> ModelRecord:
+    """A Gymnasium frozen lake: its map's letters, a slip of 2/3 (sideways), reward 1 at the goal."""
+    return ModelRecord(
+        name,
+        title,
+        layout="grid",
+        marks=_lake_marks,
+        slip=2 / 3,
+        slip_options=_lake_slip,
+        menu=name,
+        goal_reward=True,
+    )
+
+
 _ROBOT_ERRATA = (
     "Lecture notes errata (see docs/lecture-errata.md): the notes label the t = 2 iterate Q^2 "
     "again (it is Q^3); their Q_right^2 has 8 entries for 7 states (an extra 0); they print "
@@ -208,26 +222,8 @@ MODELS: tuple[ModelRecord, ...] = (
         menu="gambler",
     ),
     ModelRecord("car-rental", "Sutton & Barto, Example 4.2: Jack's car rental", examples.car_rental),
-    ModelRecord(
-        "FrozenLake-v1",
-        "Gymnasium's 4x4 frozen lake (slippery)",
-        layout="grid",
-        marks=_lake_marks,
-        slip=2 / 3,
-        slip_options=_lake_slip,
-        menu="FrozenLake-v1",
-        goal_reward=True,
-    ),
-    ModelRecord(
-        "FrozenLake8x8-v1",
-        "Gymnasium's 8x8 frozen lake (slippery)",
-        layout="grid",
-        marks=_lake_marks,
-        slip=2 / 3,
-        slip_options=_lake_slip,
-        menu="FrozenLake8x8-v1",
-        goal_reward=True,
-    ),
+    _lake("FrozenLake-v1", "Gymnasium's 4x4 frozen lake (slippery)"),
+    _lake("FrozenLake8x8-v1", "Gymnasium's 8x8 frozen lake (slippery)"),
     ModelRecord(
         "CliffWalking-v1",
         "Gymnasium's cliff walk (Sutton & Barto, Example 6.6)",
