@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import scipy.sparse as sp
@@ -442,7 +442,7 @@ class FiniteMDP:
         mdp: FiniteMDP = from_quantecon(R, Q, beta, s_indices, a_indices, **kwargs)
         return mdp
 
-    def to_quantecon(self, form: str = "auto") -> Any:
+    def to_quantecon(self, form: Literal["auto", "product", "pairs"] = "auto") -> Any:
         """QuantEcon's ``DiscreteDP`` arguments: ``DiscreteDP(*mdp.to_quantecon())``.
 
         See :func:`bellkit.mdp.interop.to_quantecon` (``form``: ``"auto"``, ``"product"`` or
@@ -450,10 +450,10 @@ class FiniteMDP:
         """
         from bellkit.mdp.interop import to_quantecon
 
-        return to_quantecon(self, form)  # type: ignore[arg-type]
+        return to_quantecon(self, form)
 
     def to_pymdptoolbox(self) -> Any:
-        """Pymdptoolbox's ``(P, R, discount)``: ``mdptoolbox.mdp.PolicyIteration(*mdp.to_pymdptoolbox())``.
+        """The arguments of pymdptoolbox's solvers: ``PolicyIteration(*mdp.to_pymdptoolbox())``.
 
         See :func:`bellkit.mdp.interop.to_pymdptoolbox`.
         """
