@@ -24,7 +24,7 @@ from bellkit.choice import greedy, near_best, random_among
 from bellkit.estimation.estimate import ModelEstimator
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import make_rng
-from bellkit.specs import check_count
+from bellkit.specs import check_count, check_number
 
 __all__ = ["ModelBasedResult", "certainty_equivalence", "optimistic_model", "rmax"]
 
@@ -180,8 +180,7 @@ def _run(
     from bellkit.planning import evaluate_policy, policy_iteration
 
     steps = check_count("steps", steps)
-    if not 0.0 <= epsilon <= 1.0:
-        raise ValueError(f"epsilon must be in [0, 1], got {epsilon}")
+    epsilon = check_number("epsilon", epsilon, low=0.0, high=1.0)
     rng = make_rng(seed)
     env = mdp.to_env()
     est = ModelEstimator(mdp.n_states, mdp.n_actions)

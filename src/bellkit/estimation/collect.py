@@ -11,7 +11,7 @@ import numpy as np
 from bellkit._types import FloatArray, Seed
 from bellkit.estimation.transitions import Transitions
 from bellkit.seeding import make_rng
-from bellkit.specs import check_count
+from bellkit.specs import check_count, check_number
 
 __all__ = ["EpsilonGreedyPolicy", "collect"]
 
@@ -26,8 +26,7 @@ class EpsilonGreedyPolicy:
     """Exploration rate in [0, 1]."""
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.epsilon <= 1.0:
-            raise ValueError(f"epsilon must be in [0, 1], got {self.epsilon}")
+        object.__setattr__(self, "epsilon", check_number("epsilon", self.epsilon, low=0.0, high=1.0))
         q = np.asarray(self.Q, dtype=np.float64)
         if q.ndim != 2:
             raise ValueError(f"Q must have shape (S, A), got {q.shape}")

@@ -143,8 +143,7 @@ def gambler(p_heads: float = 0.4, goal: int = 100, gamma: float = 1.0) -> Finite
         Sutton and Barto, Reinforcement Learning: An Introduction, 2nd ed., 2018, Example 4.3,
         Figure 4.3.
     """
-    if not 0.0 <= p_heads <= 1.0:
-        raise ValueError(f"p_heads must be in [0, 1], got {p_heads}")
+    p_heads = check_number("p_heads", p_heads, low=0.0, high=1.0)
     if goal < 2:
         raise ValueError(f"goal must be at least 2, got {goal}")
     S, A = goal + 1, goal // 2
@@ -382,8 +381,7 @@ def slow_grid(n: int, gamma: float = 0.999, success: float = 0.9) -> FiniteMDP:
             is available (estimated before anything is allocated).
     """
     n = check_count("n", n, low=2)
-    if not 0 < success <= 1:
-        raise ValueError(f"success must be in (0, 1], got {success!r}")
+    success = check_number("success", success, low=0.0, high=1.0, low_open=True)
     S, A = int(n) * int(n), 4
     # built from a few S*A index arrays before the CSR arrays exist: about twice the model itself
     require_memory(2 * model_bytes(S, A, 2 * S * A), f"slow_grid({n})")

@@ -26,7 +26,7 @@ from bellkit.planning._common import check_args, finite_mdp_only, uniform_or_emp
 from bellkit.planning.bellman import check_policy, masked_rewards
 from bellkit.planning.howard import howard, proper_policy
 from bellkit.planning.solution import Solution
-from bellkit.specs import check_count
+from bellkit.specs import check_count, check_number
 
 __all__ = ["evaluate_average", "policy_iteration_average", "relative_value_iteration"]
 
@@ -76,9 +76,11 @@ def relative_value_iteration(
     """
     check_args(tol, max_iterations, "span")
     ref = _check_reference(mdp, reference_state)
-    lam = 0.0 if aperiodicity is None else float(aperiodicity)
-    if not 0.0 <= lam < 1.0:
-        raise ValueError(f"aperiodicity must be in [0, 1), got {aperiodicity!r}")
+    lam = (
+        0.0
+        if aperiodicity is None
+        else check_number("aperiodicity", aperiodicity, low=0.0, high=1.0, high_open=True)
+    )
     backup = _average_backup(mdp)
     h = np.zeros(mdp.n_states)
     spans: list[float] = []

@@ -31,7 +31,7 @@ from bellkit.planning.checks import raise_if_diverging, require_finite_values
 from bellkit.planning.evaluation import PolicyEvaluator, policy_sweeps
 from bellkit.planning.howard import howard, proper_policy
 from bellkit.planning.solution import Solution
-from bellkit.specs import check_count
+from bellkit.specs import check_count, check_number
 
 __all__ = ["inexact_policy_iteration", "modified_policy_iteration", "policy_iteration", "proper_policy"]
 
@@ -199,8 +199,7 @@ def inexact_policy_iteration(
         method of madupite.
     """
     check_args(tol, max_iterations, "span")
-    if not (isinstance(forcing, (int, float)) and 0 < forcing < 1):
-        raise ValueError(f"forcing must be a number in (0, 1), got {forcing!r}")
+    forcing = check_number("forcing", forcing, low=0.0, high=1.0, low_open=True, high_open=True)
     require_finite_values(mdp)
     gamma = mdp.gamma
     R = masked_rewards(mdp)

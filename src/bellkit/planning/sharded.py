@@ -22,7 +22,7 @@ from bellkit._types import FloatArray, Seed
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import Stopping, certified_iteration, certified_solution, check_args
 from bellkit.planning.solution import Solution
-from bellkit.specs import check_count
+from bellkit.specs import check_count, check_number
 
 __all__ = ["BuildBlock", "ShardedMDP", "ray_value_iteration"]
 
@@ -65,8 +65,8 @@ class ShardedMDP:
         blocks: int | Sequence[int],
     ) -> None:
         n_states, n_actions = check_count("n_states", n_states), check_count("n_actions", n_actions)
-        if not (isinstance(gamma, (int, float)) and 0 <= gamma < 1):
-            raise ValueError(f"gamma must be in [0, 1) for a sharded model, got {gamma!r}")
+        form = "in [0, 1) for a sharded model"
+        gamma = check_number("gamma", gamma, low=0.0, high=1.0, high_open=True, allowed=form)
         if not callable(build_block):
             raise TypeError(f"build_block must be callable as build_block(lo, hi), got {build_block!r}")
         self.n_states = int(n_states)

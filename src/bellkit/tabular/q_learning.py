@@ -31,7 +31,7 @@ import numpy as np
 from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.choice import greedy, masked
 from bellkit.mdp.model import FiniteMDP
-from bellkit.seeding import spawn_seeds
+from bellkit.seeding import int_seed, spawn_seeds
 from bellkit.specs import check_count
 from bellkit.tabular.config import ALGORITHMS, TabularConfig
 from bellkit.tabular.exploration import Exploration
@@ -158,8 +158,8 @@ def learn(
     if use_numba and mdp is None:
         raise ValueError("backend='numba' needs a FiniteMDP (or an env made by FiniteMDP.to_env())")
     if run_seeds is not None:
-        seeds = [int(x) for x in run_seeds]
-        if not seeds or min(seeds) < 0:
+        seeds = [int_seed(x, bits=64) for x in run_seeds]
+        if not seeds:
             raise ValueError(f"run_seeds must be a non-empty list of non-negative ints, got {run_seeds!r}")
     else:
         seeds = spawn_seeds(seed, n_seeds)
