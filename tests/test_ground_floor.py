@@ -180,7 +180,6 @@ def test_every_record_in_the_menu_loads_and_the_explorer_lists_exactly_those():
 
 
 def test_the_cliff_is_read_from_the_model_and_matches_gymnasiums_own_map():
-    pytest.importorskip("gymnasium")
     from bellkit.gym_make import make_env
 
     named = resolve("CliffWalking-v1")
