@@ -26,6 +26,7 @@ FLOORS: list[set[str]] = [
     {"planning", "bandits", "deep"},
     {"tabular"},
     {"estimation"},
+    {"exploration"},
     {"plot", "experiments", "tour", "view"},
     {"cli"},
     {"__main__", "__init__"},

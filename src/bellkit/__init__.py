@@ -43,6 +43,7 @@ _SUBMODULES = {
     "planning": "bellkit.planning",
     "tabular": "bellkit.tabular",
     "estimation": "bellkit.estimation",
+    "exploration": "bellkit.exploration",
     "bandits": "bellkit.bandits",
     "experiments": "bellkit.experiments",
     "deep": "bellkit.deep",
@@ -55,6 +56,7 @@ if TYPE_CHECKING:
     from bellkit import deep as deep
     from bellkit import estimation as estimation
     from bellkit import experiments as experiments
+    from bellkit import exploration as exploration
     from bellkit import planning as planning
     from bellkit import tabular as tabular
     from bellkit.deep import DQN as DQN

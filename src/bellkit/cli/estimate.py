@@ -63,9 +63,11 @@ def add_parsers(sub: Any) -> None:
 
     p = sub.add_parser(
         "explore",
-        help="steps until the greedy policy is optimal: certainty equivalence vs R-MAX vs Q-learning",
-        description="For each ENV, run certainty equivalence (epsilon-greedy), R-MAX and Q-learning "
-        "SEEDS times and report the median number of steps before each one's greedy policy is optimal.",
+        help="exploration in MDPs: exact regret of MBIE, UCRL2, PSRL, ... (--agents), or steps to optimal",
+        description="With --agents: run each exploration agent SEEDS times on each ENV and report its "
+        "total reward (95%% interval), the fraction of the exact ceiling it reached and its exact regret. "
+        "Without: run certainty equivalence (epsilon-greedy), R-MAX and Q-learning and report the median "
+        "number of steps before each one's greedy policy is optimal.",
     )
     p.add_argument("envs", metavar="ENV", nargs="+")
     p.add_argument(
@@ -76,6 +78,20 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--m", type=int, default=20, help="R-MAX: visits after which a pair is known (default 20)")
     p.add_argument(
         "--epsilon", type=float, default=0.1, help="epsilon of certainty equivalence and Q-learning"
+    )
+    p.add_argument(
+        "--agents",
+        default=None,
+        metavar="SPEC,...",
+        help="exploration agents: rmax:M, mbie[:DELTA[:SCALE]], mbie-eb[:BETA], ucbvi[:bernstein|hoeffding], "
+        "psrl, ucrl2[:DELTA], ce[:EPS], q-learning[:EPS[:ALPHA]], optimistic-q",
+    )
+    p.add_argument(
+        "--horizon",
+        type=int,
+        default=None,
+        help="with --agents: episode length (default: the model's own, 20 for riverswim-osband; "
+        "else continuing)",
     )
     p.add_argument("--plot", metavar="FILE", default=None)
     p.add_argument("--format", choices=["table", "json"], default="table")
@@ -200,6 +216,10 @@ def run_explore(args: argparse.Namespace) -> int:
     from bellkit.mdp.registry import ModelRecord, resolve
 
     check_output(args.plot, "--plot")
+    if args.agents is not None:
+        return _run_agents(args)
+    if args.horizon is not None:
+        raise ValueError("--horizon goes with --agents")
     check_number("--seeds", args.seeds, low=1, integer=True)
     if args.steps is not None:
         check_number("--steps", args.steps, low=1, integer=True)
@@ -256,6 +276,105 @@ def run_explore(args: argparse.Namespace) -> int:
     console().print(table)
     console().print("checked every 1% of the budget; '> budget': not optimal within the budget")
     return 0
+
+
+def _run_agents(args: argparse.Namespace) -> int:
+    """``bellkit explore ENV... --agents SPEC,...``: the exploration agents' table, exact regret."""
+    from bellkit.exploration import optimal_total_reward, parse_agent, run
+    from bellkit.mdp.registry import ModelRecord, resolve
+
+    check_number("--seeds", args.seeds, low=1, integer=True)
+    if args.steps is not None:
+        check_number("--steps", args.steps, low=1, integer=True)
+    if args.horizon is not None:
+        check_number("--horizon", args.horizon, low=1, integer=True)
+    agents = [parse_agent(spec) for spec in args.agents.split(",") if spec.strip()]
+    if not agents:
+        raise ValueError(f"--agents must list at least one agent spec, got {args.agents!r}")
+    models = {name: resolve(name, seed=args.seed) for name in args.envs}  # all named before any work
+    results: dict[str, dict[str, Any]] = {}
+    for name, named in models.items():
+        budget = named.record.explore_steps if named.record is not None else ModelRecord.explore_steps
+        steps = args.steps if args.steps is not None else budget
+        horizon = args.horizon if args.horizon is not None else named.horizon
+        for agent in agents:  # every agent checked against the model before any run
+            if agent.episodic_only and horizon is None:
+                raise ValueError(f"{agent.name} is episodic: give --horizon H ({name} is continuing)")
+        results[name] = {}
+        for agent in agents:
+            with status(args.progress, f"{name}: {agent.spec}, {args.seeds} seeds x {steps:,} steps"):
+                results[name][agent.spec] = run(
+                    named.mdp, agent, steps, args.seeds, args.seed, horizon=horizon
+                )
+        results[name]["__ceiling__"] = optimal_total_reward(named.mdp, steps, horizon)
+    if args.plot:
+        with atomic_output(args.plot) as tmp:
+            _plot_regret(results, tmp)
+    if args.format == "json":
+        emit_json(
+            {
+                name: {
+                    "steps": next(iter(r.values())).steps,
+                    "horizon": next(iter(r.values())).horizon,
+                    "ceiling": r["__ceiling__"],
+                    "agents": {spec: res.summary() for spec, res in r.items() if spec != "__ceiling__"},
+                }
+                for name, r in results.items()
+            }
+        )
+        return 0
+    from rich.table import Table
+
+    table = Table(title=f"exploration: total reward over the run ({args.seeds} seeds; mean and 95% interval)")
+    for col in ("env", "agent", "total reward", "+-", "of ceiling", "regret", "+-"):
+        table.add_column(col, justify="right")
+    for name, r in results.items():
+        ceiling = r["__ceiling__"]
+        table.add_row(name, "[bold]ceiling (exact)[/bold]", f"{ceiling:,.0f}", "", "100.0%", "0", "")
+        for spec, res in r.items():
+            if spec == "__ceiling__":
+                continue
+            s = res.summary()
+            table.add_row(
+                name,
+                spec,
+                f"{s['total reward']:,.0f}",
+                f"{s['total reward +-']:,.0f}",
+                f"{100 * s['fraction of ceiling']:.1f}%",
+                f"{s['regret']:,.0f}",
+                f"{s['regret +-']:,.0f}",
+            )
+    console().print(table)
+    console().print(
+        "regret: the optimal gain minus the gain of the policy in force, summed over the steps "
+        "(episodic: the optimal episode value minus the policy's), exact against the true model"
+    )
+    return 0
+
+
+def _plot_regret(results: dict[str, dict[str, Any]], path: str | Path) -> None:
+    from bellkit.plot import _pyplot
+    from bellkit.stats import mean_interval
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(results), figsize=(5.5 * len(results), 3.8), squeeze=False)
+    for ax, (name, r) in zip(axes[0], results.items(), strict=True):
+        for spec, res in r.items():
+            if spec == "__ceiling__":
+                continue
+            mean, half = mean_interval(res.regret)
+            x = np.arange(1, res.steps + 1)
+            (line,) = ax.plot(x, mean, label=spec)
+            ax.fill_between(
+                x, mean - np.nan_to_num(half), mean + np.nan_to_num(half), alpha=0.2, color=line.get_color()
+            )
+        ax.set_xlabel("step")
+        ax.set_ylabel("cumulative regret (exact)")
+        ax.set_title(f"{name} (mean, 95% interval)")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def _steps(x: float) -> str:

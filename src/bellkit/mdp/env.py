@@ -18,8 +18,9 @@ if TYPE_CHECKING:
 class FiniteMDPEnv(gym.Env[np.int64, np.int64]):
     """Gymnasium env over a :class:`~bellkit.mdp.FiniteMDP`: ``Discrete(S)`` states, ``Discrete(A)`` actions.
 
-    ``reset`` draws the first state from ``mdp.initial``; ``step(a)`` returns ``R[s, a]`` and a next
-    state drawn from ``T[s, a, :]``. ``terminated`` is true on entering a terminal state;
+    ``reset`` draws the first state from ``mdp.initial``; ``step(a)`` draws a next state from
+    ``T[s, a, :]`` and pays ``R[s, a]`` (or the model's transition reward ``r(s, a, s')`` when it
+    has them). ``terminated`` is true on entering a terminal state;
     ``truncated`` is true after ``max_steps`` steps. ``info`` holds ``{"prob": P(s'|s, a),
     "action_mask": mask}``, where ``mask`` (int8, Gymnasium's convention as in Taxi) marks the
     actions allowed in the new state.
@@ -93,7 +94,7 @@ class FiniteMDPEnv(gym.Env[np.int64, np.int64]):
             k = int(np.searchsorted(np.cumsum(p), x - spread, side="right"))
             s_next = int(nxt[min(k, nxt.size - 1)])
         prob = spread / self.mdp.n_states + float(p[nxt == s_next].sum())
-        reward = float(self.mdp.R[s, a])
+        reward = self.mdp.step_reward(s, a, s_next)
         self._state = s_next
         self._steps += 1
         terminated = bool(self.mdp.terminal[s_next])

@@ -89,6 +89,9 @@ def save_model(mdp: FiniteMDP, path: str | Path) -> None:
         arrays["allowed"] = mdp.allowed
     if mdp.uniform is not None:
         arrays["uniform"] = mdp.uniform
+    if mdp.transition_rewards is not None:
+        Rt = mdp.transition_rewards
+        arrays.update(Rt_data=Rt.data, Rt_indices=Rt.indices, Rt_indptr=Rt.indptr)
     for name, labels in (("states", mdp._states), ("actions", mdp._actions)):
         if labels is not None:
             try:
@@ -125,6 +128,15 @@ def load_model(path: str | Path) -> FiniteMDP:
             T = sp.csr_array((need("T_data"), need("T_indices"), need("T_indptr")), shape=shape)
         except ValueError as exc:
             raise ValueError(f"{path}: malformed sparse T: {exc}") from None
+    transition_rewards = None
+    if "Rt_data" in data:
+        try:
+            transition_rewards = sp.csr_array(
+                (need("Rt_data"), need("Rt_indices"), need("Rt_indptr")),
+                shape=(R.shape[0] * R.shape[1], R.shape[0]),
+            )
+        except (ValueError, IndexError) as exc:
+            raise ValueError(f"{path}: malformed transition rewards: {exc}") from None
     labels: dict[str, Any] = {}
     for name in ("states", "actions"):
         if name in data:
@@ -140,5 +152,6 @@ def load_model(path: str | Path) -> FiniteMDP:
         initial=need("initial"),
         allowed=data.get("allowed"),
         uniform=data.get("uniform"),
+        transition_rewards=transition_rewards,
         **labels,
     )

@@ -51,6 +51,12 @@ class FiniteMDP:
             ``T[s, a, :] + uniform[s*A + a] / S``, i.e. ``T`` holds only part of each row's mass and
             the rest is spread evenly over all states. This keeps Laplace-corrected estimates
             (``estimate_mdp``) exact and sparse; every planner handles it exactly.
+        transition_rewards: Optional rewards paid on the transition, ``r(s, a, s')``: dense
+            ``(S, A, S)`` or sparse ``(S*A, S)`` (absent entries pay 0), as a source that defines
+            its rewards on transitions states them (Strehl and Littman's RiverSwim pays 10,000 on
+            ``(5, right, 5)``). ``to_env`` and the learners' compiled drivers pay them; the planners
+            use ``R``, which must be their expectation ``sum_s' T[s, a, s'] r(s, a, s')`` (checked
+            to 1e-9 relative). Not with a ``uniform`` part.
 
     Raises:
         ValueError: If any part of the model is malformed; the message names the offending
@@ -69,6 +75,7 @@ class FiniteMDP:
         "_n_states",
         "_states",
         "_terminal",
+        "_transition_rewards",
         "_uniform",
     )
     _T: Any
@@ -82,6 +89,7 @@ class FiniteMDP:
     _terminal: BoolArray
     _allowed: BoolArray | None
     _initial: FloatArray
+    _transition_rewards: sp.csr_array | None
 
     def __init__(
         self,
@@ -94,6 +102,7 @@ class FiniteMDP:
         initial: Any = None,
         allowed: Any = None,
         uniform: Any = None,
+        transition_rewards: Any = None,
     ) -> None:
         set_ = object.__setattr__
         R_arr = v.as_float_array(R, "R")
@@ -115,6 +124,7 @@ class FiniteMDP:
         set_(self, "_terminal", v.frozen(v.check_terminal(self, terminal)))
         set_(self, "_allowed", v.frozen(v.check_allowed(self, allowed)))
         set_(self, "_initial", v.frozen(v.check_initial(self, initial)))
+        set_(self, "_transition_rewards", v.check_transition_rewards(self, transition_rewards))
 
     # ------------------------------------------------------------------ read-only attributes
     def __setattr__(self, name: str, value: object) -> None:
@@ -171,6 +181,28 @@ class FiniteMDP:
     def allowed(self) -> np.ndarray | None:
         """Boolean mask ``(S, A)`` of available actions, or ``None`` when every action is."""
         return self._allowed
+
+    @property
+    def transition_rewards(self) -> sp.csr_array | None:
+        """Rewards paid on transitions, CSR ``(S*A, S)`` (``None``: each step pays ``R[s, a]``)."""
+        return self._transition_rewards
+
+    def entry_rewards(self) -> FloatArray:
+        """The reward of each stored entry of :meth:`csr`, in its order: what a step to it pays.
+
+        ``R[s, a]`` for every entry of row ``s*A + a``, or ``r(s, a, s')`` with transition rewards.
+        """
+        T = self.csr()
+        rows = np.repeat(np.arange(T.shape[0]), np.diff(T.indptr))
+        if self._transition_rewards is None:
+            return np.asarray(self._R.ravel()[rows], dtype=np.float64)
+        return np.asarray(self._transition_rewards[rows, T.indices], dtype=np.float64).ravel()
+
+    def step_reward(self, s: int, a: int, s_next: int) -> float:
+        """What the step ``s --a--> s_next`` pays: ``r(s, a, s')``, else ``R[s, a]``."""
+        if self._transition_rewards is None:
+            return float(self._R[s, a])
+        return float(self._transition_rewards[s * self.n_actions + a, s_next])
 
     @property
     def uniform(self) -> FloatArray | None:
@@ -268,6 +300,7 @@ class FiniteMDP:
             "initial": self._initial,
             "allowed": self._allowed,
             "uniform": self._uniform,
+            "transition_rewards": self._transition_rewards,
         }
         unknown = set(changes) - set(fields)
         if unknown:
@@ -501,6 +534,11 @@ class FiniteMDP:
         mine, theirs = self._uniform, other._uniform
         if (mine is None) != (theirs is None) or (
             mine is not None and theirs is not None and not np.array_equal(mine, theirs)
+        ):
+            return False
+        mine_r, theirs_r = self._transition_rewards, other._transition_rewards
+        if (mine_r is None) != (theirs_r is None) or (
+            mine_r is not None and theirs_r is not None and abs(mine_r - theirs_r).max() != 0
         ):
             return False
         diff = self.T_flat - other.T_flat

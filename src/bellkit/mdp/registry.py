@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -39,6 +39,16 @@ def _side(text: str) -> int:
 SLOW_GRID = Registry("slow grid", (Form("slow-grid", (Param("N", _side),), lambda n: n),))
 """``slow-grid:N``: ``slow_grid(N)``, the N x N grid that mixes slowly (gamma near 1)."""
 
+
+def _sea_side(text: str) -> int:
+    if not text.isdigit() or not 1 <= int(text) <= 1000:
+        raise ValueError(f"expected the side N, an integer in 1..1000, got {text!r}")
+    return int(text)
+
+
+DEEP_SEA = Registry("deep sea", (Form("deep-sea", (Param("N", _sea_side),), lambda n: n),))
+"""``deep-sea:N``: ``deep_sea(N)``, bsuite's N x N DeepSea."""
+
 #: Default discount for Gymnasium envs, which carry none of their own.
 GYM_DEFAULT_GAMMA = 0.99
 
@@ -71,6 +81,8 @@ class ModelRecord:
         seeded: The builder draws the model at random and takes ``seed``.
         size: A family's ``options -> (states, actions, stored probabilities, seconds to build)``,
             known before building (the explorer refuses what would not fit).
+        horizon: The episode length of an episodic test bed (``options -> H`` for a family);
+            ``None``: continuing. ``bellkit explore --agents`` runs episodes of this length.
     """
 
     name: str
@@ -89,6 +101,7 @@ class ModelRecord:
     notes: str = ""
     seeded: bool = False
     size: Callable[[dict[str, Any]], tuple[int, int, int, float]] | None = None
+    horizon: int | Callable[[dict[str, Any]], int] | None = None
 
 
 @dataclass(frozen=True)
@@ -102,6 +115,7 @@ class NamedMDP:
         max_episode_steps: The Gymnasium env's time limit, when it came from one.
         record: The model's :class:`ModelRecord` (a plain one for files and other Gymnasium ids).
         marks: One letter per state for the explorer (``""`` for none), from the record.
+        horizon: The episode length of an episodic test bed (its record's), else ``None``.
     """
 
     mdp: FiniteMDP
@@ -110,6 +124,7 @@ class NamedMDP:
     max_episode_steps: int | None = None
     record: ModelRecord | None = None
     marks: tuple[str, ...] | None = None
+    horizon: int | None = None
 
 
 def _gridworld_5x5_marks(mdp: FiniteMDP, env: Any) -> list[str]:
@@ -252,6 +267,42 @@ MODELS: tuple[ModelRecord, ...] = (
     ),
     ModelRecord("Taxi-v4", "Gymnasium's taxi (500 states)", menu="Taxi-v4"),
     ModelRecord(
+        "riverswim",
+        "Strehl & Littman's RiverSwim: 6 states, 10,000 at the far end against the current",
+        examples.riverswim,
+        layout="line",
+        menu="riverswim",
+        explore_steps=5_000,
+        notes="Strehl & Littman (2008): the env pays 5 on (0, left, 0) and 10,000 on (5, right, 5); "
+        "R is their expectation (R[5, right] = 3000). Start 0.5/0.5 over states 1 and 2.",
+    ),
+    ModelRecord(
+        "riverswim-osband",
+        "Osband et al.'s RiverSwim (PSRL, 2013): episodic, horizon 20, start at 0",
+        lambda gamma=0.95: examples.riverswim("osband", gamma=gamma),
+        layout="line",
+        menu="riverswim-osband",
+        explore_steps=200_000,
+        horizon=examples.RIVERSWIM_OSBAND_HORIZON,
+    ),
+    ModelRecord(
+        "six-arms",
+        "Strehl & Littman's SixArms: a hub and six arms paying 50 .. 6000",
+        examples.six_arms,
+        menu="six-arms",
+        explore_steps=5_000,
+    ),
+    ModelRecord(
+        "deep-sea:N",
+        "bsuite's DeepSea: an {n}x{n} staircase, 1 for always going right",
+        lambda n, gamma=1.0: examples.deep_sea(n).replace(gamma=gamma),
+        parse=lambda name: {"n": DEEP_SEA.parse(name)},
+        size=lambda o: (o["n"] ** 2 + 1, 2, 2 * o["n"] ** 2 + 2, 2e-6 * o["n"] ** 2),
+        marks=lambda mdp, env: [""] * (mdp.n_states - 1) + ["end"],
+        menu="deep-sea:10",
+        horizon=lambda o: int(o["n"]),
+    ),
+    ModelRecord(
         "random:SxAxK",
         "A random MDP: S states, A actions, K successors per pair",
         _random,
@@ -315,8 +366,9 @@ def resolve(
 
     Args:
         spec: A built-in name (``robot-line``, ``gridworld-5x5``, ``gridworld-4x4``, ``gambler``,
-            ``car-rental``, ``mdptoolbox-small``), ``random:SxAxK`` (``random_mdp(S, A, K)``),
-            ``slow-grid:N`` (``slow_grid(N)``), a saved ``.npz`` file,
+            ``car-rental``, ``mdptoolbox-small``, ``riverswim``, ``riverswim-osband``,
+            ``six-arms``), ``random:SxAxK`` (``random_mdp(S, A, K)``), ``slow-grid:N``
+            (``slow_grid(N)``), ``deep-sea:N`` (``deep_sea(N)``), a saved ``.npz`` file,
             or a Gymnasium toy-text id such as ``FrozenLake-v1``.
         gamma: Discount; ``None`` keeps the model's own (0.99 for Gymnasium envs).
         seed: Seed for ``random:`` models.
@@ -336,7 +388,9 @@ def resolve(
         extra = {"seed": seed} if rec.seeded else {}
         mdp = rec.build(**options, **extra, **model_kwargs, **({} if gamma is None else {"gamma": gamma}))
         grid = rec.grid(options) if rec.grid is not None else None
-        return _named(mdp, spec, rec, grid, None, None)
+        named = _named(mdp, spec, rec, grid, None, None)
+        horizon = rec.horizon(options) if callable(rec.horizon) else rec.horizon
+        return named if horizon is None else replace(named, horizon=horizon)
     if spec.endswith(".npz"):
         if not Path(spec).exists():
             raise FileNotFoundError(f"no such model file: {spec}")

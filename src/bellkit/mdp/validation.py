@@ -145,6 +145,51 @@ def check_uniform(mdp: FiniteMDP, uniform: Any) -> FloatArray | None:
     return arr
 
 
+def check_transition_rewards(mdp: FiniteMDP, rewards: Any) -> sp.csr_array | None:
+    """Transition rewards as read-only CSR ``(S*A, S)``, checked against ``R`` (their mean), or ``None``."""
+    if rewards is None:
+        return None
+    S, A = mdp.n_states, mdp.n_actions
+    if mdp.uniform is not None:
+        raise ValueError("transition_rewards cannot be combined with a uniform part of T")
+    if sp.issparse(rewards):
+        if rewards.shape != (S * A, S):
+            raise ValueError(
+                f"sparse transition_rewards must have shape (S*A, S) = ({S * A}, {S}), got {rewards.shape}"
+            )
+        out = sp.csr_array(rewards, dtype=np.float64, copy=True)
+    else:
+        arr = as_float_array(rewards, "transition_rewards")
+        if arr.shape != (S, A, S):
+            raise ValueError(
+                f"transition_rewards must have shape (S, A, S) = ({S}, {A}, {S}), got {arr.shape}"
+            )
+        out = sp.csr_array(arr.reshape(S * A, S))
+    out.sum_duplicates()
+    out.sort_indices()
+    out.eliminate_zeros()
+    if out.nnz and not np.isfinite(out.data).all():
+        k = int(np.flatnonzero(~np.isfinite(out.data))[0])
+        row = int(np.searchsorted(out.indptr, k, side="right") - 1)
+        raise ValueError(
+            f"transition_rewards[{mdp._where(row // A, row % A)}, next {out.indices[k]}] is "
+            f"{out.data[k]}; rewards must be finite"
+        )
+    T = mdp._T if sp.issparse(mdp._T) else sp.csr_array(np.asarray(mdp._T).reshape(S * A, S))
+    expected = np.asarray(sp.csr_array(T.multiply(out)).sum(axis=1)).ravel()
+    R = mdp.R.ravel()
+    bad = np.flatnonzero(np.abs(expected - R) > 1e-9 * np.maximum(1.0, np.abs(R)))
+    if bad.size:
+        s, a = divmod(int(bad[0]), A)
+        raise ValueError(
+            f"R[{mdp._where(s, a)}] = {R[bad[0]]:.12g} is not the expectation of its transition "
+            f"rewards, {expected[bad[0]]:.12g}; R must be sum_s' T[s, a, s'] r(s, a, s')"
+        )
+    for arr_ in (out.data, out.indices, out.indptr):
+        arr_.flags.writeable = False
+    return out
+
+
 def check_allowed(mdp: FiniteMDP, allowed: Any) -> np.ndarray | None:
     """The action mask ``(S, A)`` (``None``: every action allowed); each non-terminal state allows one."""
     if allowed is None:

@@ -51,7 +51,7 @@ def compiled_model(mdp: FiniteMDP) -> Model:
         indptr=T.indptr.astype(np.int64),
         indices=T.indices.astype(np.int64),
         cum=total - row_start[for_rows],
-        R=np.ascontiguousarray(mdp.R, dtype=np.float64),
+        reward=mdp.entry_rewards(),
         terminal=np.ascontiguousarray(mdp.terminal, dtype=np.bool_),
         init_cdf=np.cumsum(mdp.initial),
         allowed=np.ones((S, A), dtype=np.bool_) if mdp.allowed is None else np.ascontiguousarray(mdp.allowed),

@@ -400,7 +400,7 @@ class _Sampler:
             model.indices.tolist(),
             model.cum.tolist(),
         )
-        self.R, self.terminal = model.R.tolist(), model.terminal.tolist()
+        self.reward, self.terminal = model.reward.tolist(), model.terminal.tolist()
         self.init_cdf, self.A, self.numbers, self.s = model.init_cdf.tolist(), mdp.n_actions, numbers, 0
 
     def reset(self, seed: int | None = None) -> tuple[int, dict[str, Any]]:
@@ -409,8 +409,8 @@ class _Sampler:
 
     def step(self, a: int) -> tuple[int, float, bool, bool, dict[str, Any]]:
         row = self.s * self.A + a
-        s2 = self.indices[self.sample(self.cum, self.indptr[row], self.indptr[row + 1], self.numbers)]
-        r = self.R[self.s][a]
+        k = self.sample(self.cum, self.indptr[row], self.indptr[row + 1], self.numbers)
+        s2, r = self.indices[k], self.reward[k]
         self.s = s2
         return s2, r, self.terminal[s2], False, {}
 

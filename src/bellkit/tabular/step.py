@@ -97,8 +97,8 @@ class Model(NamedTuple):
     """Next state of each entry."""
     cum: Any
     """Cumulative probability within each row."""
-    R: Any
-    """Expected reward ``(S, A)``."""
+    reward: Any
+    """What a step to each entry pays (``R[s, a]``, or the model's transition reward)."""
     terminal: Any
     """``(S,)`` booleans."""
     init_cdf: Any
@@ -519,7 +519,7 @@ def run_seed(
     """
     S, A = Q.shape
     # Locals, not bundle fields, in the loop: reading an array out of a tuple costs a reference count.
-    indptr, indices, cum, R, terminal, init_cdf, allowed = model
+    indptr, indices, cum, reward, terminal, init_cdf, allowed = model
     checkpoints, max_len = run.checkpoints, run.max_len
     double = learner.algorithm == DOUBLE_Q
     for s in range(S):
@@ -542,8 +542,9 @@ def run_seed(
         if a < 0:
             a = act(Q, Q2, N, s, t, learner, st, buf, tmp)
         row = s * A + a
-        s2 = indices[sample_index(cum, indptr[row], indptr[row + 1], st)]
-        r = R[s, a]
+        k = sample_index(cum, indptr[row], indptr[row + 1], st)
+        s2 = indices[k]
+        r = reward[k]
         terminated = terminal[s2]
         length += 1
         truncated = max_len > 0 and length >= max_len
