@@ -3,7 +3,7 @@ import pytest
 
 import bellkit as bk
 from bellkit.estimation import ModelEstimator
-from bellkit.estimation.agents import certainty_equivalence, optimistic_model, rmax
+from bellkit.estimation.agents import certainty_equivalence, optimistic_model, rmax, rmax_values
 from bellkit.estimation.compare import compare_exploration, median_interval
 
 
@@ -59,3 +59,21 @@ def test_compare_and_median_interval():
     assert s["rmax"][3] == 3  # R-MAX gets there on every seed within 1500 steps
     lo, hi = median_interval(np.arange(1, 21))
     assert (lo, hi) == (6.0, 15.0)  # the textbook order statistics for n = 20
+
+
+def test_rmax_plan_is_value_iteration_on_its_optimistic_model():
+    """The agents' one R-MAX rule (the exploration kernels) against the model it stands for."""
+    rng = np.random.default_rng(0)
+    m = bk.examples.robot_line()
+    est = ModelEstimator(m.n_states, m.n_actions)
+    env = m.to_env(seed=1)
+    s, _ = env.reset()
+    for _ in range(200):
+        a = int(rng.integers(2))
+        s2, r, term, _, _ = env.step(a)
+        est.update(int(s), a, float(r), int(s2), bool(term))
+        s = s2
+    for known in (1, 5, 40):
+        model = optimistic_model(est, 0.9, 100.0, known, m.terminal)
+        Q = bk.value_iteration(model, tol=1e-10).Q[: m.n_states]
+        np.testing.assert_allclose(rmax_values(est, 0.9, 100.0, known, m.terminal), Q, atol=1e-7)

@@ -13,7 +13,7 @@ def quick_tour(tmp_path_factory):
 
 
 def test_every_section_runs_and_reports(quick_tour):
-    assert [s.number for s in quick_tour.sections] == [1, 2, 3, 4, 5, 6]
+    assert [s.number for s in quick_tour.sections] == [1, 2, 3, 4, 5, 6, 7]
     assert all(s.summary for s in quick_tour.sections)
     robot = quick_tour.sections[2]
     # the one printed digit of the notes that is off is found by computing, and named

@@ -26,7 +26,7 @@ from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import make_rng
 from bellkit.specs import check_count, check_number
 
-__all__ = ["ModelBasedResult", "certainty_equivalence", "optimistic_model", "rmax"]
+__all__ = ["ModelBasedResult", "certainty_equivalence", "optimistic_model", "rmax", "rmax_values"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,8 +121,6 @@ def rmax(
         Brafman and Tennenholtz, "R-MAX - A general polynomial time algorithm for near-optimal
         reinforcement learning", JMLR 3 (2002).
     """
-    from bellkit.planning import value_iteration
-
     m = check_count("m", m)
     if mdp.gamma >= 1:
         raise ValueError("rmax needs gamma < 1 (its optimistic values are r_max / (1 - gamma))")
@@ -130,8 +128,7 @@ def rmax(
 
     def plan(est: ModelEstimator) -> FloatArray:
         known_before[:] = est.visits >= m
-        model = optimistic_model(est, mdp.gamma, r_max, m, mdp.terminal)
-        return np.asarray(value_iteration(model, tol=1e-8).Q[: mdp.n_states])
+        return rmax_values(est, mdp.gamma, r_max, m, mdp.terminal)
 
     def replan(est: ModelEstimator, t: int) -> bool:
         return bool(((est.visits >= m) != known_before).any())
@@ -139,8 +136,36 @@ def rmax(
     return _run("rmax", mdp, steps, 0.0, plan, replan, check_every, seed)
 
 
+def rmax_values(est: ModelEstimator, gamma: float, r_max: float, m: int, terminal: Any) -> FloatArray:
+    """R-MAX's plan ``Q`` from the counts: the exploration agents' one rule (``bk.exploration``'s ``rmax:m``).
+
+    A pair tried fewer than ``m`` times is worth ``r_max / (1 - gamma)``; the others back up the
+    empirical model (:func:`bellkit.exploration.kernels.extended_value_iteration` with no
+    confidence width). A terminal state is absorbing and earns 0. The same values as value
+    iteration on :func:`optimistic_model`.
+    """
+    from bellkit.exploration import kernels as k
+
+    S, A = est.n_states, est.n_actions
+    N = est.visits.astype(np.float64)
+    P_hat, r_hat = np.zeros((S, A, S)), np.zeros((S, A))
+    k.empirical_model(N, est.counts.toarray().reshape(S, A, S), est.reward_sum, 0.0, P_hat, r_hat)
+    term = np.asarray(terminal, dtype=bool)
+    P_hat[term] = np.eye(S)[term][:, None, :]
+    r_hat[term] = 0.0
+    pinned = np.zeros((S, A), dtype=bool)
+    k.unknown_pairs(N, float(m), pinned)
+    pinned &= ~term[:, None]
+    V, Q = np.zeros(S), np.zeros((S, A))
+    vmax = r_max / (1.0 - gamma)
+    k.extended_value_iteration(
+        P_hat, r_hat, np.zeros((S, A)), pinned, vmax, gamma, V, Q, 1e-12 * max(1.0, abs(vmax)), 10**7
+    )
+    return Q
+
+
 def optimistic_model(est: ModelEstimator, gamma: float, r_max: float, m: int, terminal: Any) -> FiniteMDP:
-    """R-MAX's optimistic model over ``S + 1`` states.
+    """R-MAX's optimistic model over ``S + 1`` states, to read (the agents plan with :func:`rmax_values`).
 
     Known pairs (``#(s,a) >= m``) use the empirical estimate; the others jump to an extra
     absorbing state ``S`` that pays ``r_max`` for ever (value ``r_max / (1 - gamma)``).

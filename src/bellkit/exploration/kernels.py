@@ -102,7 +102,12 @@ def normal(st: Any) -> float:
 
 @njit(cache=True)
 def gamma_draw(shape: float, st: Any) -> float:
-    """A Gamma(shape, 1) draw (Marsaglia and Tsang 2000; ``shape < 1`` by the boost ``U^(1/shape)``)."""
+    """A Gamma(shape, 1) draw (Marsaglia and Tsang 2000; ``shape < 1`` by the boost ``U^(1/shape)``).
+
+    ``shape = 1`` (a Dirichlet prior's unseen successor) is the exponential ``-log U``, one draw.
+    """
+    if shape == 1.0:
+        return -math.log(1.0 - uniform(st))
     boost = 1.0
     if shape < 1.0:
         boost = (1.0 - uniform(st)) ** (1.0 / shape)
@@ -304,6 +309,18 @@ def ucrl2_widths(N: Any, t: float, delta: float, r_max: float, eps: Any, r_width
             n = max(N[s, a], 1.0)
             eps[s, a] = math.sqrt(14.0 * S * math.log(2.0 * A * t / delta) / n)
             r_width[s, a] = r_max * math.sqrt(7.0 * math.log(2.0 * S * A * t / delta) / (2.0 * n))
+
+
+@njit(cache=True)
+def unknown_pairs(N: Any, m: float, out: Any) -> None:
+    """R-MAX's unknown pairs, tried fewer than ``m`` times (Brafman and Tennenholtz 2002).
+
+    The planners value them at ``r_max / (1 - gamma)`` (``r_max`` per step left, episodic).
+    """
+    S, A = N.shape
+    for s in range(S):
+        for a in range(A):
+            out[s, a] = N[s, a] < m
 
 
 @njit(cache=True)
@@ -564,10 +581,12 @@ def plan(c: Any, rule: Any, t: int, total_steps: int, st: Any) -> None:
             for a in range(A):
                 if c.N[s, a] > 0:
                     r[s, a] += mbie_eb_bonus(c.N[s, a], rule.p1 * rule.r_max)
-    for s in range(S):
-        for a in range(A):
-            n = c.N[s, a]
-            c.pinned[s, a] = (kind == RMAX and n < rule.p1) or ((kind == MBIE or kind == MBIE_EB) and n == 0)  # noqa: SIM109 (numba)
+    if kind == RMAX:
+        unknown_pairs(c.N, rule.p1, c.pinned)
+    elif kind == MBIE or kind == MBIE_EB:  # noqa: SIM109 (numba)
+        unknown_pairs(c.N, 1.0, c.pinned)  # an untried pair: r_max / (1 - gamma)
+    else:
+        c.pinned[:] = False
     if H > 0:
         cap = rule.r_max if kind == UCRL2 or kind == MBIE or kind == MBIE_EB or kind == RMAX else np.inf  # noqa: SIM109 (numba)
         if kind == RMAX or kind == MBIE or kind == MBIE_EB:  # noqa: SIM109 (numba)

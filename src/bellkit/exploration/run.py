@@ -93,51 +93,67 @@ class ExplorationResult:
 
 
 def restart_model(mdp: FiniteMDP) -> FiniteMDP:
-    """The continuing chain an agent lives in: entering a terminal state restarts from ``mdp.initial``."""
+    """The continuing chain an agent lives in: entering a terminal state restarts from ``mdp.initial``.
+
+    Sparse: a row that can enter a terminal state gets that probability spread as ``mdp.initial``.
+    """
     term = mdp.terminal
     if not term.any():
         return mdp
-    dense = mdp.to_dense()
-    S, A = mdp.n_states, mdp.n_actions
-    T = np.array(dense.T)
-    into = T[:, :, term].sum(axis=2)
-    T[:, :, term] = 0.0
-    T += into[:, :, None] * mdp.initial[None, None, :]
-    return FiniteMDP(T.reshape(S, A, S), mdp.R, mdp.gamma, initial=mdp.initial, allowed=mdp.allowed)
+    T = sp.csr_array(mdp.to_dense().T_flat if mdp.uniform is not None else mdp.csr())
+    into = np.asarray(T[:, np.flatnonzero(term)].sum(axis=1)).ravel()
+    keep = sp.csr_array(T @ sp.diags_array((~term).astype(np.float64)))
+    restart = sp.csr_array(sp.csr_array(into[:, None]) @ sp.csr_array(mdp.initial[None, :]))
+    T2 = sp.csr_array(keep + restart)
+    T2.eliminate_zeros()
+    return FiniteMDP(T2, mdp.R, mdp.gamma, initial=mdp.initial, allowed=mdp.allowed)
+
+
+def _lu_solve(M: Any, b: FloatArray) -> FloatArray:
+    from scipy.sparse.linalg import splu
+
+    return np.asarray(splu(sp.csc_array(M)).solve(np.asarray(b, dtype=np.float64)), dtype=np.float64)
 
 
 def gain_vector(P: Any, r: FloatArray) -> FloatArray:
     """The exact gain of the chain ``P`` with rewards ``r`` from each state, any number of closed classes.
 
     Each closed class earns its stationary average; a transient state earns the average of the
-    classes it ends in, weighted by the probability of ending there.
+    classes it ends in, weighted by the probability of ending there. Sparse LU throughout.
     """
-    from bellkit.planning.average_reward import class_gains, closed_classes
+    from bellkit.planning.average_reward import closed_classes
 
     P = sp.csr_array(P)
+    r = np.asarray(r, dtype=np.float64)
     S = P.shape[0]
-    classes = closed_classes(P)
-    gains = class_gains(P, r, classes)
     g = np.zeros(S)
     recurrent = np.zeros(S, dtype=bool)
-    for C, gc in zip(classes, gains, strict=True):
-        g[C] = gc
+    for C in closed_classes(P):
+        if len(C) == 1:
+            g[C] = r[C[0]]
+        else:  # pi (I - P_CC) = 0 with sum(pi) = 1 in place of the first equation
+            M = sp.lil_array(sp.csr_array(sp.eye_array(len(C)) - P[C][:, C]).T)
+            M[0, :] = np.ones((1, len(C)))
+            b = np.zeros(len(C))
+            b[0] = 1.0
+            g[C] = float(_lu_solve(M, b) @ r[C])
         recurrent[C] = True
     trans = np.flatnonzero(~recurrent)
     if trans.size:
         rec = np.flatnonzero(recurrent)
-        M = np.eye(trans.size) - P[trans][:, trans].toarray()
-        g[trans] = np.linalg.solve(M, P[trans][:, rec].toarray() @ g[rec])
+        M = sp.eye_array(trans.size) - P[trans][:, trans]
+        g[trans] = _lu_solve(M, P[trans][:, rec] @ g[rec])
     return g
 
 
-def _policy_chain(
-    T: FloatArray, R: FloatArray, bits: IntArray, epsilon: float
-) -> tuple[FloatArray, FloatArray]:
-    A = T.shape[1]
+def _policy_chain(T_flat: Any, R: FloatArray, bits: IntArray, epsilon: float) -> tuple[Any, FloatArray]:
+    """``(P_pi, r_pi)`` of the policy in force: ``epsilon`` uniform, else uniform over the set ``bits``."""
+    S, A = R.shape
     mask = ((bits[:, None] >> np.arange(A)[None, :]) & 1).astype(np.float64)
     pi = epsilon / A + (1.0 - epsilon) * mask / mask.sum(axis=1, keepdims=True)
-    return np.einsum("sa,sat->st", pi, T), np.einsum("sa,sa->s", pi, R)
+    rows = np.repeat(np.arange(S), A)
+    weights = sp.csr_array((pi.ravel(), (rows, np.arange(S * A))), shape=(S, S * A))
+    return sp.csr_array(weights @ T_flat), np.einsum("sa,sa->s", pi, R)
 
 
 def optimal_gain(mdp: FiniteMDP) -> FloatArray:
@@ -148,37 +164,25 @@ def optimal_gain(mdp: FiniteMDP) -> FloatArray:
     Raises:
         ValueError: If relative value iteration does not settle (a periodic or multichain optimum).
     """
-    model = restart_model(mdp)
-    T = np.asarray(model.to_dense().T)
-    S, A = mdp.n_states, mdp.n_actions
-    V = np.zeros(S)
-    Q = np.zeros((S, A))
-    scale = max(1.0, float(np.abs(model.R).max()))
-    zeros = np.zeros((S, A))
-    pinned = np.zeros((S, A), dtype=bool)
-    it = k.extended_value_iteration(
-        T, np.asarray(model.R), zeros, pinned, 0.0, 1.0, V, Q, 1e-10 * scale, 1_000_000
-    )
-    if it >= 1_000_000:
-        raise ValueError(
-            "relative value iteration did not settle on this model; its optimal gain is not known"
-        )
-    bits = np.zeros(S, dtype=np.int64)
-    k.greedy_sets(
-        np.where(Q.max(axis=1, keepdims=True) - 1e-9 * scale <= Q, Q.max(axis=1, keepdims=True), Q), bits
-    )
-    first = np.zeros(S, dtype=np.int64)
-    first[:] = 1 << np.array([int(b & -b).bit_length() - 1 for b in bits])
-    P, r = _policy_chain(T, np.asarray(model.R), first, 0.0)
-    return gain_vector(P, r)
+    from bellkit.planning.average_reward import relative_value_iteration
+
+    model = restart_model(mdp).replace(gamma=1.0)
+    try:
+        sol = relative_value_iteration(model, tol=1e-9)
+    except ValueError as exc:
+        raise ValueError(f"the optimal gain of this model is not known: {exc}") from None
+    bits = (np.int64(1) << np.asarray(sol.policy, dtype=np.int64)).astype(np.int64)
+    return gain_vector(*_policy_chain(sp.csr_array(model.csr()), np.asarray(model.R), bits, 0.0))
 
 
 def optimal_total_reward(mdp: FiniteMDP, steps: int, horizon: int | None = None) -> float:
     """The expected total reward of an optimal (non-stationary) policy over ``steps`` steps: the ceiling.
 
     Continuing: backward induction over ``steps`` undiscounted steps of the restarting chain, from
-    the initial distribution. Episodic: ``steps // horizon`` episodes of the optimal episode value
-    (plus the optimum of the last, partial episode).
+    the initial distribution; once the increments ``V_{n+1} - V_n`` are the same in every state (to
+    1e-12 of the reward scale) each further step adds exactly that gain, and the rest is added at
+    once. Episodic: ``steps // horizon`` episodes of the optimal episode value (plus the optimum of
+    the last, partial episode).
 
     Raises:
         ValueError: For a step count or horizon that is not a positive integer.
@@ -186,16 +190,27 @@ def optimal_total_reward(mdp: FiniteMDP, steps: int, horizon: int | None = None)
     from bellkit.planning import backward_induction
 
     steps = check_count("steps", steps)
-    if horizon is None:
-        model = restart_model(mdp).replace(gamma=1.0)
-        return float(model.initial @ backward_induction(model, steps).V)
-    horizon = check_count("horizon", horizon)
-    model = mdp.replace(gamma=1.0)
-    full, part = divmod(steps, horizon)
-    value = full * float(model.initial @ backward_induction(model, horizon).V)
-    if part:
-        value += float(model.initial @ backward_induction(model, part).V)
-    return value
+    if horizon is not None:
+        horizon = check_count("horizon", horizon)
+        model = mdp.replace(gamma=1.0)
+        full, part = divmod(steps, horizon)
+        value = full * float(model.initial @ backward_induction(model, horizon).V)
+        if part:
+            value += float(model.initial @ backward_induction(model, part).V)
+        return value
+    model = restart_model(mdp)
+    T = sp.csr_array(model.to_dense().T_flat) if model.uniform is not None else sp.csr_array(model.csr())
+    R = np.asarray(model.R)
+    S, A = R.shape
+    scale = max(1.0, float(np.abs(R).max()))
+    V = np.zeros(S)
+    for n in range(steps):
+        V_next = (R + (T @ V).reshape(S, A)).max(axis=1)
+        step = V_next - V
+        V = V_next
+        if step.max() - step.min() <= 1e-12 * scale:
+            return float(model.initial @ V) + (steps - n - 1) * float(step.mean())
+    return float(model.initial @ V)
 
 
 def _true_model(mdp: FiniteMDP) -> k.TrueModel:
@@ -471,7 +486,7 @@ def _result(
         g_star = optimal_gain(mdp)
         optimum = float(mdp.initial @ g_star)
         model = restart_model(mdp)
-        T = np.asarray(model.to_dense().T)
+        T = sp.csr_array(model.csr())
         R = np.asarray(model.R)
         cache: dict[bytes, FloatArray] = {}
         regret = np.zeros((n, steps))

@@ -252,7 +252,7 @@ def _average_backup(mdp: FiniteMDP) -> Callable[[FloatArray], FloatArray]:
     return backup
 
 
-def class_gains(P: Any, r: FloatArray, classes: list[IntArray]) -> list[float]:
+def _class_gains(P: Any, r: FloatArray, classes: list[IntArray]) -> list[float]:
     """The gain of each closed class: its stationary distribution times its rewards."""
     P = sp.csr_array(P)
     gains = []
@@ -279,7 +279,7 @@ def _require_one_gain(mdp: FiniteMDP, P: Any, r: FloatArray, what: str) -> tuple
     classes = closed_classes(P)
     if len(classes) <= 1:
         return classes, []
-    gains = class_gains(P, r, classes)
+    gains = _class_gains(P, r, classes)
     scale = max(1.0, float(np.abs(r).max(initial=0.0)))
     lo, hi = int(np.argmin(gains)), int(np.argmax(gains))
     if gains[hi] - gains[lo] > 1e-9 * scale:

@@ -40,12 +40,12 @@ def run_tour(
 
     Args:
         out: Report folder (created): ``report.md``, ``figures/``, ``report.html``.
-        sections: Section numbers 1..6 to run (default: all).
+        sections: Section numbers 1..7 to run (default: all).
         quick: Small budgets (seconds instead of minutes), as the test suite uses.
         progress: Show a progress bar per section.
 
     Raises:
-        ValueError: For a section number outside 1..6.
+        ValueError: For a section number outside 1..7.
     """
     chosen = list(range(1, len(SECTIONS) + 1)) if not sections else list(sections)
     bad = [n for n in chosen if not 1 <= n <= len(SECTIONS)]

@@ -1,4 +1,4 @@
-"""The six sections of ``bellkit tour``, one function each, following the lecture's order.
+"""The seven sections of ``bellkit tour``, one function each, following the lecture's order.
 
 Each takes ``quick`` (small budgets, for the test suite) and a ``tick`` callback for the progress
 bar, and returns a :class:`~bellkit.tour.report.Section`. Every number shown is computed in the
@@ -284,6 +284,54 @@ def estimation(quick: bool, tick: Tick) -> Section:
     return sec
 
 
+def exploration(quick: bool, tick: Tick) -> Section:
+    """Why exploration matters: optimism and posterior sampling on Strehl and Littman's RiverSwim."""
+    from bellkit.exploration.run import optimal_total_reward, run
+    from bellkit.stats import mean_interval
+
+    sec = Section(5, "Exploring to learn T and R: optimism and posterior sampling on RiverSwim")
+    mdp = resolve("riverswim").mdp
+    steps, seeds = 5000, 10 if quick else 100
+    ceiling = optimal_total_reward(mdp, steps)
+    sec.text(
+        "Estimating T and R needs data from every pair that matters, and the agent chooses its data. "
+        "Strehl and Littman's RiverSwim: six states, swimming left to the bank pays 5 at once; the far "
+        "end pays 10,000, but only against a current that sweeps the swimmer back. A learner that "
+        "acts greedily on what it has seen (epsilon-greedy Q-learning, like Algorithm 2) settles for "
+        "the bank; agents that are optimistic about what they have not tried (MBIE, MBIE-EB, R-MAX) "
+        "or that act on a model drawn from their posterior (PSRL) swim. Total reward over 5000 "
+        f"steps, {seeds} seeds, against the exact ceiling {ceiling:,.0f} (backward induction)."
+    )
+    rows = []
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.0, 3.6))
+    x = np.arange(1, steps + 1)
+    for spec, published in (("mbie", "3.17e6"), ("mbie-eb", "3.09e6"), ("rmax:16", "3.01e6"),
+                            ("psrl", ""), ("q-learning:0.1", "")):  # fmt: skip
+        tick(spec)
+        res = run(mdp, spec, steps, seeds=seeds, seed=0)
+        mean, half = mean_interval(res.total_reward)
+        rows.append(
+            [
+                spec,
+                f"{float(mean):,.0f} +- {float(half):,.0f}",
+                f"{100 * float(mean) / ceiling:.1f}%",
+                published,
+            ]
+        )
+        ax.plot(x, np.cumsum(res.rewards, axis=1).mean(axis=0), label=spec)
+    ax.plot(x, x * ceiling / steps, "k--", linewidth=1, label="ceiling (its average pace)")
+    ax.set_xlabel("step")
+    ax.set_ylabel("cumulative reward (mean)")
+    ax.legend(fontsize=8)
+    sec.table(["agent", "total reward (95% interval)", "of the ceiling", "Strehl & Littman's figure"], rows)
+    sec.figure(fig, "riverswim", "Cumulative reward on RiverSwim: the optimists swim, epsilon-greedy stays.")
+    sec.summary = f"exploration: RiverSwim ceiling {ceiling:,.0f}; " + ", ".join(
+        f"{r[0]} {r[2]}" for r in rows
+    )
+    return sec
+
+
 def q_learning(quick: bool, tick: Tick) -> Section:
     """Algorithm 2: the alpha = 1 story, convergence to Q*, FrozenLake."""
     from bellkit.mdp import examples
@@ -292,7 +340,7 @@ def q_learning(quick: bool, tick: Tick) -> Section:
     from bellkit.tabular.lecture import robot_line_story
     from bellkit.tabular.q_learning import q_learning
 
-    sec = Section(5, "Q-learning with epsilon-greedy exploration")
+    sec = Section(6, "Q-learning with epsilon-greedy exploration")
     tick("the alpha = 1 story")
     story = robot_line_story(passes=5)
     sec.text(
@@ -351,7 +399,7 @@ def q_learning(quick: bool, tick: Tick) -> Section:
 
 def dqn(quick: bool, tick: Tick) -> Section:
     """DQN on CartPole, compiled path."""
-    sec = Section(6, "Neural Q-learning: DQN on CartPole")
+    sec = Section(7, "Neural Q-learning: DQN on CartPole")
     try:
         from bellkit.deep import RL_ZOO, DQNConfig, train_many
     except ImportError:
@@ -400,4 +448,4 @@ def dqn(quick: bool, tick: Tick) -> Section:
     return sec
 
 
-SECTIONS = [bandits, contextual, robot_line, estimation, q_learning, dqn]
+SECTIONS = [bandits, contextual, robot_line, estimation, exploration, q_learning, dqn]
