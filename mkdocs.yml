@@ -37,6 +37,7 @@ nav:
   - Capabilities:
       - Planning: planning.md
       - Estimation: estimation.md
+      - Exploration in MDPs: exploration.md
       - Tabular Q-learning: tabular.md
       - Bandits: bandits.md
       - DQN: dqn.md
@@ -51,6 +52,7 @@ nav:
       - bellkit.mdp: reference/mdp.md
       - bellkit.planning: reference/planning.md
       - bellkit.estimation: reference/estimation.md
+      - bellkit.exploration: reference/exploration.md
       - bellkit.tabular: reference/tabular.md
       - bellkit.bandits: reference/bandits.md
       - bellkit.deep: reference/deep.md

@@ -611,19 +611,18 @@ def replans(c: Any, rule: Any, t: int, s: int, a: int, t_epoch: int, last_epoch:
     """Whether a continuing agent plans again after the step ``t`` from ``(s, a)``.
 
     CE, MBIE and MBIE-EB: after every step. R-MAX: when ``(s, a)`` becomes known (``m`` visits).
-    UCRL2: when the visits to ``(s, a)`` in this epoch reach ``max(1, visits before it)`` (doubling).
-    PSRL (the doubling rule of TSDE, Ouyang et al. 2017): when this epoch is longer than the last,
-    or ``(s, a)``'s visits have doubled since the epoch began.
+    UCRL2 and PSRL: the doubling rule, when the visits to ``(s, a)`` in this epoch reach
+    ``max(1, visits before it)`` (Jaksch et al. 2010; for posterior sampling, Agrawal and Jia 2017).
+    ``t_epoch`` and ``last_epoch`` (the epoch's start and the last epoch's length) are kept for
+    rules that read them.
     """
     kind = rule.kind
     if kind == CE or kind == MBIE or kind == MBIE_EB:  # noqa: SIM109 (numba)
         return True
     if kind == RMAX:
         return bool(c.N[s, a] == rule.p1)
-    if kind == UCRL2:
+    if kind == UCRL2 or kind == PSRL:  # noqa: SIM109 (numba)
         return bool(c.N[s, a] - c.N_epoch[s, a] >= max(1.0, c.N_epoch[s, a]))
-    if kind == PSRL:
-        return bool(t - t_epoch > last_epoch or c.N[s, a] > 2.0 * max(1.0, c.N_epoch[s, a]))
     return False
 
 
