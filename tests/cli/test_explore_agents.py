@@ -39,6 +39,9 @@ def test_explore_agents_json_is_strict_and_complete(cli):
         (["--agents", ","], "at least one agent"),
         (["--horizon", "5"], "--horizon goes with --agents"),
         (["--agents", "psrl", "--horizon", "0"], "--horizon must be"),
+        (["--agents", "psrl", "--m", "5"], "--m is not read with --agents"),
+        (["--agents", "psrl", "--epsilon", "0.2"], "--epsilon is not read with --agents"),
+        (["--agents", "psrl", "--seeds", "10000000", "--steps", "100000000"], "needs about"),
     ],
 )
 def test_explore_agents_user_errors_are_one_line(cli, args, message):

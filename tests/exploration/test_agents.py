@@ -152,6 +152,26 @@ def test_optimal_gain_and_multichain_gains():
     np.testing.assert_allclose(gains[2:6], 50)  # the other arms return to the hub
 
 
+def test_negative_rewards_and_terminal_states_restart():
+    """An episode that ends restarts: FrozenLake's gain is its goals per step; slow-grid's is -1 always."""
+    lake = bk.FiniteMDP.from_gymnasium("FrozenLake-v1", 0.99)
+    g = bk.exploration.optimal_gain(lake)
+    np.testing.assert_allclose(g, g[0])
+    assert 0 < g[0] < 1
+    r = bk.exploration.run(lake, "ucrl2", 3000, seeds=2, seed=0)
+    assert (np.diff(r.regret, axis=1) >= -1e-9).all() and r.regret[:, -1].min() > 0
+    grid = bk.examples.slow_grid(3, gamma=0.9)  # -1 on every step, the goal's included
+    np.testing.assert_allclose(bk.exploration.optimal_gain(grid), -1.0)
+    r = bk.exploration.run(grid, "psrl", 500, seeds=2, seed=0)  # r_max is the magnitude, 1
+    assert r.ceiling == pytest.approx(-500) and np.isnan(r.summary()["fraction of ceiling"])
+    np.testing.assert_allclose(r.regret, 0.0, atol=1e-9)
+
+
+def test_episodic_policies_are_recorded():
+    r = bk.exploration.run(bk.examples.riverswim("osband"), "psrl", 20_000, seeds=2, seed=0, horizon=20)
+    assert r.policies.shape == (2, 10, 6) and (r.policies[:, -1, :] == 1).mean() > 0.5  # mostly right
+
+
 def test_episodic_regret_counts_exact_episode_values():
     m = bk.examples.riverswim("osband")
     r = bk.exploration.run(m, "psrl", 2000, seeds=2, seed=0, horizon=20)
@@ -198,5 +218,9 @@ def test_bad_specs_and_options_are_named():
         bk.exploration.run(m.replace(gamma=1.0), "mbie", 10)
     with pytest.raises(ValueError, match="r_max must be > 0"):
         bk.exploration.run(m, "mbie", 10, r_max=-1.0)
+    with pytest.raises(ValueError, match="nothing to explore"):
+        bk.exploration.run(m.replace(R=np.zeros((6, 2)), transition_rewards=None), "mbie", 10)
+    with pytest.raises(ValueError, match="needs about"):
+        bk.exploration.run(m, "mbie", 10**9, seeds=10**6)
     with pytest.raises(ValueError, match="seeds must be"):
         bk.exploration.run(m, "mbie", 10, seeds=[])

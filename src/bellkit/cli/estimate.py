@@ -75,9 +75,17 @@ def add_parsers(sub: Any) -> None:
     )
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--m", type=int, default=20, help="R-MAX: visits after which a pair is known (default 20)")
     p.add_argument(
-        "--epsilon", type=float, default=0.1, help="epsilon of certainty equivalence and Q-learning"
+        "--m",
+        type=int,
+        default=None,
+        help="R-MAX: visits after which a pair is known (default 20; not with --agents)",
+    )
+    p.add_argument(
+        "--epsilon",
+        type=float,
+        default=None,
+        help="epsilon of certainty equivalence and Q-learning (default 0.1; not with --agents)",
     )
     p.add_argument(
         "--agents",
@@ -217,9 +225,14 @@ def run_explore(args: argparse.Namespace) -> int:
 
     check_output(args.plot, "--plot")
     if args.agents is not None:
+        for option, value, form in (("--m", args.m, "rmax:M"), ("--epsilon", args.epsilon, "q-learning:EPS")):
+            if value is not None:
+                raise ValueError(f"{option} is not read with --agents; give it in the agent's spec ({form})")
         return _run_agents(args)
     if args.horizon is not None:
         raise ValueError("--horizon goes with --agents")
+    args.m = 20 if args.m is None else args.m
+    args.epsilon = 0.1 if args.epsilon is None else args.epsilon
     check_number("--seeds", args.seeds, low=1, integer=True)
     if args.steps is not None:
         check_number("--steps", args.steps, low=1, integer=True)
@@ -340,7 +353,7 @@ def _run_agents(args: argparse.Namespace) -> int:
                 spec,
                 f"{s['total reward']:,.0f}",
                 f"{s['total reward +-']:,.0f}",
-                f"{100 * s['fraction of ceiling']:.1f}%",
+                "n/a" if math.isnan(s["fraction of ceiling"]) else f"{100 * s['fraction of ceiling']:.1f}%",
                 f"{s['regret']:,.0f}",
                 f"{s['regret +-']:,.0f}",
             )

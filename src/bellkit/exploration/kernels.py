@@ -660,7 +660,8 @@ def run_seed(
     initial distribution, and the agent sees the restart as the transition. Each change of the
     policy in force is recorded (``ev_step``, ``ev_sets``), and each step's state (``states``).
     Episodic: every ``horizon`` steps (or on a terminal state) the env restarts; the agent plans at
-    each episode's start and the exact value of its policy for that episode goes to ``ep_value``.
+    each episode's start, the exact value of its policy for that episode goes to ``ep_value``, and
+    a change of its first step's policy is recorded as an event.
     """
     _, A = c.N.shape
     H = rule.horizon
@@ -672,11 +673,10 @@ def run_seed(
     if is_model_based(rule.kind):
         plan(c, rule, 1, steps, st)
     policy_sets(c, rule)
-    if not episodic:
-        ev_step[0] = 0
-        ev_sets[0] = c.sets[0]
-        n_ev = 1
-    elif ep_value.shape[0] > 0:
+    ev_step[0] = 0  # continuing: the policy in force; episodic: that of each episode's first step
+    ev_sets[0] = c.sets[0]
+    n_ev = 1
+    if episodic and ep_value.shape[0] > 0:
         ep_value[0] = episode_value(model, c.sets, rule.epsilon, A)
     for t in range(steps):
         a = act(c.Q[h if episodic and is_model_based(rule.kind) else 0, s], rule.epsilon, st)
@@ -711,7 +711,7 @@ def run_seed(
             if is_model_based(rule.kind):
                 c.N_epoch[:] = c.N
                 plan(c, rule, t + 1, steps, st)
-            policy_sets(c, rule)
+            changed = policy_sets(c, rule)
             if k < ep_value.shape[0]:
                 ep_value[k] = episode_value(model, c.sets, rule.epsilon, A)
         if changed:

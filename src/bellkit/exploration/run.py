@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from bellkit._memory import require_memory
 from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.exploration import kernels as k
 from bellkit.exploration.agents import Agent, parse_agent
@@ -84,7 +85,7 @@ class ExplorationResult:
             "steps": self.steps,
             "total reward": mean,
             "total reward +-": half,
-            "fraction of ceiling": mean / self.ceiling if self.ceiling else float("nan"),
+            "fraction of ceiling": mean / self.ceiling if self.ceiling > 0 else float("nan"),
             "ceiling": self.ceiling,
             "regret": reg,
             "regret +-": reg_half,
@@ -246,11 +247,12 @@ def _check(
         raise ValueError(f"{agent.name} is episodic: give horizon=H (Osband's RiverSwim: 20)")
     if H == 0 and mdp.gamma >= 1 and agent.kind not in (k.UCRL2, k.PSRL):
         raise ValueError(f"{agent.name} plans with a discount: a continuing run needs the model's gamma < 1")
-    bound = float(np.max(mdp.entry_rewards())) if r_max is None else check_number("r_max", r_max, finite=True)
-    if bound <= 0:
-        raise ValueError(
-            f"r_max must be > 0 (the largest reward the optimistic agents expect), got {bound:g}"
-        )
+    if r_max is None:
+        bound = float(np.abs(mdp.entry_rewards()).max())
+        if bound == 0:
+            raise ValueError("every reward of this model is 0: there is nothing to explore for")
+    else:
+        bound = check_number("r_max", r_max, low=0.0, low_open=True, finite=True)
     return H, bound
 
 
@@ -296,7 +298,8 @@ def run(
         seed: Root seed for ``seeds = n``.
         horizon: Episode length for an episodic run (Osband's RiverSwim: 20; ``deep-sea:N``: N);
             ``None``: continuing.
-        r_max: The reward bound the optimistic agents are told (default: the model's largest reward).
+        r_max: The reward bound the optimistic agents are told (default: the largest reward in
+            magnitude, so that every reward lies in ``[-r_max, r_max]``).
         checkpoints: How many times ``policies`` are recorded (evenly spaced).
         tol: Value iteration's tolerance, relative to the value scale ``r_max / (1 - gamma)``
             (``r_max`` undiscounted).
@@ -318,6 +321,10 @@ def run(
     n_check = check_count("checkpoints", checkpoints)
     model = _true_model(mdp)
     S, A = mdp.n_states, mdp.n_actions
+    require_memory(
+        len(run_seeds) * steps * 40 + min(len(run_seeds), 64) * S * A * S * 16,
+        f"{len(run_seeds)} seeds x {steps:,} steps of {spec.spec} on {S} states",
+    )
     start = time.perf_counter()
     n_ep = steps // H + 1 if H else 0
     terminal = mdp.terminal if H else np.zeros(S, dtype=bool)
@@ -325,7 +332,7 @@ def run(
     states = np.zeros((len(run_seeds), steps if not H else 0), dtype=np.int64)
     ep_value = np.zeros((len(run_seeds), n_ep))
     events: list[tuple[IntArray, IntArray]] = []
-    cap = max(64, min(steps + 1, _EVENT_BUDGET // (8 * S * max(1, len(run_seeds))))) if not H else 1
+    cap = max(64, min(steps + 1, _EVENT_BUDGET // (8 * S * min(64, len(run_seeds)))))
     for lo in range(0, len(run_seeds), 64):
         chunk = run_seeds[lo : lo + 64]
         n = len(chunk)
@@ -362,6 +369,13 @@ def run(
         events += [(ev_step[i, : n_events[i]].copy(), ev_sets[i, : n_events[i]].copy()) for i in range(n)]
     seconds = time.perf_counter() - start
     return _result(mdp, spec, rule, steps, H, rewards, states, ep_value, events, run_seeds, n_check, seconds)
+
+
+def _first_actions(ev_t: IntArray, ev_sets: IntArray, checkpoints: IntArray) -> IntArray:
+    """The first action of each state's set in the policy in force after each checkpoint's step."""
+    at = np.searchsorted(ev_t, checkpoints - 1, side="right") - 1
+    low_bit = ev_sets[at] & -ev_sets[at]
+    return np.log2(low_bit).astype(np.int64)
 
 
 def _seeds(seeds: int | Sequence[int], seed: Seed) -> list[int]:
@@ -408,8 +422,10 @@ def run_python(
     k.policy_sets(c, rule)
     if not episodic:
         ev_step[0], ev_sets[0], n_ev = 0, c.sets[0], 1
-    elif ep_value.shape[0] > 0:
-        ep_value[0] = k.episode_value(model, c.sets, rule.epsilon, A)
+    else:
+        ev_step[0], ev_sets[0], n_ev = 0, c.sets[0], 1  # the policy of each episode's first step
+        if ep_value.shape[0] > 0:
+            ep_value[0] = k.episode_value(model, c.sets, rule.epsilon, A)
     for t in range(steps):
         a = k.act(c.Q[h if episodic and model_based else 0, s], rule.epsilon, st)  # act
         s2, r = k.sample_step(model, s, a, A, st)  # the environment answers
@@ -439,7 +455,7 @@ def run_python(
             if model_based:
                 c.N_epoch[:] = c.N
                 k.plan(c, rule, t + 1, steps, st)
-            k.policy_sets(c, rule)
+            changed = k.policy_sets(c, rule)
             if episode < ep_value.shape[0]:
                 ep_value[episode] = k.episode_value(model, c.sets, rule.epsilon, A)
         if changed:
@@ -478,9 +494,8 @@ def _result(
         per_step[:, ends] = optimum - ep_value[:, : ends.size]
         regret = np.cumsum(per_step, axis=1)
         realized = t_axis * (optimum / H) - np.cumsum(rewards, axis=1)
-        # episodic policies are recorded only as episode values; the checkpoints show the greedy
-        # actions at the episode's first step as the final counts would give them
-        policies[:] = -1
+        for i, (ev_t, ev_sets) in enumerate(events):
+            policies[i] = _first_actions(ev_t, ev_sets, checkpoints)
         ceiling = optimal_total_reward(mdp, steps, H)
     else:
         g_star = optimal_gain(mdp)
@@ -500,9 +515,7 @@ def _result(
             which = np.searchsorted(ev_t, np.arange(steps), side="right") - 1
             s_t = states[i]
             regret[i] = np.cumsum(g_star[s_t] - gains[which, s_t])
-            at = np.searchsorted(ev_t, checkpoints - 1, side="right") - 1
-            low_bit = ev_sets[at] & -ev_sets[at]
-            policies[i] = np.log2(low_bit).astype(np.int64)
+            policies[i] = _first_actions(ev_t, ev_sets, checkpoints)
         realized = t_axis * optimum - np.cumsum(rewards, axis=1)
         ceiling = optimal_total_reward(mdp, steps)
     return ExplorationResult(
