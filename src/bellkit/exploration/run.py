@@ -375,7 +375,7 @@ def _first_actions(ev_t: IntArray, ev_sets: IntArray, checkpoints: IntArray) -> 
     """The first action of each state's set in the policy in force after each checkpoint's step."""
     at = np.searchsorted(ev_t, checkpoints - 1, side="right") - 1
     low_bit = ev_sets[at] & -ev_sets[at]
-    return np.log2(low_bit).astype(np.int64)
+    return np.asarray(np.log2(low_bit), dtype=np.int64)
 
 
 def _seeds(seeds: int | Sequence[int], seed: Seed) -> list[int]:
