@@ -39,7 +39,7 @@ PUBLISHED = {"mbie": 3.17e6, "mbie-eb": 3.09e6, "e3": 3.02e6, "rmax:16": 3.01e6}
 # SixArms: the same protocol; its figure's values are not transcribed here (only the exact ceiling).
 PUBLISHED_SIX_ARMS: dict[str, float] = {}
 
-TABLE_AGENTS = ["mbie", "mbie-eb", "rmax:16", "psrl", "ucrl2", "ce:0.1", "q-learning:0.1"]
+TABLE_AGENTS = ["mbie", "mbie-eb", "rmax:16", "psrl", "psrl:1:tsde", "ucrl2", "ce:0.1", "q-learning:0.1"]
 
 PEER = r"""
 import json, sys, time

@@ -102,7 +102,17 @@ def test_gamma_draws_have_their_mean_and_variance():
         assert x.mean() == pytest.approx(shape, rel=0.05) and x.var() == pytest.approx(shape, rel=0.1)
 
 
-AGENTS = ["mbie", "mbie-eb", "rmax:4", "ce:0.2", "psrl", "ucrl2", "q-learning:0.2", "optimistic-q"]
+AGENTS = [
+    "mbie",
+    "mbie-eb",
+    "rmax:4",
+    "ce:0.2",
+    "psrl",
+    "psrl:1:tsde",
+    "ucrl2",
+    "q-learning:0.2",
+    "optimistic-q",
+]
 
 
 @pytest.mark.parametrize("spec", AGENTS)
@@ -222,5 +232,9 @@ def test_bad_specs_and_options_are_named():
         bk.exploration.run(m.replace(R=np.zeros((6, 2)), transition_rewards=None), "mbie", 10)
     with pytest.raises(ValueError, match="needs about"):
         bk.exploration.run(m, "mbie", 10**9, seeds=10**6)
+    with pytest.raises(ValueError, match="horizon must be at most steps"):
+        bk.exploration.run(m, "psrl", 10, horizon=11)
+    with pytest.raises(ValueError, match="epochs must be one of doubling, tsde"):
+        bk.exploration.run(m, "psrl:1:often", 10)
     with pytest.raises(ValueError, match="seeds must be"):
         bk.exploration.run(m, "mbie", 10, seeds=[])

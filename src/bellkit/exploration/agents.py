@@ -92,9 +92,14 @@ AGENTS = Registry(
         ),
         Form(
             "psrl",
-            (Param("prior", default=1.0, low=0.0, low_open=True),),
-            lambda prior: _agent("psrl", k.PSRL, p1=prior),
-            note="Dirichlet(PRIOR) on T",
+            (
+                Param("prior", default=1.0, low=0.0, low_open=True),
+                Param("epochs", "str", default="doubling", choices=("doubling", "tsde")),
+            ),
+            lambda prior, epochs: Agent(
+                "psrl", f"psrl:{prior:g}:{epochs}", k.PSRL, p1=prior, p2=float(epochs == "tsde")
+            ),
+            note="Dirichlet(PRIOR) on T; continuing epochs by the doubling rule or TSDE's",
         ),
         Form(
             "ucrl2",

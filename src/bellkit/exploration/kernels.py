@@ -54,7 +54,7 @@ class Rule(NamedTuple):
     p1: float
     """First parameter: Laplace pseudo-count, m, delta, beta, Bernstein (1) or Hoeffding (0), prior, alpha."""
     p2: float
-    """Second parameter: the width scale of MBIE and UCBVI."""
+    """Second parameter: the width scale of MBIE and UCBVI; PSRL's epochs (0 doubling, 1 TSDE)."""
     r_max: float
     """The reward bound the optimistic agents are told."""
     gamma: float
@@ -613,14 +613,16 @@ def replans(c: Any, rule: Any, t: int, s: int, a: int, t_epoch: int, last_epoch:
     CE, MBIE and MBIE-EB: after every step. R-MAX: when ``(s, a)`` becomes known (``m`` visits).
     UCRL2 and PSRL: the doubling rule, when the visits to ``(s, a)`` in this epoch reach
     ``max(1, visits before it)`` (Jaksch et al. 2010; for posterior sampling, Agrawal and Jia 2017).
-    ``t_epoch`` and ``last_epoch`` (the epoch's start and the last epoch's length) are kept for
-    rules that read them.
+    PSRL with ``psrl:PRIOR:tsde``: TSDE's rule (Ouyang et al. 2017), when this epoch (it began at
+    ``t_epoch``) is longer than the last (``last_epoch`` steps) or ``(s, a)``'s visits have doubled.
     """
     kind = rule.kind
     if kind == CE or kind == MBIE or kind == MBIE_EB:  # noqa: SIM109 (numba)
         return True
     if kind == RMAX:
         return bool(c.N[s, a] == rule.p1)
+    if kind == PSRL and rule.p2 > 0.5:  # TSDE
+        return bool(t - t_epoch > last_epoch or c.N[s, a] > 2.0 * max(1.0, c.N_epoch[s, a]))
     if kind == UCRL2 or kind == PSRL:  # noqa: SIM109 (numba)
         return bool(c.N[s, a] - c.N_epoch[s, a] >= max(1.0, c.N_epoch[s, a]))
     return False

@@ -243,6 +243,8 @@ def _check(
     if mdp.allowed is not None:
         raise ValueError("exploration agents need every action allowed; this model has an action mask")
     H = 0 if horizon is None else check_count("horizon", horizon)
+    if H > steps:
+        raise ValueError(f"horizon must be at most steps ({steps:,}): no episode would end; got {H:,}")
     if agent.episodic_only and H == 0:
         raise ValueError(f"{agent.name} is episodic: give horizon=H (Osband's RiverSwim: 20)")
     if H == 0 and mdp.gamma >= 1 and agent.kind not in (k.UCRL2, k.PSRL):
@@ -322,7 +324,7 @@ def run(
     model = _true_model(mdp)
     S, A = mdp.n_states, mdp.n_actions
     require_memory(
-        len(run_seeds) * steps * 40 + min(len(run_seeds), 64) * S * A * S * 16,
+        len(run_seeds) * steps * 40 + min(len(run_seeds), 64) * (S * A * S * 16 + (H + 1) * S * (A + 1) * 8),
         f"{len(run_seeds)} seeds x {steps:,} steps of {spec.spec} on {S} states",
     )
     start = time.perf_counter()

@@ -556,28 +556,23 @@ def deep_sea(n: int, seed: int | None = None, move_cost: float = 0.01) -> Finite
     """
     n = check_count("n", n)
     move_cost = check_number("move_cost", move_cost, finite=True)
+    S, A = n * n + 1, 2
+    require_memory(8 * model_bytes(S, A, S * A), f"deep_sea({n})")
     if seed is None:
         mapping = np.ones((n, n), dtype=np.int64)
     else:
         seed = check_count("seed", seed, low=0)
         mapping = np.random.RandomState(seed).binomial(1, 0.5, [n, n]).astype(np.int64)
-    S, A = n * n + 1, 2
     end = n * n
-    rows = np.empty(S * A, dtype=np.int64)
-    cols = np.empty(S * A, dtype=np.int64)
+    r, c = np.divmod(np.arange(end), n)
+    right = np.arange(A)[None, :] == mapping.ravel()[:, None]  # (cells, actions)
+    c2 = np.where(right, np.minimum(c + 1, n - 1)[:, None], np.maximum(c - 1, 0)[:, None])
+    nxt = np.where((r == n - 1)[:, None], end, (r + 1)[:, None] * n + c2)
     R = np.zeros((S, A))
-    for r in range(n):
-        for c in range(n):
-            s = r * n + c
-            for a in range(A):
-                right = a == mapping[r, c]
-                c2 = min(c + 1, n - 1) if right else max(c - 1, 0)
-                rows[s * A + a] = s * A + a
-                cols[s * A + a] = end if r == n - 1 else (r + 1) * n + c2
-                if right:
-                    R[s, a] = -move_cost / n + (1.0 if c == n - 1 else 0.0)
-    rows[end * A : end * A + A] = np.arange(end * A, end * A + A)
-    cols[end * A : end * A + A] = end
-    T = sp.csr_array((np.ones(S * A), (rows, cols)), shape=(S * A, S))
-    labels = [(r, c) for r in range(n) for c in range(n)] + ["end"]
-    return FiniteMDP(T, R, 1.0, states=labels, terminal=[end], initial=np.eye(S)[0])
+    R[:end] = np.where(right, -move_cost / n + (c == n - 1)[:, None].astype(np.float64), 0.0)
+    cols = np.concatenate([nxt.ravel(), np.full(A, end)])
+    T = sp.csr_array((np.ones(S * A), (np.arange(S * A), cols)), shape=(S * A, S))
+    labels = [(int(i), int(j)) for i, j in zip(r, c, strict=True)] + ["end"]
+    initial = np.zeros(S)
+    initial[0] = 1.0
+    return FiniteMDP(T, R, 1.0, states=labels, terminal=[end], initial=initial)
