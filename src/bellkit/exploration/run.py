@@ -243,7 +243,7 @@ def _check(
     if mdp.allowed is not None:
         raise ValueError("exploration agents need every action allowed; this model has an action mask")
     H = 0 if horizon is None else check_count("horizon", horizon)
-    if H > steps:
+    if steps < H:
         raise ValueError(f"horizon must be at most steps ({steps:,}): no episode would end; got {H:,}")
     if agent.episodic_only and H == 0:
         raise ValueError(f"{agent.name} is episodic: give horizon=H (Osband's RiverSwim: 20)")
