@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-portable lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-sweep clean
+.PHONY: demo test test-portable lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-sweep bench-exploration clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -104,5 +104,17 @@ bench-dqn: $(DEEP_BENCH)/.installed
 bench-sweep: $(STAMP)
 	$(BIN)/python benchmarks/sweep.py --json benchmarks/results/sweep.json
 
+# Exploration: rlberry-scool 0.7.3 (it needs gymnasium < 0.30) in its own environment, run as a subprocess.
+EXPLORE_BENCH := .bench-explore-venv
+$(EXPLORE_BENCH)/.installed:
+	$(PYTHON) -m venv $(EXPLORE_BENCH)
+	$(EXPLORE_BENCH)/bin/python -m pip install --quiet --upgrade pip
+	$(EXPLORE_BENCH)/bin/python -m pip install --quiet rlberry-scool==0.7.3
+	@touch $@
+
+bench-exploration: $(STAMP) $(EXPLORE_BENCH)/.installed
+	$(BIN)/python benchmarks/exploration.py --peer $(EXPLORE_BENCH)/bin/python \
+		--json benchmarks/results/exploration.json | tee benchmarks/results/exploration.txt
+
 clean:
-	rm -rf $(VENV) .numba-generic .bench-venv .bench-deep-venv .mypy_cache .ruff_cache .pytest_cache .hypothesis
+	rm -rf $(VENV) .numba-generic .bench-venv .bench-deep-venv .bench-explore-venv .mypy_cache .ruff_cache .pytest_cache .hypothesis

@@ -163,9 +163,14 @@ def speed() -> dict[str, object]:
     total = time.perf_counter() - t0
     out["all six"] = total
     print(f"{'all six':>10} {total:>7.2f} s (target < 10 s)")
+    return out
+
+
+def speed_large(agents: list[str]) -> dict[str, object]:
+    out: dict[str, object] = {}
     for name in ("Taxi-v4", "slow-grid:20"):
         mdp = resolve(name).mdp
-        for spec in ("psrl", "ucrl2"):
+        for spec in agents:
             t = time.perf_counter()
             res = bk.exploration.run(mdp, spec, 200_000, seeds=5, seed=0)
             wall = time.perf_counter() - t
@@ -231,13 +236,26 @@ def main() -> None:
     parser.add_argument("--json", default=None)
     parser.add_argument("--plot", default="benchmarks/results/exploration-regret.png")
     parser.add_argument("--quick", action="store_true", help="fewer seeds (a smoke run)")
+    parser.add_argument(
+        "--parts",
+        default="tables,regret,speed,large,peer",
+        help="which parts to run (tables, regret, speed, large, peer; default all)",
+    )
+    parser.add_argument("--large-agents", default="psrl,ucrl2", help="agents of the Taxi and slow-grid runs")
     args = parser.parse_args()
+    parts = set(args.parts.split(","))
     cpu = platform.processor() or platform.machine()
     print(f"machine: {cpu}, {os.cpu_count()} cores, Python {sys.version.split()[0]}")
-    out: dict[str, object] = {"tables": tables(20 if args.quick else 100)}
-    out["regret"] = regret(3 if args.quick else 10, Path(args.plot) if args.plot else None)
-    out["speed"] = speed()
-    if args.peer:
+    out: dict[str, object] = {}
+    if "tables" in parts:
+        out["tables"] = tables(20 if args.quick else 100)
+    if "regret" in parts:
+        out["regret"] = regret(3 if args.quick else 10, Path(args.plot) if args.plot else None)
+    if "speed" in parts:
+        out["speed"] = speed()
+    if "large" in parts:
+        out["large"] = speed_large(args.large_agents.split(","))
+    if args.peer and "peer" in parts:
         out["rlberry"] = peer(args.peer)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))
