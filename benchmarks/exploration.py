@@ -218,6 +218,11 @@ def peer(python: str) -> dict[str, object]:
         f"exact regret {exact:,.1f}, realized {realized:,.1f}"
     )
     print(f"ratio {ours / theirs:,.0f}x (target >= 50x)")
+    others = {}
+    for spec in ("ucbvi:bernstein:0.1", "ucbvi:bernstein:0.03", "ucbvi:hoeffding:0.03", "psrl"):
+        other = bk.exploration.run(mdp, spec, steps, seeds=100, seed=0, horizon=H)
+        others[spec] = float(other.regret[:, -1].mean())
+        print(f"bellkit {spec}, same chain, 100 seeds: exact regret {others[spec]:,.1f}")
     return {
         "peer_seconds": row["seconds"],
         "peer_steps_per_s": theirs,
@@ -227,6 +232,7 @@ def peer(python: str) -> dict[str, object]:
         "bellkit_regret": float(res.regret[:, -1].mean()),
         "bellkit_realized_regret": float(res.realized_regret[:, -1].mean()),
         "ratio": ours / theirs,
+        "bellkit_other_regrets": others,
     }
 
 
