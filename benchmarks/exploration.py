@@ -124,24 +124,19 @@ def regret(seeds: int, plot: Path | None) -> dict[str, object]:
         curves[spec] = res
         print(f"{spec:>18} {half:>14,.2f} {full:>12,.2f} {full / half:>7.3f}")
     if plot is not None:
-        from bellkit.plot import _pyplot
-        from bellkit.stats import mean_interval
+        from bellkit.plot import plot_curves
 
-        plt = _pyplot()
-        fig, ax = plt.subplots(figsize=(6.5, 4))
-        x = np.arange(20, 200_001, 20)
-        for spec, res in curves.items():
-            m, h = mean_interval(res.regret[:, 19::20])
-            (line,) = ax.plot(x / 20, m, label=spec)
-            ax.fill_between(x / 20, m - h, m + h, alpha=0.2, color=line.get_color())
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("episode")
-        ax.set_ylabel("cumulative regret (exact)")
-        ax.set_title(f"Osband's RiverSwim, H = 20 ({seeds} seeds, 95% intervals)")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(plot, dpi=120)
+        episodes = np.arange(1, 10_001)
+        regret_per_episode = {spec: res.regret[:, 19::20] for spec, res in curves.items()}
+        plot_curves(
+            episodes,
+            regret_per_episode,
+            plot,
+            "Osband's RiverSwim, H = 20 (95% intervals)",
+            "cumulative regret (exact)",
+            xlabel="episode",
+            log=True,
+        )
         print(f"plot -> {plot}")
     return out
 

@@ -154,14 +154,50 @@ def plot_learning_curve(
     return out
 
 
+def draw_curves(
+    ax: Any,
+    steps: np.ndarray,
+    curves: dict[str, np.ndarray],
+    title: str,
+    ylabel: str,
+    xlabel: str = "environment steps",
+    log: bool = False,
+) -> None:
+    """Draw several curves on ``ax``, each the mean across seeds with a 95% Student-t band.
+
+    Args:
+        ax: A matplotlib axes.
+        steps: x values, shape ``(points,)``.
+        curves: Label -> ``(n_seeds, points)`` values (NaN where a seed has none yet).
+        title: Axes title.
+        ylabel: y-axis label.
+        xlabel: x-axis label.
+        log: Both axes logarithmic.
+    """
+    for label, values in curves.items():
+        values = np.asarray(values, dtype=np.float64)
+        mean, half = _mean_band(values)
+        (line,) = ax.plot(steps, mean, label=f"{label} ({values.shape[0]} seeds)")
+        ax.fill_between(steps, mean - half, mean + half, color=line.get_color(), alpha=0.2)
+    if log:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(loc="upper left", fontsize=8)
+
+
 def plot_curves(
     steps: np.ndarray,
     curves: dict[str, np.ndarray],
     path: str | Path,
     title: str,
     ylabel: str,
+    xlabel: str = "environment steps",
+    log: bool = False,
 ) -> Path:
-    """Several learning curves, each the mean across seeds with a 95% Student-t band.
+    """Several learning curves, each the mean across seeds with a 95% Student-t band (:func:`draw_curves`).
 
     Args:
         steps: x values, shape ``(points,)``.
@@ -169,21 +205,15 @@ def plot_curves(
         path: Output file (PNG or SVG by extension).
         title: Figure title.
         ylabel: y-axis label.
+        xlabel: x-axis label.
+        log: Both axes logarithmic.
 
     Returns:
         The path written.
     """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
-    for label, values in curves.items():
-        values = np.asarray(values, dtype=np.float64)
-        mean, half = _mean_band(values)
-        (line,) = ax.plot(steps, mean, label=f"{label} ({values.shape[0]} seeds)")
-        ax.fill_between(steps, mean - half, mean + half, color=line.get_color(), alpha=0.2)
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.legend(loc="upper left")
+    draw_curves(ax, steps, curves, title, ylabel, xlabel, log)
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=120)

@@ -366,25 +366,15 @@ def _run_agents(args: argparse.Namespace) -> int:
 
 
 def _plot_regret(results: dict[str, dict[str, Any]], path: str | Path) -> None:
-    from bellkit.plot import _pyplot
-    from bellkit.stats import mean_interval
+    from bellkit.plot import _pyplot, draw_curves
 
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(results), figsize=(5.5 * len(results), 3.8), squeeze=False)
     for ax, (name, r) in zip(axes[0], results.items(), strict=True):
-        for spec, res in r.items():
-            if spec == "__ceiling__":
-                continue
-            mean, half = mean_interval(res.regret)
-            x = np.arange(1, res.steps + 1)
-            (line,) = ax.plot(x, mean, label=spec)
-            ax.fill_between(
-                x, mean - np.nan_to_num(half), mean + np.nan_to_num(half), alpha=0.2, color=line.get_color()
-            )
-        ax.set_xlabel("step")
-        ax.set_ylabel("cumulative regret (exact)")
-        ax.set_title(f"{name} (mean, 95% interval)")
-        ax.legend(fontsize=8)
+        runs = {spec: res for spec, res in r.items() if spec != "__ceiling__"}
+        steps = np.arange(1, next(iter(runs.values())).steps + 1)
+        curves = {spec: res.regret for spec, res in runs.items()}
+        draw_curves(ax, steps, curves, f"{name} (mean, 95% interval)", "cumulative regret (exact)", "step")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

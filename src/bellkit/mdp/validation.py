@@ -42,13 +42,7 @@ def validated_T(mdp: FiniteMDP, T: Any) -> FloatArray | sp.csr_array:
             T = sp.csr_array(T, dtype=np.float64, copy=True)
             T.sum_duplicates()
             T.sort_indices()
-        if T.nnz and not np.isfinite(T.data).all():
-            k = int(np.flatnonzero(~np.isfinite(T.data))[0])
-            row = int(np.searchsorted(T.indptr, k, side="right") - 1)
-            raise ValueError(
-                f"T[{mdp._where(row // A, row % A)}, next {T.indices[k]}] is {T.data[k]}; "
-                "probabilities must be finite"
-            )
+        _refuse_non_finite(mdp, T, "T", "probabilities")
         if T.nnz and T.data.min() < 0:
             k = int(np.argmin(T.data))
             row = int(np.searchsorted(T.indptr, k, side="right") - 1)
@@ -79,6 +73,16 @@ def validated_T(mdp: FiniteMDP, T: Any) -> FloatArray | sp.csr_array:
         )
     check_row_sums(mdp, T_arr.sum(axis=2).ravel())
     return frozen(T_arr)
+
+
+def _refuse_non_finite(mdp: FiniteMDP, M: sp.csr_array, name: str, what: str) -> None:
+    """Raise naming the first non-finite entry of ``M`` (CSR ``(S*A, S)``): state, action, next state."""
+    if M.nnz and not np.isfinite(M.data).all():
+        k = int(np.flatnonzero(~np.isfinite(M.data))[0])
+        row = int(np.searchsorted(M.indptr, k, side="right") - 1)
+        A = mdp.n_actions
+        where = f"{mdp._where(row // A, row % A)}, next {M.indices[k]}"
+        raise ValueError(f"{name}[{where}] is {M.data[k]}; {what} must be finite")
 
 
 def _taken_as_is(T: Any) -> bool:
@@ -168,13 +172,7 @@ def check_transition_rewards(mdp: FiniteMDP, rewards: Any) -> sp.csr_array | Non
     out.sum_duplicates()
     out.sort_indices()
     out.eliminate_zeros()
-    if out.nnz and not np.isfinite(out.data).all():
-        k = int(np.flatnonzero(~np.isfinite(out.data))[0])
-        row = int(np.searchsorted(out.indptr, k, side="right") - 1)
-        raise ValueError(
-            f"transition_rewards[{mdp._where(row // A, row % A)}, next {out.indices[k]}] is "
-            f"{out.data[k]}; rewards must be finite"
-        )
+    _refuse_non_finite(mdp, out, "transition_rewards", "rewards")
     T = mdp._T if sp.issparse(mdp._T) else sp.csr_array(np.asarray(mdp._T).reshape(S * A, S))
     expected = np.asarray(sp.csr_array(T.multiply(out)).sum(axis=1)).ravel()
     R = mdp.R.ravel()
