@@ -120,30 +120,41 @@ def gain_vector(P: Any, r: FloatArray) -> FloatArray:
     """The exact gain of the chain ``P`` with rewards ``r`` from each state, any number of closed classes.
 
     Each closed class earns its stationary average; a transient state earns the average of the
-    classes it ends in, weighted by the probability of ending there. Sparse LU throughout.
+    classes it ends in, weighted by the probability of ending there. Dense solves up to 3000
+    states, sparse LU above.
     """
     from bellkit.planning.average_reward import closed_classes
 
     P = sp.csr_array(P)
     r = np.asarray(r, dtype=np.float64)
     S = P.shape[0]
+    dense = P.toarray() if S <= 3000 else None
     g = np.zeros(S)
     recurrent = np.zeros(S, dtype=bool)
     for C in closed_classes(P):
         if len(C) == 1:
             g[C] = r[C[0]]
         else:  # pi (I - P_CC) = 0 with sum(pi) = 1 in place of the first equation
-            M = sp.lil_array(sp.csr_array(sp.eye_array(len(C)) - P[C][:, C]).T)
-            M[0, :] = np.ones((1, len(C)))
             b = np.zeros(len(C))
             b[0] = 1.0
-            g[C] = float(_lu_solve(M, b) @ r[C])
+            if dense is not None:
+                M = (np.eye(len(C)) - dense[np.ix_(C, C)]).T
+                M[0, :] = 1.0
+                pi = np.linalg.solve(M, b)
+            else:
+                L = sp.lil_array(sp.csr_array(sp.eye_array(len(C)) - P[C][:, C]).T)
+                L[0, :] = np.ones((1, len(C)))
+                pi = _lu_solve(L, b)
+            g[C] = float(pi @ r[C])
         recurrent[C] = True
     trans = np.flatnonzero(~recurrent)
     if trans.size:
         rec = np.flatnonzero(recurrent)
-        M = sp.eye_array(trans.size) - P[trans][:, trans]
-        g[trans] = _lu_solve(M, P[trans][:, rec] @ g[rec])
+        if dense is not None:
+            M = np.eye(trans.size) - dense[np.ix_(trans, trans)]
+            g[trans] = np.linalg.solve(M, dense[np.ix_(trans, rec)] @ g[rec])
+        else:
+            g[trans] = _lu_solve(sp.eye_array(trans.size) - P[trans][:, trans], P[trans][:, rec] @ g[rec])
     return g
 
 
