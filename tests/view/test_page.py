@@ -12,11 +12,14 @@ LECTURE_Q2_RIGHT = ["0.891", "0", "0.009", "0", "89.1", "100", "0.9"]
 
 @pytest.fixture(scope="module")
 def page(server):
+    from selenium.common.exceptions import StaleElementReferenceException
     from selenium.webdriver.support.ui import WebDriverWait
 
     with chrome(1400, 1800) as driver:
         driver.get(server.url)
-        wait = WebDriverWait(driver, 30)
+        # the page redraws its board after every answer: an element found just before a redraw
+        # is stale when read, so a wait tries again instead of failing (seen under load in CI)
+        wait = WebDriverWait(driver, 30, ignored_exceptions=(StaleElementReferenceException,))
         wait.until(lambda d: len(d.find_elements("css selector", "#plan-board [data-state]")) > 0)
         yield driver, wait
 
