@@ -9,7 +9,10 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from bellkit import _gym_registration
 from bellkit._version import __version__
+
+_gym_registration.install()  # gym.make("bellkit/DeepSea-v0") works once bellkit is imported
 
 _EXPORTS = {
     "FiniteMDP": "bellkit.mdp.model",

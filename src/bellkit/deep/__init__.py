@@ -21,8 +21,22 @@ xla_cache.enable()
 
 from bellkit.deep.agent import DQN  # noqa: E402
 from bellkit.deep.compiled import ManyResult, train_many  # noqa: E402
-from bellkit.deep.config import RL_ZOO, DQNConfig  # noqa: E402
-from bellkit.deep.envs import CartPole, make_jax_env  # noqa: E402
+from bellkit.deep.config import PRESETS, RL_ZOO, DQNConfig, preset  # noqa: E402
+from bellkit.deep.envs import Acrobot, CartPole, DeepSea, MountainCar, make_jax_env  # noqa: E402
 from bellkit.deep.hooks import StepInfo  # noqa: E402
 
-__all__ = ["DQN", "RL_ZOO", "CartPole", "DQNConfig", "ManyResult", "StepInfo", "make_jax_env", "train_many"]
+__all__ = [
+    "DQN",
+    "PRESETS",
+    "RL_ZOO",
+    "Acrobot",
+    "CartPole",
+    "DQNConfig",
+    "DeepSea",
+    "ManyResult",
+    "MountainCar",
+    "StepInfo",
+    "make_jax_env",
+    "preset",
+    "train_many",
+]

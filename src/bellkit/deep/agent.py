@@ -44,7 +44,7 @@ from bellkit.deep.persistence import (
     save_checkpoint,
     save_model,
 )
-from bellkit.deep.updates import DQNCore, Draws, Params, TrainState, allowed_action
+from bellkit.deep.updates import DQNCore, Draws, Params, TrainState, action_values, allowed_action
 from bellkit.gym_make import check_env_id, make_env
 from bellkit.seeding import int_seed
 from bellkit.specs import check_number
@@ -125,14 +125,18 @@ def _device_phase(
     train: jax.Array,
     next_act_steps: jax.Array,
     horizon: jax.Array,
+    total_steps: jax.Array,
+    heads: jax.Array,
 ) -> tuple[TrainState, jax.Array, Draws]:
     """The device's part of the steps since the last call, in one dispatch.
 
-    The run's key is ``keys[used]`` (the draws taken since the last call advanced it). Store the
-    steps, refresh the target and train when due, then draw the coin flips of the next
-    ``train_freq`` actions (the first acts after ``next_act_steps`` environment steps).
+    The run's key is ``keys[used]`` (the draws taken since the last call advanced it) and its
+    heads ``heads`` (an ensemble's, as the host chose them). Store the steps, refresh the target
+    and train when due, then draw the coin flips of the next ``train_freq`` actions (the first
+    acts after ``next_act_steps`` environment steps).
     """
-    state, loss = core.catch_up(state._replace(key=keys[used]), steps, count, target_updates, train)
+    state = state._replace(key=keys[used], heads=heads)
+    state, loss = core.catch_up(state, steps, count, target_updates, train, total_steps)
     draws = core.exploration_draws(state.key, next_act_steps, horizon, core.config.train_freq)
     return state, loss, draws
 
@@ -144,16 +148,24 @@ def _init(core: DQNCore, seed: jax.Array) -> TrainState:
 
 
 @functools.partial(jax.jit, static_argnames=("core",))
-def _greedy(core: DQNCore, params: Params, obs: jax.Array) -> jax.Array:
-    return core.greedy(params, obs)
+def _greedy(core: DQNCore, params: Params, obs: jax.Array, prior: Params) -> jax.Array:
+    return core.greedy(params, obs, prior)
+
+
+@functools.partial(jax.jit, static_argnames=("core",))
+def _values(core: DQNCore, params: Params, obs: jax.Array, prior: Params) -> jax.Array:
+    """``Q(s, .)``: the network's values (an ensemble's mean over its heads)."""
+    q = core.values(core.outputs(params, prior, obs))
+    return jnp.mean(q, axis=0) if core.heads > 1 else q
 
 
 class _HostDraws(NamedTuple):
-    """Host copies of :class:`~bellkit.deep.updates.Draws`' coin flips and epsilons."""
+    """Host copies of :class:`~bellkit.deep.updates.Draws`' coin flips, epsilons and heads."""
 
     explore: np.ndarray
     random_actions: np.ndarray
     epsilon: np.ndarray
+    heads: np.ndarray
 
 
 class DQN:
@@ -183,6 +195,8 @@ class DQN:
         self._mask: np.ndarray | None = None  # the actions allowed in _obs (envs with action masks)
         self._predict_rng = np.random.default_rng(self.seed)
         self._horizon = np.int32(1)
+        self._total = np.int32(1)
+        self._new_episode = np.ones(self.config.num_envs, np.bool_)  # whose next act starts an episode
         self.state = _init(self.core, np.uint32(self.seed))
 
     # -- the training state, and what waits on the host to join it -------------------------------
@@ -215,17 +229,20 @@ class DQN:
         self._keys = value.key[None]  # the keys around the current draws (on the device)
         self._block_start = 0  # vector-step count of the act the first draw is for
         self._used = 0  # draws taken so far: the run's key is _keys[_used]
-        self._host_net: MLPWeights | None = None
+        self._heads = np.asarray(value.heads).copy()  # each env's head (an ensemble's)
+        self._host_net: list[tuple[MLPWeights, MLPWeights | None]] | None = None
 
     def _catch_up(self, train: bool, next_act: int) -> jax.Array:
         """Hand the staged steps to the device (and train if ``train``); draw flips from act ``next_act``."""
         state, loss, draws = _device_phase(
             self.core, self._state, self._keys, np.int32(self._used), self._staged,
             np.int32(self._staged_count), np.int32(self._pending_targets), np.bool_(train),
-            np.int32(next_act * self.config.num_envs), self._horizon,
+            np.int32(next_act * self.config.num_envs), self._horizon, self._total, self._heads,
         )  # fmt: skip
         self._state, self._keys = state, draws.keys
-        self._draws = _HostDraws(*jax.device_get((draws.explore, draws.random_actions, draws.epsilon)))
+        self._draws = _HostDraws(
+            *jax.device_get((draws.explore, draws.random_actions, draws.epsilon, draws.heads))
+        )
         self._block_start, self._used = next_act, 0
         self._staged_count = self._pending_targets = 0
         if train:
@@ -246,14 +263,46 @@ class DQN:
         explore, random_actions = self._draws.explore[i], self._draws.random_actions[i]
         epsilon = float(self._draws.epsilon[i])
         self._used = i + 1
+        if self.core.heads > 1 and self._new_episode.any():
+            self._heads = np.where(self._new_episode, self._draws.heads[i], self._heads).astype(np.int32)
+        self._new_episode = np.zeros_like(self._new_episode)
         if mask is not None:
             random_actions = allowed_action(mask, random_actions)
         if explore.all():
             return np.array(random_actions, np.int32), epsilon
-        if self._host_net is None:
-            self._host_net = self.core.host_weights(np.asarray(self._state.params))
-        greedy = masked_greedy(mlp_q(self._host_net, obs.reshape(len(obs), -1), np), mask)
+        greedy = masked_greedy(self._host_values(obs.reshape(len(obs), -1)), mask)
         return np.where(explore, random_actions, greedy).astype(np.int32), epsilon
+
+    def _host_values(self, obs: np.ndarray) -> np.ndarray:
+        """``Q(s, .)`` of each env's observation on the host (numpy), under its head for an ensemble.
+
+        The same forward pass as training's (:func:`mlp_q`, :func:`~bellkit.deep.updates.action_values`).
+        """
+        core = self.core
+        if self._host_net is None:
+            params = np.asarray(self._state.params)
+            if core.heads == 1:
+                self._host_net = [(core.host_weights(params), None)]
+            else:
+                prior = np.asarray(self._state.prior_params)
+                with_prior = core.config.prior_scale > 0
+                self._host_net = [
+                    (core.host_weights(params[k]), core.host_weights(prior[k]) if with_prior else None)
+                    for k in range(core.heads)
+                ]
+        support = np.asarray(core.support)
+        if core.heads == 1:
+            out = mlp_q(self._host_net[0][0], obs, np)
+            q: np.ndarray = action_values(core.config, out, support, np)
+            return q
+        rows = []
+        for e, head in enumerate(self._heads.tolist()):
+            net, prior_net = self._host_net[head]
+            out = mlp_q(net, obs[e], np)
+            if prior_net is not None:
+                out = out + np.float32(core.config.prior_scale) * mlp_q(prior_net, obs[e], np)
+            rows.append(action_values(core.config, out, support, np))
+        return np.stack(rows)
 
     # -- the loop -----------------------------------------------------------------------------------
     @property
@@ -331,6 +380,7 @@ class DQN:
         )  # fmt: skip
         self.total_steps = total_steps
         self._horizon = np.int32(self.core.exploration_horizon(total_steps))
+        self._total = np.int32(total_steps)
         try:
             if self._obs is None:
                 self._start()
@@ -363,6 +413,7 @@ class DQN:
         """Reset the envs (seeded) and pick the first actions."""
         obs, info = self.env.reset(seed=self.seed)
         self._obs = np.asarray(obs, np.float32)
+        self._new_episode[:] = True
         self._mask = _masks(info) if self.core.masked else None
         self._action, _ = self._choose(self._obs, self._mask)
 
@@ -402,6 +453,7 @@ class DQN:
         elif self._staged_count == len(self._staged.action):
             self._catch_up(train=False, next_act=self._vec_steps)
         self._obs, self._mask = next_obs, mask
+        self._new_episode = np.asarray(done, np.bool_)
         self._action, epsilon = self._choose(next_obs, mask)
         return StepInfo(self._env_steps, ended, step_loss, epsilon)
 
@@ -416,7 +468,7 @@ class DQN:
         arr = np.asarray(obs, np.float32)
         single = arr.shape == self.obs_shape
         batch = arr[None] if single else arr
-        q = np.asarray(jax.vmap(self.core.model(self.params))(jnp.asarray(batch)))
+        q = np.asarray(_values(self.core, self.params, jnp.asarray(batch), self._state.prior_params))
         return q[0] if single else q
 
     def predict(
@@ -433,7 +485,7 @@ class DQN:
         batch = arr[None] if single else arr
         mask = None if action_mask is None else np.asarray(action_mask, np.bool_).reshape(len(batch), -1)
         if mask is None:
-            actions = np.asarray(_greedy(self.core, self.params, batch))
+            actions = np.asarray(_greedy(self.core, self.params, batch, self._state.prior_params))
         else:
             actions = masked_greedy(self.q_values(batch), mask)
         if not deterministic:

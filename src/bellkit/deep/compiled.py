@@ -18,7 +18,7 @@ import numpy as np
 from bellkit._types import Seed
 from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
-from bellkit.deep.envs import CartPole, EnvState, make_jax_env
+from bellkit.deep.envs import JaxEnv, make_jax_env
 from bellkit.deep.updates import DQNCore, Params, TrainState
 from bellkit.seeding import int_seed
 from bellkit.specs import check_number
@@ -65,35 +65,39 @@ class ManyResult:
         return steps, curves
 
 
-def _run_fn(core: DQNCore, env: CartPole, total_steps: int, eval_episodes: int) -> Any:
+def _run_fn(core: DQNCore, env: JaxEnv, total_steps: int, eval_episodes: int) -> Any:
     cfg = core.config
     n_envs = cfg.num_envs
     phases, rest = divmod(total_steps // n_envs, cfg.train_freq)
     horizon = core.exploration_horizon(total_steps)
 
-    def env_step(carry: tuple[TrainState, EnvState, jax.Array], _: None) -> tuple[Any, Any]:
-        state, env_state, obs = carry
-        state, action = core.act(state, obs, horizon)
+    Carry = tuple[TrainState, Any, jax.Array, jax.Array]  # state, env states, observations, new episode
+
+    def env_step(carry: Carry, _: None) -> tuple[Any, Any]:
+        state, env_state, obs, new_episode = carry
+        state, action = core.act(state, obs, horizon, new_episode)
         env_state, ts = jax.vmap(env.step)(env_state, action)
         done = ts.terminated | ts.truncated
         state = core.store(state, rb.Step(obs, action, ts.reward, ts.final_obs, ts.terminated, done))
         state = core.maybe_update_target(
             state, core.decisions(state.vec_steps, state.env_steps).update_target
         )
-        return (state, env_state, ts.obs), (done, ts.episode_return)
+        return (state, env_state, ts.obs, done), (done, ts.episode_return)
 
-    def phase(carry: tuple[TrainState, EnvState, jax.Array], _: None) -> tuple[Any, Any]:
+    def phase(carry: Carry, _: None) -> tuple[Any, Any]:
         carry, (done, ret) = jax.lax.scan(env_step, carry, None, length=cfg.train_freq)
-        state, env_state, obs = carry
+        state, env_state, obs, new_episode = carry
         # A phase ends on a multiple of train_freq: the rule's other conditions decide.
-        state, loss = core.maybe_train(state, core.decisions(state.vec_steps, state.env_steps).train)
-        return (state, env_state, obs), (done, ret, loss)
+        due = core.decisions(state.vec_steps, state.env_steps).train
+        state, loss = core.maybe_train(state, due, total_steps)
+        return (state, env_state, obs, new_episode), (done, ret, loss)
 
     def run(key: jax.Array) -> Any:
         k_train, k_env, k_eval = jax.random.split(key, 3)
         state = core.init(k_train)
         env_state, obs = jax.vmap(env.reset)(jax.random.split(k_env, n_envs))
-        carry, (done, ret, loss) = jax.lax.scan(phase, (state, env_state, obs), None, length=phases)
+        start = (state, env_state, obs, jnp.ones((n_envs,), jnp.bool_))
+        carry, (done, ret, loss) = jax.lax.scan(phase, start, None, length=phases)
         if rest:
             carry, (done_r, ret_r) = jax.lax.scan(env_step, carry, None, length=rest)
         else:
@@ -101,21 +105,26 @@ def _run_fn(core: DQNCore, env: CartPole, total_steps: int, eval_episodes: int) 
             ret_r = jnp.zeros((0, n_envs), jnp.float32)
         done = jnp.concatenate([done.reshape(-1, n_envs), done_r])
         ret = jnp.concatenate([ret.reshape(-1, n_envs), ret_r])
-        params = carry[0].params
-        return params, done, ret, loss, evaluate_jax(core, params, env, k_eval, eval_episodes)
+        params, prior = carry[0].params, carry[0].prior_params
+        return params, done, ret, loss, evaluate_jax(core, params, env, k_eval, eval_episodes, prior)
 
     return run
 
 
-def evaluate_jax(core: DQNCore, params: Params, env: CartPole, key: jax.Array, episodes: int) -> jax.Array:
-    """Returns of ``episodes`` greedy episodes on a JAX env (each run to its end or step limit)."""
+def evaluate_jax(
+    core: DQNCore, params: Params, env: JaxEnv, key: jax.Array, episodes: int, prior: Params | None = None
+) -> jax.Array:
+    """Returns of ``episodes`` greedy episodes on a JAX env (each run to its end or step limit).
+
+    ``prior``: an ensemble's prior networks (its greedy policy is the mean or the vote of its heads).
+    """
 
     def one(k: jax.Array) -> jax.Array:
         env_state, obs = env.reset(k)
 
-        def body(c: tuple[EnvState, jax.Array, jax.Array, jax.Array], _: None) -> tuple[Any, None]:
+        def body(c: tuple[Any, jax.Array, jax.Array, jax.Array], _: None) -> tuple[Any, None]:
             es, o, total, alive = c
-            a = core.greedy(params, o[None])[0]
+            a = core.greedy(params, o[None], prior)[0]
             es, ts = env.step(es, a)
             total = total + jnp.where(alive, ts.reward, 0.0)
             alive = alive & ~(ts.terminated | ts.truncated)
@@ -150,7 +159,7 @@ def run_seeds(seeds: Seed | list[Seed] | tuple[Seed, ...] | range) -> list[int]:
 
 def train_many(
     config: DQNConfig,
-    env: CartPole | str,
+    env: JaxEnv | str,
     seeds: Seed | list[Seed] | tuple[Seed, ...] | range,
     total_steps: int,
     *,
@@ -160,7 +169,8 @@ def train_many(
 
     Args:
         config: Hyperparameters (the same meaning as for :class:`bellkit.deep.DQN`).
-        env: A JAX env (:class:`bellkit.deep.envs.CartPole`) or its Gymnasium id.
+        env: A JAX env (:mod:`bellkit.deep.envs`: CartPole, Acrobot, MountainCar, DeepSea) or its
+            Gymnasium id (``bellkit/DeepSea-v0`` is DeepSea of size 10; pass ``DeepSea(size)`` for others).
         seeds: An int ``n`` means seeds ``0..n-1``; a list, tuple or range names the seeds (each
             any :data:`~bellkit._types.Seed` form); a SeedSequence, Generator or ``None`` is one
             run, seeded as ``DQN(..., seed=...)`` would be (:func:`bellkit.seeding.int_seed`).

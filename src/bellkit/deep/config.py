@@ -10,6 +10,8 @@ from bellkit.specs import check_count, check_number
 
 Loss = Literal["huber", "squared"]
 Activation = Literal["relu", "tanh"]
+Distributional = Literal["none", "c51", "qr"]
+EnsembleEval = Literal["mean", "vote"]
 
 
 #: The real-valued fields, each checked to be a number before its range.
@@ -21,6 +23,13 @@ _REALS = (
     "exploration_initial_eps",
     "exploration_final_eps",
     "max_grad_norm",
+    "v_min",
+    "v_max",
+    "priority_alpha",
+    "priority_beta",
+    "priority_eps",
+    "prior_scale",
+    "bootstrap_p",
 )
 
 
@@ -59,6 +68,26 @@ class DQNConfig:
         dueling: Use a dueling head (Wang et al. 2016): ``Q = V + A - mean(A)``.
         n_step: Length of the multi-step return used in the target (1 is the one-step Bellman target).
         num_envs: Number of environments stepped together (a Gymnasium vector env).
+        distributional: ``"none"`` (one value per action), ``"c51"`` (a categorical distribution on
+            ``n_atoms`` evenly spaced returns from ``v_min`` to ``v_max``, Bellemare et al. 2017) or
+            ``"qr"`` (``n_atoms`` quantiles, QR-DQN, Dabney et al. 2018).
+        n_atoms: Atoms of C51's support, or QR-DQN's quantiles.
+        v_min: C51's lowest return.
+        v_max: C51's highest return.
+        prioritized: Sample the replay buffer in proportion to ``priority ** priority_alpha``
+            (proportional prioritized replay, Schaul et al. 2016) and correct with importance weights.
+        priority_alpha: How much the priorities count (0: uniform).
+        priority_beta: The importance weights' exponent at the start of the run; it rises linearly
+            to 1 at the end.
+        priority_eps: Added to each new priority (``|TD error| + eps``) so that no transition is
+            never sampled again.
+        ensemble: Heads of Bootstrapped DQN (Osband et al. 2016), each its own network, target and
+            optimizer; 1 is plain DQN. Acting follows one head per episode, drawn at its start.
+        prior_scale: Each head adds a fixed random network scaled by this (randomized prior
+            functions, Osband et al. 2018); 0 is none.
+        bootstrap_p: Each transition trains each head with this probability (the bootstrap mask).
+        ensemble_eval: How the greedy policy of an ensemble chooses: ``"mean"`` of the heads'
+            values, or the ``"vote"`` of their greedy actions (lowest action on ties).
     """
 
     learning_rate: float = 2.3e-3
@@ -81,11 +110,26 @@ class DQNConfig:
     dueling: bool = False
     n_step: int = 1
     num_envs: int = 1
+    distributional: Distributional = "none"
+    n_atoms: int = 51
+    v_min: float = -10.0
+    v_max: float = 10.0
+    prioritized: bool = False
+    priority_alpha: float = 0.6
+    priority_beta: float = 0.4
+    priority_eps: float = 1e-6
+    ensemble: int = 1
+    prior_scale: float = 0.0
+    bootstrap_p: float = 1.0
+    ensemble_eval: EnsembleEval = "mean"
 
     def __post_init__(self) -> None:
         """Reject values no run could use, naming the field and the value."""
         object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))
-        positive = ("batch_size", "buffer_size", "target_update_interval", "train_freq", "n_step", "num_envs")
+        positive = (
+            "batch_size", "buffer_size", "target_update_interval", "train_freq", "n_step", "num_envs",
+            "n_atoms", "ensemble",
+        )  # fmt: skip
         for name in positive:
             object.__setattr__(self, name, check_count(f"DQNConfig.{name}", getattr(self, name)))
         starts = check_number("DQNConfig.learning_starts", self.learning_starts, low=0, integer=True)
@@ -118,6 +162,35 @@ class DQNConfig:
             raise ValueError(f"DQNConfig.activation must be 'relu' or 'tanh', got {self.activation!r}")
         if self.loss not in ("huber", "squared"):
             raise ValueError(f"DQNConfig.loss must be 'huber' or 'squared', got {self.loss!r}")
+        for name in ("double_dqn", "dueling", "prioritized"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"DQNConfig.{name} must be true or false, got {getattr(self, name)!r}")
+        if self.distributional not in ("none", "c51", "qr"):
+            raise ValueError(
+                f"DQNConfig.distributional must be 'none', 'c51' or 'qr', got {self.distributional!r}"
+            )
+        if self.distributional == "c51" and not (self.n_atoms >= 2 and self.v_min < self.v_max):
+            raise ValueError(
+                f"C51 needs n_atoms >= 2 and v_min < v_max, got n_atoms={self.n_atoms}, "
+                f"v_min={self.v_min!r}, v_max={self.v_max!r}"
+            )
+        if not self.priority_alpha >= 0:
+            raise ValueError(f"DQNConfig.priority_alpha must be >= 0, got {self.priority_alpha!r}")
+        if not 0.0 <= self.priority_beta <= 1.0:
+            raise ValueError(f"DQNConfig.priority_beta must lie in [0, 1], got {self.priority_beta!r}")
+        if not self.priority_eps > 0:
+            raise ValueError(f"DQNConfig.priority_eps must be > 0, got {self.priority_eps!r}")
+        if not self.prior_scale >= 0:
+            raise ValueError(f"DQNConfig.prior_scale must be >= 0, got {self.prior_scale!r}")
+        if not 0.0 < self.bootstrap_p <= 1.0:
+            raise ValueError(f"DQNConfig.bootstrap_p must lie in (0, 1], got {self.bootstrap_p!r}")
+        if self.ensemble > 1 and self.distributional != "none":
+            raise ValueError(
+                f"DQNConfig.ensemble = {self.ensemble} needs distributional = 'none' (an ensemble of "
+                f"distributional heads is not supported), got {self.distributional!r}"
+            )
+        if self.ensemble_eval not in ("mean", "vote"):
+            raise ValueError(f"DQNConfig.ensemble_eval must be 'mean' or 'vote', got {self.ensemble_eval!r}")
         if self.buffer_size < self.num_envs:
             raise ValueError(
                 f"DQNConfig.buffer_size ({self.buffer_size}) must hold at least one transition per env "
@@ -137,6 +210,11 @@ class DQNConfig:
     def capacity_per_env(self) -> int:
         """Replay slots per vector env (the buffer is laid out time-major, one column per env)."""
         return self.buffer_size // self.num_envs
+
+    @property
+    def atoms(self) -> int:
+        """Outputs per action: ``n_atoms`` for a distributional head, else 1."""
+        return 1 if self.distributional == "none" else self.n_atoms
 
     @property
     def updates_per_phase(self) -> int:
@@ -178,6 +256,38 @@ class DQNConfig:
         if "hidden_sizes" in values:
             values["hidden_sizes"] = tuple(values["hidden_sizes"])
         return cls(**values)
+
+
+#: The named variants (``bellkit dqn train ENV --preset NAME``): each the fields it changes.
+PRESETS: dict[str, dict[str, Any]] = {
+    "dqn": {},
+    "double": {"double_dqn": True},
+    "c51": {"distributional": "c51"},
+    "qr-dqn": {"distributional": "qr"},
+    "per": {"prioritized": True},
+    "rainbow-lite": {
+        "distributional": "c51",
+        "prioritized": True,
+        "n_step": 3,
+        "dueling": True,
+        "double_dqn": True,
+    },
+    "bootstrapped": {"ensemble": 10, "prior_scale": 3.0, "bootstrap_p": 0.5, "exploration_final_eps": 0.0},
+}
+
+
+def preset(name: str, base: DQNConfig | None = None, **changes: Any) -> DQNConfig:
+    """A variant by name (:data:`PRESETS`) on ``base`` (default ``DQNConfig()``), then ``changes``.
+
+    ``bootstrapped`` acts greedily by its episode's head once learning starts (epsilon falls to 0).
+
+    Raises:
+        ValueError: For an unknown name (naming the known ones) or a bad field.
+    """
+    if name not in PRESETS:
+        raise ValueError(f"unknown DQN preset {name!r}; known: {', '.join(PRESETS)}")
+    config = base if base is not None else DQNConfig()
+    return config.replace(**{**PRESETS[name], **changes})
 
 
 #: RL-Zoo's tuned DQN hyperparameters (rl-baselines3-zoo, hyperparams/dqn.yml) with their budgets.

@@ -31,12 +31,14 @@ class MLPWeights(NamedTuple):
         advantage: The output layer (the advantage stream of a dueling head).
         value: The dueling head's value stream, or None.
         activation: ``"relu"`` or ``"tanh"``.
+        atoms: Outputs per action (C51's atoms, QR-DQN's quantiles; 1 for one value per action).
     """
 
     hidden: tuple[tuple[Any, Any], ...]
     advantage: tuple[Any, Any]
     value: tuple[Any, Any] | None
     activation: str
+    atoms: int = 1
 
 
 def _linear(layer: tuple[Any, Any], h: Any) -> Any:
@@ -48,6 +50,9 @@ def _linear(layer: tuple[Any, Any], h: Any) -> Any:
 def mlp_q(weights: MLPWeights, h: Any, xp: Any) -> Any:
     """``Q(s, .)`` for a flat observation ``(obs_dim,)`` or a batch ``(batch, obs_dim)``.
 
+    With ``atoms > 1`` each action has ``atoms`` outputs (a trailing axis): C51's logits or QR-DQN's
+    quantiles; a dueling head then combines the streams atom by atom (as Rainbow does).
+
     Args:
         weights: The network's weights (jax or numpy arrays, as ``xp``).
         h: The observation(s), float32.
@@ -57,9 +62,16 @@ def mlp_q(weights: MLPWeights, h: Any, xp: Any) -> Any:
     for layer in weights.hidden:
         h = act(_linear(layer, h))
     advantage = _linear(weights.advantage, h)
+    atoms = weights.atoms
+    if atoms > 1:
+        advantage = advantage.reshape(*advantage.shape[:-1], -1, atoms)
     if weights.value is None:
         return advantage
-    return _linear(weights.value, h) + advantage - xp.mean(advantage, axis=-1, keepdims=True)
+    value = _linear(weights.value, h)
+    if atoms > 1:
+        value = value.reshape(*value.shape[:-1], 1, atoms)
+        return value + advantage - xp.mean(advantage, axis=-2, keepdims=True)
+    return value + advantage - xp.mean(advantage, axis=-1, keepdims=True)
 
 
 class QNetwork(eqx.Module):
@@ -73,6 +85,7 @@ class QNetwork(eqx.Module):
     value_head: eqx.nn.Linear | None
     advantage_head: eqx.nn.Linear
     activation: str = eqx.field(static=True)
+    atoms: int = eqx.field(static=True, default=1)
 
     def __init__(self, obs_dim: int, num_actions: int, config: DQNConfig, *, key: jax.Array) -> None:
         """Build the layers.
@@ -80,16 +93,18 @@ class QNetwork(eqx.Module):
         Args:
             obs_dim: Length of the (flattened) observation vector.
             num_actions: Number of discrete actions.
-            config: Supplies ``hidden_sizes``, ``activation`` and ``dueling``.
+            config: Supplies ``hidden_sizes``, ``activation``, ``dueling`` and the atoms per action.
             key: PRNG key for the initial weights.
         """
         sizes = (obs_dim, *config.hidden_sizes)
         keys = jax.random.split(key, len(sizes) + 1)
         pairs = zip(sizes[:-1], sizes[1:], keys[: len(sizes) - 1], strict=True)
         self.layers = tuple(eqx.nn.Linear(n_in, n_out, key=k) for n_in, n_out, k in pairs)
-        self.advantage_head = eqx.nn.Linear(sizes[-1], num_actions, key=keys[-2])
-        self.value_head = eqx.nn.Linear(sizes[-1], 1, key=keys[-1]) if config.dueling else None
+        atoms = config.atoms
+        self.advantage_head = eqx.nn.Linear(sizes[-1], num_actions * atoms, key=keys[-2])
+        self.value_head = eqx.nn.Linear(sizes[-1], atoms, key=keys[-1]) if config.dueling else None
         self.activation = config.activation
+        self.atoms = atoms
 
     @property
     def weights(self) -> MLPWeights:
@@ -100,14 +115,15 @@ class QNetwork(eqx.Module):
             advantage=(self.advantage_head.weight, self.advantage_head.bias),
             value=None if value is None else (value.weight, value.bias),
             activation=self.activation,
+            atoms=self.atoms,
         )
 
     def __call__(self, obs: jax.Array) -> jax.Array:
-        """Action values for one observation, shape ``(num_actions,)``."""
+        """Action values for one observation, ``(num_actions,)`` (``(num_actions, atoms)`` with atoms)."""
         q: jax.Array = mlp_q(self.weights, jnp.ravel(obs).astype(jnp.float32), jnp)
         return q
 
 
 def batched_q(network: QNetwork, obs: jax.Array) -> jax.Array:
-    """Action values for a batch of observations, shape ``(batch, num_actions)``."""
+    """Action values for a batch of observations, ``(batch, num_actions)`` (``(..., atoms)`` with atoms)."""
     return jax.vmap(network)(obs)

@@ -255,8 +255,12 @@ def _meta(agent: DQN) -> dict[str, Any]:
 def save_model(agent: DQN, path: str | Path) -> Path:
     """Write the online weights and the configuration (safetensors + JSON header; no pickle)."""
     out = Path(path)
-    layered = eqx.filter(agent.core.model(agent.state.params), eqx.is_array)
-    _write(out, _leaves_to_numpy(layered, "params"), MODEL_FORMAT, _meta(agent))
+    state = agent.state
+    if agent.core.heads > 1:  # an ensemble: every head's flat weights and the fixed priors
+        arrays = {"ensemble/params": np.asarray(state.params), "ensemble/prior": np.asarray(state.prior_params)}
+    else:
+        arrays = _leaves_to_numpy(eqx.filter(agent.core.model(state.params), eqx.is_array), "params")
+    _write(out, arrays, MODEL_FORMAT, _meta(agent))
     return out
 
 
@@ -265,10 +269,24 @@ def load_model(cls: type[DQN], path: str | Path, env: EnvLike | None = None, ver
     p = Path(path)
     arrays, meta = _read(p, MODEL_FORMAT, verify)
     agent = _from_meta(cls, meta, env, p)
-    template = eqx.filter(agent.core.model(agent.state.params), eqx.is_array)
+    state = agent.state
+    if agent.core.heads > 1:
+        template = {"params": state.params, "prior": state.prior_params}
+        found = {k.removeprefix("ensemble/"): v for k, v in arrays.items()}
+        for name, ref in template.items():
+            arr = found.get(name)
+            if arr is None or arr.shape != ref.shape or arr.dtype != ref.dtype:
+                raise ValueError(
+                    f"{p}: tensor 'ensemble/{name}' is missing or not {ref.shape} {ref.dtype}; "
+                    "the file does not match this configuration"
+                )
+        params, prior = jnp.asarray(found["params"]), jnp.asarray(found["prior"])
+        agent.state = state._replace(params=params, target_params=jnp.copy(params), prior_params=prior)
+        return agent
+    template = eqx.filter(agent.core.model(state.params), eqx.is_array)
     params = agent.core.params_of(_numpy_to_leaves(template, arrays, "params", p))
     target = jnp.copy(params)  # a separate buffer: the state is donated to jitted calls
-    agent.state = agent.state._replace(params=params, target_params=target)
+    agent.state = state._replace(params=params, target_params=target)
     return agent
 
 

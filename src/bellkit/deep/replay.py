@@ -29,6 +29,12 @@ class Replay(NamedTuple):
         size: Filled slots per env (at most the capacity).
         next_mask: The actions allowed in ``next_obs`` (``(capacity, num_envs, num_actions)``), or
             None for an env without action masks.
+        priority: Prioritized replay's sum tree (:func:`tree_set`, :func:`tree_sample`) over the slots
+            ``t * num_envs + e``, each leaf ``priority ** alpha`` (0 for a slot whose n-step window is
+            not complete yet), or None for uniform sampling.
+        max_priority: The largest leaf ever set (new transitions enter with it), or None.
+        boot_mask: Which heads of a bootstrapped ensemble each transition trains,
+            ``(capacity, num_envs, heads)``, or None.
     """
 
     obs: jax.Array
@@ -40,6 +46,9 @@ class Replay(NamedTuple):
     pos: jax.Array
     size: jax.Array
     next_mask: jax.Array | None = None
+    priority: jax.Array | None = None
+    max_priority: jax.Array | None = None
+    boot_mask: jax.Array | None = None
 
 
 class Batch(NamedTuple):
@@ -52,6 +61,9 @@ class Batch(NamedTuple):
         next_obs: Observation to bootstrap from (``s_{t+m}``, ``m <= n``).
         discount: ``gamma^m`` times 0 if the episode terminated within the window, else 1.
         next_mask: The actions allowed in ``next_obs``, or None without action masks.
+        weight: Importance weights of prioritized replay (None: uniform sampling, all 1).
+        leaf: The sampled transitions' leaves in the sum tree (for the priority update), or None.
+        boot_mask: Which heads each transition trains, ``(batch, heads)``, or None.
     """
 
     obs: jax.Array
@@ -60,6 +72,9 @@ class Batch(NamedTuple):
     next_obs: jax.Array
     discount: jax.Array
     next_mask: jax.Array | None = None
+    weight: jax.Array | None = None
+    leaf: jax.Array | None = None
+    boot_mask: jax.Array | None = None
 
 
 class Step(NamedTuple):
@@ -87,12 +102,34 @@ class Step(NamedTuple):
     next_mask: Any = None
 
 
+def tree_leaves(capacity: int, num_envs: int) -> int:
+    """Leaves of the sum tree for a buffer: the next power of two above ``capacity * num_envs``.
+
+    At least one leaf is padding (always 0), which :func:`add_many` writes for rows it drops.
+    """
+    return 1 << (capacity * num_envs).bit_length()
+
+
 def init_replay(
-    capacity: int, num_envs: int, obs_shape: tuple[int, ...], obs_dtype: jnp.dtype, mask_actions: int = 0
+    capacity: int,
+    num_envs: int,
+    obs_shape: tuple[int, ...],
+    obs_dtype: jnp.dtype,
+    mask_actions: int = 0,
+    *,
+    prioritized: bool = False,
+    heads: int = 0,
 ) -> Replay:
     """An empty buffer with ``capacity`` slots for each of ``num_envs`` envs.
 
-    ``mask_actions``: the number of actions when the env has action masks (0: no masks stored).
+    Args:
+        capacity: Slots per env.
+        num_envs: Vector envs.
+        obs_shape: Shape of one observation.
+        obs_dtype: Dtype observations are stored with.
+        mask_actions: The number of actions when the env has action masks (0: no masks stored).
+        prioritized: Keep a sum tree of priorities (prioritized replay).
+        heads: Heads of a bootstrapped ensemble whose masks are stored (0: none).
     """
     lead = (capacity, num_envs)
     return Replay(
@@ -105,6 +142,69 @@ def init_replay(
         pos=jnp.zeros((), jnp.int32),
         size=jnp.zeros((), jnp.int32),
         next_mask=jnp.zeros((*lead, mask_actions), jnp.bool_) if mask_actions else None,
+        priority=jnp.zeros(2 * tree_leaves(capacity, num_envs), jnp.float32) if prioritized else None,
+        max_priority=jnp.ones((), jnp.float32) if prioritized else None,
+        boot_mask=jnp.zeros((*lead, heads), jnp.bool_) if heads else None,
+    )
+
+
+# -- prioritized replay's sum tree: node 1 is the root, node i's children are 2i and 2i + 1 ---------
+def tree_set(tree: jax.Array, leaves: jax.Array, values: jax.Array) -> jax.Array:
+    """Set some leaves and recompute the sums above them.
+
+    A leaf given twice must be given the same value (the sums are recomputed from the children, so
+    they are right whatever order the writes land in).
+    """
+    size = tree.shape[0] // 2
+    node = leaves + size
+    tree = tree.at[node].set(values.astype(tree.dtype))
+    for _ in range(size.bit_length() - 1):
+        node = node // 2
+        tree = tree.at[node].set(tree[2 * node] + tree[2 * node + 1])
+    return tree
+
+
+def tree_sample(tree: jax.Array, key: jax.Array, batch_size: int) -> jax.Array:
+    """Leaves drawn in proportion to their values, stratified: one draw per ``1 / batch_size`` of the total.
+
+    Each draw walks down from the root, going right when its number is past the left child's sum
+    (and never into a subtree whose sum is 0, so rounding cannot pick an empty leaf).
+    """
+    size = tree.shape[0] // 2
+    total = tree[1]
+    u = (jnp.arange(batch_size) + jax.random.uniform(key, (batch_size,))) * (total / batch_size)
+    node = jnp.ones(batch_size, jnp.int32)
+    for _ in range(size.bit_length() - 1):
+        left, right = tree[2 * node], tree[2 * node + 1]
+        go_right = ((u >= left) & (right > 0)) | (left <= 0)
+        u = jnp.where(go_right, u - left, u)
+        node = 2 * node + go_right.astype(jnp.int32)
+    return node - size
+
+
+def importance_weights(tree: jax.Array, leaves: jax.Array, valid: jax.Array, beta: jax.Array) -> jax.Array:
+    """Schaul et al.'s ``w_i = (N P(i)) ** -beta``, divided by the batch's largest.
+
+    Args:
+        tree: The sum tree.
+        leaves: The sampled leaves.
+        valid: ``N``, the number of transitions that can be sampled.
+        beta: The exponent.
+    """
+    size = tree.shape[0] // 2
+    prob = tree[leaves + size] / tree[1]
+    w = (valid.astype(jnp.float32) * prob) ** -beta
+    weights: jax.Array = w / jnp.max(w)
+    return weights
+
+
+def update_priorities(replay: Replay, leaves: jax.Array, errors: jax.Array, alpha: float, eps: float) -> Replay:
+    """Give the sampled transitions the priority ``(error + eps) ** alpha``; the maximum follows."""
+    assert replay.priority is not None and replay.max_priority is not None
+    values = (jnp.abs(errors) + eps) ** alpha
+    return replay._replace(
+        priority=tree_set(replay.priority, leaves, values),
+        max_priority=jnp.maximum(replay.max_priority, jnp.max(values)),
     )
 
 
@@ -124,11 +224,17 @@ def add(
     return add_many(replay, rows, jnp.int32(1))
 
 
-def add_many(replay: Replay, rows: Step, count: jax.Array) -> Replay:
+def add_many(
+    replay: Replay, rows: Step, count: jax.Array, n_step: int = 1, boot_mask: jax.Array | None = None
+) -> Replay:
     """Write the first ``count`` of several steps (leading axes ``(rows, num_envs)``) in order.
 
     The same as ``count`` calls of :func:`add`: row ``j`` goes to slot ``pos + j`` modulo the
     capacity; the other rows are dropped. At most ``capacity`` rows, so that no two share a slot.
+
+    With priorities, a slot enters the tree at the largest priority so far once its ``n_step``
+    window is complete (the step ``n_step - 1`` later is written), and at 0 until then. With
+    bootstrap masks, ``boot_mask`` (``(rows, num_envs, heads)``) are the rows' masks.
     """
     capacity = replay.action.shape[0]
     j = jnp.arange(rows.action.shape[0])
@@ -137,6 +243,9 @@ def add_many(replay: Replay, rows: Step, count: jax.Array) -> Replay:
     def write(store: jax.Array, new: Any) -> jax.Array:
         return store.at[slots].set(jnp.asarray(new).astype(store.dtype), mode="drop")
 
+    priority = replay.priority
+    if priority is not None:
+        priority = _enter_priorities(replay, j, count, n_step)
     return Replay(
         obs=write(replay.obs, rows.obs),
         action=write(replay.action, rows.action),
@@ -147,7 +256,36 @@ def add_many(replay: Replay, rows: Step, count: jax.Array) -> Replay:
         pos=(replay.pos + count) % capacity,
         size=jnp.minimum(replay.size + count, capacity),
         next_mask=None if replay.next_mask is None else write(replay.next_mask, rows.next_mask),
+        priority=priority,
+        max_priority=replay.max_priority,
+        boot_mask=None if replay.boot_mask is None else write(replay.boot_mask, boot_mask),
     )
+
+
+def _enter_priorities(replay: Replay, j: jax.Array, count: jax.Array, n_step: int) -> jax.Array:
+    """The tree after rows ``j < count`` are written, in one :func:`tree_set`.
+
+    Each written slot gets the largest priority if the row ``n_step - 1`` later is written in this
+    call too, else 0; the slot ``n_step - 1`` before each written one (if ever written) gets the
+    largest priority, its window now complete. No leaf gets two different values. Rows not written
+    set the padding leaf (the last, never a slot's) to 0, which changes nothing.
+    """
+    assert replay.priority is not None and replay.max_priority is not None
+    capacity, num_envs = replay.action.shape
+    pad = replay.priority.shape[0] // 2 - 1
+    written = j < count
+    slot = (replay.pos + j) % capacity
+    back = (slot - (n_step - 1)) % capacity
+    own = jnp.where(j + n_step - 1 < count, replay.max_priority, 0.0)
+    back_exists = written & (jnp.minimum(replay.size + j, capacity) >= n_step - 1)
+    env = jnp.arange(num_envs)[None, :]
+    own_leaves = jnp.where(written[:, None], slot[:, None] * num_envs + env, pad)
+    back_leaves = jnp.where(back_exists[:, None], back[:, None] * num_envs + env, pad)
+    own_values = jnp.where(written, own, 0.0)
+    back_values = jnp.where(back_exists, replay.max_priority, 0.0)
+    leaves = jnp.concatenate([own_leaves.ravel(), back_leaves.ravel()])
+    values = jnp.concatenate([jnp.repeat(own_values, num_envs), jnp.repeat(back_values, num_envs)])
+    return tree_set(replay.priority, leaves, values)
 
 
 def sample(replay: Replay, key: jax.Array, batch_size: int, n_step: int, gamma: float) -> Batch:
@@ -164,6 +302,22 @@ def sample(replay: Replay, key: jax.Array, batch_size: int, n_step: int, gamma: 
     logical = jax.random.randint(k_t, (batch_size,), 0, jnp.maximum(valid, 1))
     env = jax.random.randint(k_e, (batch_size,), 0, num_envs)
     return nstep_batch(replay, (oldest + logical) % capacity, env, n_step, gamma)
+
+
+def sample_prioritized(
+    replay: Replay, key: jax.Array, batch_size: int, n_step: int, gamma: float, beta: jax.Array
+) -> Batch:
+    """Sample in proportion to the priorities (the tree's leaves) with importance weights ``beta``.
+
+    Slots whose n-step window is not complete have priority 0 and are never drawn.
+    """
+    assert replay.priority is not None
+    num_envs = replay.action.shape[1]
+    leaves = tree_sample(replay.priority, key, batch_size)
+    valid = jnp.maximum(replay.size - (n_step - 1), 1) * num_envs
+    batch = nstep_batch(replay, leaves // num_envs, leaves % num_envs, n_step, gamma)
+    weight = importance_weights(replay.priority, leaves, valid, beta)
+    return batch._replace(weight=weight, leaf=leaves)
 
 
 def nstep_batch(replay: Replay, start: jax.Array, env: jax.Array, n_step: int, gamma: float) -> Batch:
@@ -198,4 +352,5 @@ def nstep_batch(replay: Replay, start: jax.Array, env: jax.Array, n_step: int, g
         next_obs=replay.next_obs[last_slot, env],
         discount=discount.astype(jnp.float32),
         next_mask=None if replay.next_mask is None else replay.next_mask[last_slot, env],
+        boot_mask=None if replay.boot_mask is None else replay.boot_mask[start, env],
     )

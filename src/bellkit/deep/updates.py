@@ -38,6 +38,9 @@ class TrainState(NamedTuple):
         env_steps: Environment steps so far, summed over the vector envs.
         vec_steps: Calls of ``env.step`` so far.
         updates: Gradient steps so far.
+        prior_params: An ensemble's fixed random prior networks, ``(heads, P)`` (empty otherwise).
+        heads: The head each env acts with in its current episode (0 without an ensemble).
+        boot_key: The key each stored step's bootstrap mask is folded from (with its step count).
     """
 
     params: Params
@@ -48,6 +51,9 @@ class TrainState(NamedTuple):
     env_steps: jax.Array
     vec_steps: jax.Array
     updates: jax.Array
+    prior_params: Params
+    heads: jax.Array
+    boot_key: jax.Array
 
 
 class Decisions(NamedTuple):
@@ -71,12 +77,14 @@ class Draws(NamedTuple):
             masks, the uniform numbers that pick one, see :meth:`DQNCore.exploration`).
         epsilon: The exploration rate of each call, ``(calls,)``.
         keys: The PRNG key before each call and after the last, ``(calls + 1,)``.
+        heads: The head each env would start an episode with at each call, ``(calls, num_envs)``.
     """
 
     explore: jax.Array
     random_actions: jax.Array
     epsilon: jax.Array
     keys: jax.Array
+    heads: jax.Array
 
 
 def allowed_action(mask: np.ndarray, uniform: np.ndarray) -> np.ndarray:
@@ -92,6 +100,19 @@ def allowed_action(mask: np.ndarray, uniform: np.ndarray) -> np.ndarray:
     return chosen
 
 
+def next_action(batch: rb.Batch, chooser: jax.Array) -> jax.Array:
+    """``a' = argmax_a chooser(s', a)``, over the actions allowed in ``s'`` when the batch has masks."""
+    if batch.next_mask is not None:
+        chooser = jnp.where(batch.next_mask, chooser, -jnp.inf)
+    return jnp.argmax(chooser, axis=-1)
+
+
+def _at(values: jax.Array, action: jax.Array) -> jax.Array:
+    """Row ``i``'s entry (or atoms) for ``action[i]``: ``(batch, actions[, atoms]) -> (batch[, atoms])``."""
+    index = action.reshape(action.shape + (1,) * (values.ndim - 1))
+    return jnp.take_along_axis(values, index, axis=1)[:, 0]
+
+
 def td_target(batch: rb.Batch, q_next_target: jax.Array, q_next_online: jax.Array | None = None) -> jax.Array:
     """The (n-step) Bellman target ``y = R + discount * Q_target(s', a')``.
 
@@ -99,12 +120,76 @@ def td_target(batch: rb.Batch, q_next_target: jax.Array, q_next_online: jax.Arra
     (Double DQN). ``batch.discount`` already holds ``gamma^m`` and the zero for terminal states. With
     action masks (``batch.next_mask``) the argmax runs over the actions allowed in ``s'`` only.
     """
-    chooser = q_next_target if q_next_online is None else q_next_online
-    if batch.next_mask is not None:
-        chooser = jnp.where(batch.next_mask, chooser, -jnp.inf)
-    a_next = jnp.argmax(chooser, axis=-1)
-    q_next = jnp.take_along_axis(q_next_target, a_next[:, None], axis=-1)[:, 0]
-    return batch.reward + batch.discount * q_next
+    a_next = next_action(batch, q_next_target if q_next_online is None else q_next_online)
+    return batch.reward + batch.discount * _at(q_next_target, a_next)
+
+
+def categorical_projection(
+    support: jax.Array, probs: jax.Array, reward: jax.Array, discount: jax.Array
+) -> jax.Array:
+    """C51's target: the distribution of ``reward + discount * Z`` projected onto ``support``.
+
+    Each shifted atom ``Tz_j = clip(r + discount z_j, v_min, v_max)`` gives its probability to the
+    two support points around it in proportion to nearness (Bellemare et al. 2017, Algorithm 1):
+    ``m_i = sum_j p_j max(0, 1 - |Tz_j - z_i| / dz)``; an atom exactly on a point gives it all.
+
+    Args:
+        support: The atoms ``z``, evenly spaced, ``(atoms,)``.
+        probs: ``p_j``, the next state's distribution for the chosen action, ``(batch, atoms)``.
+        reward: ``(batch,)``.
+        discount: ``(batch,)``, 0 where the episode terminated.
+
+    Returns:
+        ``(batch, atoms)`` probabilities.
+    """
+    dz = support[1] - support[0]
+    shifted = jnp.clip(reward[:, None] + discount[:, None] * support[None, :], support[0], support[-1])
+    nearness = jnp.clip(1.0 - jnp.abs(shifted[:, None, :] - support[None, :, None]) / dz, 0.0, 1.0)
+    return jnp.sum(nearness * probs[:, None, :], axis=-1)
+
+
+def categorical_loss(logits: jax.Array, target: jax.Array) -> jax.Array:
+    """Cross-entropy ``-sum_i m_i log p_i`` of the predicted atoms (logits) against the target ``m``."""
+    loss: jax.Array = -jnp.sum(target * jax.nn.log_softmax(logits, axis=-1), axis=-1)
+    return loss
+
+
+def quantile_huber_loss(quantiles: jax.Array, target: jax.Array, kappa: float = 1.0) -> jax.Array:
+    """QR-DQN's loss: ``sum_i mean_j |tau_i - 1{u_ij < 0}| L_kappa(u_ij) / kappa``, ``u_ij = T_j - theta_i``.
+
+    ``tau_i = (2i + 1) / (2N)`` are the quantile midpoints and ``L_kappa`` the Huber loss (Dabney et
+    al. 2018, eq. 10).
+
+    Args:
+        quantiles: ``theta_i(s, a)``, ``(batch, N)``.
+        target: ``T_j = r + discount theta_j(s', a')``, ``(batch, N')``.
+        kappa: The Huber threshold.
+    """
+    n = quantiles.shape[-1]
+    tau = (jnp.arange(n, dtype=jnp.float32) + 0.5) / n
+    u = target[:, None, :] - quantiles[:, :, None]  # (batch, i, j)
+    huber = optax.huber_loss(u, delta=kappa)
+    weight = jnp.abs(tau[None, :, None] - (u < 0).astype(jnp.float32))
+    loss: jax.Array = jnp.sum(jnp.mean(weight * huber / kappa, axis=-1), axis=-1)
+    return loss
+
+
+def action_values(config: DQNConfig, out: Any, support: Any, xp: Any) -> Any:
+    """``Q(s, a)`` from the network's outputs: as they are, C51's mean ``sum_i p_i z_i``, or the
+    quantiles' mean (``xp`` is ``jax.numpy`` or ``numpy``)."""
+    if config.distributional == "c51":
+        shifted = out - xp.max(out, axis=-1, keepdims=True)
+        e = xp.exp(shifted)
+        return (e / xp.sum(e, axis=-1, keepdims=True)) @ support
+    if config.distributional == "qr":
+        return xp.mean(out, axis=-1)
+    return out
+
+
+def vote(q: jax.Array) -> jax.Array:
+    """The action most heads' greedy choices agree on (lowest on ties), from ``(heads, batch, actions)``."""
+    votes = jnp.sum(jax.nn.one_hot(jnp.argmax(q, axis=-1), q.shape[-1]), axis=0)
+    return jnp.argmax(votes, axis=-1)
 
 
 def bellman_error(kind: str, td: jax.Array) -> jax.Array:
@@ -185,26 +270,58 @@ class DQNCore:
         leaves, treedef = jax.tree.flatten(arrays)
         return [tuple(leaf.shape) for leaf in leaves], treedef
 
-    def init(self, key: jax.Array) -> TrainState:
-        """A fresh run: new weights (target = online), empty buffer, zero counters."""
-        k_net, k_run = jax.random.split(key)
-        params = self.params_of(self.network(k_net))
+    @property
+    def heads(self) -> int:
+        """Heads of the ensemble (1: plain DQN)."""
+        return self.config.ensemble
+
+    @property
+    def support(self) -> np.ndarray:
+        """C51's atoms ``z_i``, evenly spaced from ``v_min`` to ``v_max`` (unused otherwise).
+
+        A numpy constant, so that the device and the host's forward pass use the same numbers.
+        """
         cfg = self.config
+        return np.linspace(cfg.v_min, cfg.v_max, cfg.n_atoms, dtype=np.float32)
+
+    def init(self, key: jax.Array) -> TrainState:
+        """A fresh run: new weights (target = online), empty buffer, zero counters.
+
+        An ensemble has ``heads`` networks (weights ``(heads, P)``), each with its own Adam state
+        and a fixed random prior network of the same shape.
+        """
+        k_net, k_run = jax.random.split(key)
+        cfg = self.config
+        if self.heads == 1:
+            params = self.params_of(self.network(k_net))
+            opt_state = self.optimizer.init(params)
+            prior = jnp.zeros((0,), jnp.float32)
+        else:
+            nets = jax.random.split(jax.random.fold_in(k_net, 0), self.heads)
+            priors = jax.random.split(jax.random.fold_in(k_net, 2), self.heads)
+            params = jnp.stack([self.params_of(self.network(k)) for k in nets])
+            prior = jnp.stack([self.params_of(self.network(k)) for k in priors])
+            opt_state = jax.vmap(self.optimizer.init)(params)
         return TrainState(
             params=params,
             target_params=jnp.copy(params),  # a separate buffer: the state is donated to jitted calls
-            opt_state=self.optimizer.init(params),
+            opt_state=opt_state,
             replay=rb.init_replay(
                 cfg.capacity_per_env,
                 cfg.num_envs,
                 self.obs_shape,
                 self.obs_dtype,
                 self.num_actions if self.masked else 0,
+                prioritized=cfg.prioritized,
+                heads=self.heads if self.heads > 1 else 0,
             ),
             key=k_run,
             env_steps=jnp.zeros((), jnp.int32),
             vec_steps=jnp.zeros((), jnp.int32),
             updates=jnp.zeros((), jnp.int32),
+            prior_params=prior,
+            heads=jnp.zeros((cfg.num_envs,), jnp.int32),
+            boot_key=jax.random.fold_in(k_net, 1),
         )
 
     # -- the schedule ---------------------------------------------------------------------------
@@ -225,33 +342,112 @@ class DQNCore:
         return Decisions(train=train, update_target=vec_steps % target_every == 0)
 
     # -- learning -------------------------------------------------------------------------------
-    def loss(self, params: Params, target_params: Params, batch: rb.Batch) -> tuple[jax.Array, jax.Array]:
-        """Mean Bellman loss over the batch, and the mean ``Q(s, a)`` (for logging)."""
-        online = self.model(params)
-        q = batched_q(online, batch.obs)
-        q_sa = jnp.take_along_axis(q, batch.action[:, None], axis=-1)[:, 0]
-        q_next_target = batched_q(self.model(target_params), batch.next_obs)
-        q_next_online = batched_q(online, batch.next_obs) if self.config.double_dqn else None
-        y = jax.lax.stop_gradient(td_target(batch, q_next_target, q_next_online))
-        return jnp.mean(bellman_error(self.config.loss, q_sa - y)), jnp.mean(q_sa)
+    def outputs(self, params: Params, prior: Params, obs: jax.Array) -> jax.Array:
+        """The network's outputs: ``(batch, actions[, atoms])``, or ``(heads, batch, actions)`` for an
+        ensemble, each head plus ``prior_scale`` times its prior network."""
+        if self.heads == 1:
+            return batched_q(self.model(params), obs)
+        out = jax.vmap(lambda p: batched_q(self.model(p), obs))(params)
+        if self.config.prior_scale:
+            fixed = jax.vmap(lambda p: batched_q(self.model(p), obs))(prior)
+            out = out + self.config.prior_scale * jax.lax.stop_gradient(fixed)
+        return out
 
-    def gradient_step(self, state: TrainState) -> tuple[TrainState, jax.Array]:
-        """Sample a batch, take one clipped Adam step on the Bellman loss; returns the loss."""
+    def values(self, out: jax.Array) -> jax.Array:
+        """``Q(s, a)`` from :meth:`outputs` (see :func:`action_values`)."""
+        q: jax.Array = action_values(self.config, out, jnp.asarray(self.support), jnp)
+        return q
+
+    def sample_losses(
+        self, out: jax.Array, out_next: jax.Array, target_next: jax.Array, batch: rb.Batch
+    ) -> tuple[jax.Array, jax.Array]:
+        """One head's loss per sample and the error its priority is made from.
+
+        ``out``, ``out_next``: the online network's outputs at ``s`` and ``s'``; ``target_next``: the
+        target network's at ``s'``. The next action is the target's greedy one, or the online
+        network's with Double DQN; the rule is DQN's Bellman error (priority ``|TD error|``), C51's
+        cross-entropy against :func:`categorical_projection`, or :func:`quantile_huber_loss` (the
+        priority is the loss itself for both).
+        """
+        cfg = self.config
+        chooser = self.values(out_next if cfg.double_dqn else target_next)
+        if cfg.distributional == "none":
+            y = jax.lax.stop_gradient(td_target(batch, target_next, out_next if cfg.double_dqn else None))
+            td = _at(out, batch.action) - y
+            return bellman_error(cfg.loss, td), jnp.abs(td)
+        a_next = next_action(batch, chooser)
+        if cfg.distributional == "c51":
+            probs = jax.nn.softmax(_at(target_next, a_next), axis=-1)
+            m = categorical_projection(jnp.asarray(self.support), probs, batch.reward, batch.discount)
+            loss = categorical_loss(_at(out, batch.action), jax.lax.stop_gradient(m))
+            return loss, loss
+        theta_next = _at(target_next, a_next)
+        target = batch.reward[:, None] + batch.discount[:, None] * theta_next
+        loss = quantile_huber_loss(_at(out, batch.action), jax.lax.stop_gradient(target))
+        return loss, loss
+
+    def loss(
+        self, params: Params, target_params: Params, batch: rb.Batch, prior: Params | None = None
+    ) -> tuple[jax.Array, jax.Array]:
+        """The batch's loss and each sample's error (for its new priority).
+
+        The mean of the per-sample losses, weighted by the importance weights under prioritized
+        replay; an ensemble sums its heads' losses, each masked by the bootstrap mask.
+        """
+        prior = jnp.zeros((0,), jnp.float32) if prior is None else prior
+        out = self.outputs(params, prior, batch.obs)
+        target_next = self.outputs(target_params, prior, batch.next_obs)
+        out_next = self.outputs(params, prior, batch.next_obs) if self.config.double_dqn else target_next
+        weight = 1.0 if batch.weight is None else batch.weight
+        if self.heads == 1:
+            losses, errors = self.sample_losses(out, out_next, target_next, batch)
+            return jnp.mean(weight * losses), errors
+        losses, errors = jax.vmap(lambda o, n, t: self.sample_losses(o, n, t, batch))(out, out_next, target_next)
+        mask = jnp.ones_like(losses) if batch.boot_mask is None else batch.boot_mask.T.astype(jnp.float32)
+        return jnp.sum(jnp.mean(weight * mask * losses, axis=1)), jnp.mean(errors, axis=0)
+
+    def priority_beta(self, env_steps: jax.Array, total_steps: jax.Array | int) -> jax.Array:
+        """Prioritized replay's importance exponent: ``priority_beta`` rising linearly to 1 at the end."""
+        beta0 = self.config.priority_beta
+        frac = jnp.minimum(env_steps.astype(jnp.float32) / jnp.asarray(total_steps, jnp.float32), 1.0)
+        return jnp.asarray(beta0 + frac * (1.0 - beta0), jnp.float32)
+
+    def sample(self, state: TrainState, key: jax.Array, total_steps: jax.Array | int) -> rb.Batch:
+        """A minibatch: uniform, or by priority with importance weights."""
+        cfg = self.config
+        if cfg.prioritized:
+            beta = self.priority_beta(state.env_steps, total_steps)
+            return rb.sample_prioritized(state.replay, key, cfg.batch_size, cfg.n_step, cfg.gamma, beta)
+        return rb.sample(state.replay, key, cfg.batch_size, cfg.n_step, cfg.gamma)
+
+    def gradient_step(self, state: TrainState, total_steps: jax.Array | int = 1) -> tuple[TrainState, jax.Array]:
+        """Sample a batch, take one clipped Adam step on the loss (each head its own); returns the loss.
+
+        Under prioritized replay the sampled transitions then get their new priorities.
+        ``total_steps`` (the run's length) sets the importance exponent's schedule.
+        """
         cfg = self.config
         key, k_sample = jax.random.split(state.key)
-        batch = rb.sample(state.replay, k_sample, cfg.batch_size, cfg.n_step, cfg.gamma)
-        (loss, _), grads = jax.value_and_grad(self.loss, has_aux=True)(
-            state.params, state.target_params, batch
+        batch = self.sample(state, k_sample, total_steps)
+        (loss, errors), grads = jax.value_and_grad(self.loss, has_aux=True)(
+            state.params, state.target_params, batch, state.prior_params
         )
-        updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
+        update = self.optimizer.update if self.heads == 1 else jax.vmap(self.optimizer.update)
+        updates, opt_state = update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
-        return state._replace(params=params, opt_state=opt_state, key=key, updates=state.updates + 1), loss
+        replay = state.replay
+        if cfg.prioritized:
+            assert batch.leaf is not None
+            errors = jax.lax.stop_gradient(errors)
+            replay = rb.update_priorities(replay, batch.leaf, errors, cfg.priority_alpha, cfg.priority_eps)
+        new = state._replace(params=params, opt_state=opt_state, key=key, updates=state.updates + 1, replay=replay)
+        return new, loss
 
-    def train_phase(self, state: TrainState) -> tuple[TrainState, jax.Array]:
+    def train_phase(self, state: TrainState, total_steps: jax.Array | int = 1) -> tuple[TrainState, jax.Array]:
         """``updates_per_phase`` gradient steps in a row; returns the mean loss."""
 
         def body(s: TrainState, _: None) -> tuple[TrainState, jax.Array]:
-            return self.gradient_step(s)
+            return self.gradient_step(s, total_steps)
 
         state, losses = jax.lax.scan(body, state, None, length=self.config.updates_per_phase)
         return state, jnp.mean(losses)
@@ -279,28 +475,52 @@ class DQNCore:
         eps = cfg.exploration_initial_eps + frac * (cfg.exploration_final_eps - cfg.exploration_initial_eps)
         return jnp.asarray(eps, jnp.float32)
 
-    def greedy(self, params: Params, obs: jax.Array) -> jax.Array:
-        """``argmax_a Q(s, a)`` for a batch of observations (lowest index on ties)."""
-        return jnp.argmax(batched_q(self.model(params), obs), axis=-1).astype(jnp.int32)
+    def greedy(self, params: Params, obs: jax.Array, prior: Params | None = None) -> jax.Array:
+        """``argmax_a Q(s, a)`` for a batch of observations (lowest index on ties).
 
-    def exploration(self, key: jax.Array, epsilon: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
-        """Epsilon-greedy's coin flips for ``n`` envs: whether each explores, and its random action.
+        An ensemble (``prior``: its prior networks) chooses by ``ensemble_eval``: the mean of the
+        heads' values or their vote.
+        """
+        prior = jnp.zeros((0,), jnp.float32) if prior is None else prior
+        q = self.values(self.outputs(params, prior, obs))
+        if self.heads > 1:
+            if self.config.ensemble_eval == "vote":
+                return vote(q).astype(jnp.int32)
+            q = jnp.mean(q, axis=0)
+        return jnp.argmax(q, axis=-1).astype(jnp.int32)
+
+    def head_greedy(self, params: Params, prior: Params, obs: jax.Array, heads: jax.Array) -> jax.Array:
+        """Each row's greedy action under its own head (``heads``, one per row); plain greedy without
+        an ensemble."""
+        if self.heads == 1:
+            return self.greedy(params, obs)
+        q = self.values(self.outputs(params, prior, obs))  # (heads, batch, actions)
+        mine = jnp.take_along_axis(q, heads[None, :, None], axis=0)[0]
+        return jnp.argmax(mine, axis=-1).astype(jnp.int32)
+
+    def exploration(self, key: jax.Array, epsilon: jax.Array, n: int) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """Epsilon-greedy's coin flips for ``n`` envs: whether each explores, its random action, and
+        the head it takes if an episode starts (0 without an ensemble).
 
         With action masks the second value is a uniform number in [0, 1) per env instead, which
         :func:`allowed_action` turns into a uniform choice among the actions allowed then.
         """
         k_explore, k_action = jax.random.split(key)
         explore = jax.random.uniform(k_explore, (n,)) < epsilon
+        if self.heads > 1:
+            heads = jax.random.randint(jax.random.fold_in(k_action, 1), (n,), 0, self.heads).astype(jnp.int32)
+        else:
+            heads = jnp.zeros((n,), jnp.int32)
         if self.masked:
-            return explore, jax.random.uniform(k_action, (n,))
+            return explore, jax.random.uniform(k_action, (n,)), heads
         random_actions = jax.random.randint(k_action, (n,), 0, self.num_actions).astype(jnp.int32)
-        return explore, random_actions
+        return explore, random_actions, heads
 
     def epsilon_greedy(self, params: Params, obs: jax.Array, epsilon: jax.Array, key: jax.Array) -> jax.Array:
         """Uniform random action with probability epsilon, else greedy, for each observation."""
         if self.masked:
             raise NotImplementedError("masked epsilon-greedy runs on the host (DQN), not in JAX envs")
-        explore, random_actions = self.exploration(key, epsilon, obs.shape[0])
+        explore, random_actions, _ = self.exploration(key, epsilon, obs.shape[0])
         return jnp.where(explore, random_actions, self.greedy(params, obs)).astype(jnp.int32)
 
     def behaviour_epsilon(self, env_steps: jax.Array, horizon: jax.Array | int) -> jax.Array:
@@ -309,12 +529,26 @@ class DQNCore:
         return jnp.where(env_steps < self.config.learning_starts, 1.0, eps)
 
     def act(
-        self, state: TrainState, obs: jax.Array, horizon: jax.Array | int
+        self,
+        state: TrainState,
+        obs: jax.Array,
+        horizon: jax.Array | int,
+        new_episode: jax.Array | None = None,
     ) -> tuple[TrainState, jax.Array]:
-        """Behaviour actions for a batch of observations; advances the key."""
+        """Behaviour actions for a batch of observations; advances the key.
+
+        An ensemble acts greedily with each env's head; an env whose episode starts now
+        (``new_episode``) first draws a new head, uniformly.
+        """
+        if self.masked:
+            raise NotImplementedError("masked epsilon-greedy runs on the host (DQN), not in JAX envs")
         key, k_act = jax.random.split(state.key)
         eps = self.behaviour_epsilon(state.env_steps, horizon)
-        return state._replace(key=key), self.epsilon_greedy(state.params, obs, eps, k_act)
+        explore, random_actions, drawn = self.exploration(k_act, eps, obs.shape[0])
+        heads = state.heads if new_episode is None else jnp.where(new_episode, drawn, state.heads)
+        greedy = self.head_greedy(state.params, state.prior_params, obs, heads)
+        action = jnp.where(explore, random_actions, greedy).astype(jnp.int32)
+        return state._replace(key=key, heads=heads), action
 
     def exploration_draws(
         self, key: jax.Array, env_steps: jax.Array, horizon: jax.Array | int, length: int
@@ -322,8 +556,8 @@ class DQNCore:
         """The coin flips of the next ``length`` calls of :meth:`act`, made ahead of time.
 
         The ``i``-th call acts after ``env_steps + i * num_envs`` environment steps and splits the key
-        as :meth:`act` does, so an agent that takes ``explore[i]`` / ``random_actions[i]`` and the greedy
-        action elsewhere acts exactly as :meth:`act` would.
+        as :meth:`act` does, so an agent that takes ``explore[i]`` / ``random_actions[i]`` /
+        ``heads[i]`` and the greedy action elsewhere acts exactly as :meth:`act` would.
 
         Returns:
             The flips, the epsilons and the keys before each call and after the last.
@@ -336,8 +570,8 @@ class DQNCore:
 
         last, (keys, act_keys) = jax.lax.scan(split, key, None, length=length)
         eps = self.behaviour_epsilon(env_steps + jnp.arange(length) * n, horizon)
-        explore, random_actions = jax.vmap(lambda k, e: self.exploration(k, e, n))(act_keys, eps)
-        return Draws(explore, random_actions, eps, jnp.concatenate([keys, last[None]]))
+        explore, random_actions, heads = jax.vmap(lambda k, e: self.exploration(k, e, n))(act_keys, eps)
+        return Draws(explore, random_actions, eps, jnp.concatenate([keys, last[None]]), heads)
 
     def maybe_update_target(self, state: TrainState, due: jax.Array) -> TrainState:
         """``update_target`` when ``due``.
@@ -349,18 +583,28 @@ class DQNCore:
         )
         return state._replace(target_params=target)
 
-    def maybe_train(self, state: TrainState, due: jax.Array) -> tuple[TrainState, jax.Array]:
-        """``train_phase`` when ``due`` (loss NaN otherwise), passing only what training changes."""
+    def maybe_train(
+        self, state: TrainState, due: jax.Array, total_steps: jax.Array | int = 1
+    ) -> tuple[TrainState, jax.Array]:
+        """``train_phase`` when ``due`` (loss NaN otherwise), passing only what training changes
+        (and the priorities, under prioritized replay)."""
+        prioritized = self.config.prioritized
 
         def train(s: TrainState) -> tuple[Any, jax.Array]:
-            new, loss = self.train_phase(s)
-            return (new.params, new.opt_state, new.key, new.updates), loss
+            new, loss = self.train_phase(s, total_steps)
+            tree = (new.replay.priority, new.replay.max_priority) if prioritized else None
+            return (new.params, new.opt_state, new.key, new.updates, tree), loss
 
         def skip(s: TrainState) -> tuple[Any, jax.Array]:
-            return (s.params, s.opt_state, s.key, s.updates), jnp.float32(jnp.nan)
+            tree = (s.replay.priority, s.replay.max_priority) if prioritized else None
+            return (s.params, s.opt_state, s.key, s.updates, tree), jnp.float32(jnp.nan)
 
-        (params, opt_state, key, updates), loss = jax.lax.cond(due, train, skip, state)
-        return state._replace(params=params, opt_state=opt_state, key=key, updates=updates), loss
+        (params, opt_state, key, updates, tree), loss = jax.lax.cond(due, train, skip, state)
+        replay = state.replay
+        if tree is not None:
+            replay = replay._replace(priority=tree[0], max_priority=tree[1])
+        new = state._replace(params=params, opt_state=opt_state, key=key, updates=updates, replay=replay)
+        return new, loss
 
     # -- storing ---------------------------------------------------------------------------------
     def store(self, state: TrainState, step: rb.Step) -> TrainState:
@@ -368,16 +612,36 @@ class DQNCore:
         rows: rb.Step = jax.tree.map(lambda x: jnp.asarray(x)[None], step)
         return self.store_many(state, rows, jnp.int32(1))
 
+    def bootstrap_masks(self, boot_key: jax.Array, vec_steps: jax.Array, rows: int) -> jax.Array | None:
+        """The bootstrap masks of the next ``rows`` vector steps, ``(rows, num_envs, heads)``, or None.
+
+        Each head trains on each transition with probability ``bootstrap_p``; the mask of vector
+        step ``t`` is drawn from ``fold_in(boot_key, t)``, so it is the same however steps are stored.
+        """
+        if self.heads == 1:
+            return None
+        shape = (self.config.num_envs, self.heads)
+        keys = jax.vmap(lambda t: jax.random.fold_in(boot_key, t))(vec_steps + jnp.arange(rows))
+        masks: jax.Array = jax.vmap(lambda k: jax.random.bernoulli(k, self.config.bootstrap_p, shape))(keys)
+        return masks
+
     def store_many(self, state: TrainState, rows: rb.Step, count: jax.Array) -> TrainState:
         """Write the first ``count`` of several vector steps to the buffer and count them."""
+        masks = self.bootstrap_masks(state.boot_key, state.vec_steps, rows.action.shape[0])
         return state._replace(
-            replay=rb.add_many(state.replay, rows, count),
+            replay=rb.add_many(state.replay, rows, count, self.config.n_step, masks),
             env_steps=state.env_steps + count * self.config.num_envs,
             vec_steps=state.vec_steps + count,
         )
 
     def catch_up(
-        self, state: TrainState, steps: rb.Step, count: jax.Array, target_updates: jax.Array, train: jax.Array
+        self,
+        state: TrainState,
+        steps: rb.Step,
+        count: jax.Array,
+        target_updates: jax.Array,
+        train: jax.Array,
+        total_steps: jax.Array | int = 1,
     ) -> tuple[TrainState, jax.Array]:
         """Store the first ``count`` of several vector steps, refresh the target and train when due.
 
@@ -391,4 +655,4 @@ class DQNCore:
             0, target_updates, lambda _, t: self.update_target(state._replace(target_params=t)).target_params,
             state.target_params,
         )  # fmt: skip
-        return self.maybe_train(state._replace(target_params=target), train)
+        return self.maybe_train(state._replace(target_params=target), train, total_steps)

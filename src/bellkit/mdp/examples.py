@@ -22,6 +22,7 @@ __all__ = [
     "BUILTIN",
     "car_rental",
     "deep_sea",
+    "deep_sea_mapping",
     "gambler",
     "gridworld_4x4",
     "gridworld_5x5",
@@ -534,7 +535,20 @@ def six_arms(gamma: float = 0.95) -> FiniteMDP:
     return FiniteMDP(T, R, gamma, initial=np.eye(S)[0])
 
 
-def deep_sea(n: int, seed: int | None = None, move_cost: float = 0.01) -> FiniteMDP:
+def deep_sea_mapping(size: int, seed: int | None) -> np.ndarray:
+    """bsuite's per-cell action mapping: the action that is "right" in each cell, ``(size, size)``.
+
+    ``seed`` ``None`` is action 1 everywhere; an int is ``RandomState(seed).binomial(1, 0.5, [N, N])``,
+    bsuite's draw (``deep_sea.DeepSea(mapping_seed=seed)``).
+    """
+    if seed is None:
+        return np.ones((size, size), dtype=np.int64)
+    return np.random.RandomState(seed).binomial(1, 0.5, [size, size]).astype(np.int64)
+
+
+def deep_sea(
+    n: int, seed: int | None = None, move_cost: float = 0.01, *, mapping: np.ndarray | None = None
+) -> FiniteMDP:
     """Bsuite's DeepSea(N): an ``n x n`` staircase down which only always going right pays.
 
     States ``row * n + col`` for the cells and one terminal state ``n * n`` after the last row.
@@ -549,6 +563,8 @@ def deep_sea(n: int, seed: int | None = None, move_cost: float = 0.01) -> Finite
             drawn with ``np.random.RandomState(seed).binomial(1, 0.5, [n, n])`` (``right`` is the
             action equal to the cell's draw), as ``bsuite.environments.deep_sea.DeepSea(mapping_seed=seed)``.
         move_cost: bsuite's unscaled move cost.
+        mapping: The per-cell mapping itself, ``(n, n)`` of 0 and 1 (instead of ``seed``): the
+            action that is ``right`` in each cell, as a JAX DeepSea run drew it.
 
     References:
         Osband et al., "Behaviour Suite for Reinforcement Learning", ICLR 2020;
@@ -558,11 +574,15 @@ def deep_sea(n: int, seed: int | None = None, move_cost: float = 0.01) -> Finite
     move_cost = check_number("move_cost", move_cost, finite=True)
     S, A = n * n + 1, 2
     require_memory(8 * model_bytes(S, A, S * A), f"deep_sea({n})")
-    if seed is None:
-        mapping = np.ones((n, n), dtype=np.int64)
+    if mapping is not None:
+        if seed is not None:
+            raise ValueError("give deep_sea either seed or mapping, not both")
+        mapping = np.asarray(mapping)
+        if mapping.shape != (n, n) or not np.isin(mapping, (0, 1)).all():
+            raise ValueError(f"mapping must be an ({n}, {n}) array of 0 and 1, got shape {mapping.shape}")
+        mapping = mapping.astype(np.int64)
     else:
-        seed = check_count("seed", seed, low=0)
-        mapping = np.random.RandomState(seed).binomial(1, 0.5, [n, n]).astype(np.int64)
+        mapping = deep_sea_mapping(n, None if seed is None else check_count("seed", seed, low=0))
     end = n * n
     r, c = np.divmod(np.arange(end), n)
     right = np.arange(A)[None, :] == mapping.ravel()[:, None]  # (cells, actions)
