@@ -153,26 +153,26 @@ CLEANRL_PATCHES = (
 )
 
 
-def cleanrl_run(repo: Path, seed: int) -> dict:
-    """CleanRL's dqn_jax.py (gymnasium-1.x edits only) in a fresh process on one core; whole-process CPU."""
+def cleanrl_run(repo: Path, seed: int, script: str = "dqn_jax.py", steps: int = CLEANRL_STEPS) -> dict:
+    """A CleanRL script (gymnasium-1.x edits only) in a fresh process on one core; whole-process CPU."""
     import resource
     import shutil
     import tempfile
 
-    source = (repo / "cleanrl" / "dqn_jax.py").read_text()
+    source = (repo / "cleanrl" / script).read_text()
     for old, new in CLEANRL_PATCHES:
         if old not in source:
-            raise RuntimeError(f"CleanRL's dqn_jax.py has changed; cannot apply the edit for {old!r}")
+            raise RuntimeError(f"CleanRL's {script} has changed; cannot apply the edit for {old!r}")
         source = source.replace(old, new)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         shutil.copytree(repo / "cleanrl_utils", work / "cleanrl_utils")
-        (work / "dqn_jax_gym1.py").write_text(source)
+        (work / "cleanrl_gym1.py").write_text(source)
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         out = subprocess.run(
-            ["taskset", "-c", "0", sys.executable, "dqn_jax_gym1.py", "--total-timesteps",
-             str(CLEANRL_STEPS), "--seed", str(seed)],
+            ["taskset", "-c", "0", sys.executable, "cleanrl_gym1.py", "--total-timesteps",
+             str(steps), "--seed", str(seed)],
             cwd=work, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(work)},
         )  # fmt: skip
         wall = time.perf_counter() - t0

@@ -51,7 +51,7 @@ def test_learning_curve_and_vector_envs():
 
 
 def test_bad_arguments():
-    with pytest.raises(ValueError, match="no JAX version of 'Acrobot-v1'"):
-        train_many(SMALL, "Acrobot-v1", 1, 1_000)
+    with pytest.raises(ValueError, match="no JAX version of 'LunarLander-v3'"):
+        train_many(SMALL, "LunarLander-v3", 1, 1_000)
     with pytest.raises(ValueError, match="at least one seed"):
         train_many(SMALL, "CartPole-v1", [], 1_000)

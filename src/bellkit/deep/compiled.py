@@ -96,6 +96,9 @@ def _run_fn(core: DQNCore, env: JaxEnv, total_steps: int, eval_episodes: int) ->
         k_train, k_env, k_eval = jax.random.split(key, 3)
         state = core.init(k_train)
         env_state, obs = jax.vmap(env.reset)(jax.random.split(k_env, n_envs))
+        # the run's constants (DeepSea's action mapping) are its first env's, shared by all
+        shared = jax.tree.map(lambda x: jnp.broadcast_to(x[0], x.shape), env_state.params)
+        env_state = env_state._replace(params=shared)
         start = (state, env_state, obs, jnp.ones((n_envs,), jnp.bool_))
         carry, (done, ret, loss) = jax.lax.scan(phase, start, None, length=phases)
         if rest:
@@ -106,21 +109,32 @@ def _run_fn(core: DQNCore, env: JaxEnv, total_steps: int, eval_episodes: int) ->
         done = jnp.concatenate([done.reshape(-1, n_envs), done_r])
         ret = jnp.concatenate([ret.reshape(-1, n_envs), ret_r])
         params, prior = carry[0].params, carry[0].prior_params
-        return params, done, ret, loss, evaluate_jax(core, params, env, k_eval, eval_episodes, prior)
+        constants = jax.tree.map(lambda x: x[0], carry[1].params)
+        evals = evaluate_jax(core, params, env, k_eval, eval_episodes, prior, constants)
+        return params, done, ret, loss, evals
 
     return run
 
 
 def evaluate_jax(
-    core: DQNCore, params: Params, env: JaxEnv, key: jax.Array, episodes: int, prior: Params | None = None
+    core: DQNCore,
+    params: Params,
+    env: JaxEnv,
+    key: jax.Array,
+    episodes: int,
+    prior: Params | None = None,
+    constants: jax.Array | None = None,
 ) -> jax.Array:
     """Returns of ``episodes`` greedy episodes on a JAX env (each run to its end or step limit).
 
     ``prior``: an ensemble's prior networks (its greedy policy is the mean or the vote of its heads).
+    ``constants``: the env's per-run constants to evaluate on (DeepSea's mapping: the one trained on).
     """
 
     def one(k: jax.Array) -> jax.Array:
         env_state, obs = env.reset(k)
+        if constants is not None:
+            env_state = env_state._replace(params=constants)
 
         def body(c: tuple[Any, jax.Array, jax.Array, jax.Array], _: None) -> tuple[Any, None]:
             es, o, total, alive = c

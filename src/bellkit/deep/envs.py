@@ -341,6 +341,11 @@ class DeepSea(JaxEnv):
     def max_episode_steps(self) -> int:  # type: ignore[override]
         return self.size
 
+    @property
+    def optimal_return(self) -> float:
+        """The best return: 1 less ``N`` moves right at ``move_cost / N`` each."""
+        return 1.0 - self.move_cost
+
     def initial(self, key: jax.Array) -> jax.Array:
         """The top-left cell."""
         return jnp.zeros((2,), jnp.int32)

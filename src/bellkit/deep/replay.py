@@ -266,8 +266,9 @@ def _enter_priorities(replay: Replay, j: jax.Array, count: jax.Array, n_step: in
     """The tree after rows ``j < count`` are written, in one :func:`tree_set`.
 
     Each written slot gets the largest priority if the row ``n_step - 1`` later is written in this
-    call too, else 0; the slot ``n_step - 1`` before each written one (if ever written) gets the
-    largest priority, its window now complete. No leaf gets two different values. Rows not written
+    call too, else 0; the slot ``n_step - 1`` before each written one (if ever written, and not
+    written again later in this call) gets the largest priority, its window now complete. No leaf
+    gets two different values. Rows not written
     set the padding leaf (the last, never a slot's) to 0, which changes nothing.
     """
     assert replay.priority is not None and replay.max_priority is not None
@@ -278,6 +279,9 @@ def _enter_priorities(replay: Replay, j: jax.Array, count: jax.Array, n_step: in
     back = (slot - (n_step - 1)) % capacity
     own = jnp.where(j + n_step - 1 < count, replay.max_priority, 0.0)
     back_exists = written & (jnp.minimum(replay.size + j, capacity) >= n_step - 1)
+    # ... unless a later row of this call overwrites it (the buffer wrapped within the call): that
+    # row's own value is the slot's
+    back_exists &= ~(j - (n_step - 1) + capacity < count)
     env = jnp.arange(num_envs)[None, :]
     own_leaves = jnp.where(written[:, None], slot[:, None] * num_envs + env, pad)
     back_leaves = jnp.where(back_exists[:, None], back[:, None] * num_envs + env, pad)
