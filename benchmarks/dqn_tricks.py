@@ -118,7 +118,9 @@ def deepsea_configs() -> dict[str, Any]:
     )  # fmt: skip
     return {
         "epsilon-greedy": base,
-        "bootstrapped": preset("bootstrapped", base, ensemble=10, prior_scale=3.0, exploration_initial_eps=0.0),
+        "bootstrapped": preset(
+            "bootstrapped", base, ensemble=10, prior_scale=3.0, exploration_initial_eps=0.0
+        ),
     }
 
 
@@ -170,7 +172,11 @@ def per_cost(out: Path | None, repeats: int = 5) -> None:
             rng.random((n, 1)) < 0.01, rng.random((n, 1)) < 0.01,
         )  # fmt: skip
         state = jax.jit(core.store_many)(state, rows, jnp.int32(n))
-        steps = jax.jit(lambda s: jax.lax.scan(lambda c, _: core.gradient_step(c, 500_000), s, None, length=1000))
+
+        def thousand(s: Any, core: DQNCore = core) -> Any:
+            return jax.lax.scan(lambda c, _: core.gradient_step(c, 500_000), s, None, length=1000)
+
+        steps = jax.jit(thousand)
         state, _ = steps(state)
         jax.block_until_ready(state)
         label = "prioritized" if prioritized else "uniform"
@@ -180,7 +186,15 @@ def per_cost(out: Path | None, repeats: int = 5) -> None:
             jax.block_until_ready(loss)
             times.setdefault(label, []).append((time.process_time() - c0) / 1000)
     med = {k: float(np.median(v)) for k, v in times.items()}
-    emit({"part": "per_cost", "cpu_s_per_step": med, "ratio": med["prioritized"] / med["uniform"], "all": times}, out)
+    emit(
+        {
+            "part": "per_cost",
+            "cpu_s_per_step": med,
+            "ratio": med["prioritized"] / med["uniform"],
+            "all": times,
+        },
+        out,
+    )
 
 
 CHILD_BELLKIT_C51 = """
@@ -204,7 +218,17 @@ def speed_c51(cleanrl: Path | None, seeds: list[int], steps: int, out: Path | No
     settings = {**CLEANRL_SETTINGS, "hidden_sizes": list(CLEANRL_SETTINGS["hidden_sizes"])}
     rows: dict[str, list[float]] = {"bellkit": [], "cleanrl": []}
     for seed in seeds:
-        cmd = ["taskset", "-c", "0", sys.executable, "-c", CHILD_BELLKIT_C51, str(seed), json.dumps(settings), str(steps)]
+        cmd = [
+            "taskset",
+            "-c",
+            "0",
+            sys.executable,
+            "-c",
+            CHILD_BELLKIT_C51,
+            str(seed),
+            json.dumps(settings),
+            str(steps),
+        ]
         done = subprocess.run(cmd, capture_output=True, text=True, check=True)
         row = json.loads(done.stdout.strip().splitlines()[-1])
         rows["bellkit"].append(row["cpu_s"])
@@ -228,7 +252,9 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=CLEANRL_STEPS)
     p.add_argument("--sizes", default="10,14,20,30")
     p.add_argument("--deep-seeds", type=int, default=5)
-    p.add_argument("--episodes", default="10:2000,14:2000,20:3000,30:4000", help="N:episodes per DeepSea size")
+    p.add_argument(
+        "--episodes", default="10:2000,14:2000,20:3000,30:4000", help="N:episodes per DeepSea size"
+    )
     p.add_argument("--cleanrl", type=Path, default=None)
     p.add_argument("--speed-steps", type=int, default=100_000)
     p.add_argument("--speed-seeds", default="0,1")

@@ -111,3 +111,40 @@ def test_ablation_small(cli, tmp_path):
     report = json.loads(out)
     assert set(report["variants"]) == {"neither", "replay", "replay+target"}
     assert plot.stat().st_size > 10_000
+
+
+def test_presets_and_config_fields_of_the_tricks(cli, tmp_path):
+    model = tmp_path / "boot.safetensors"
+    code, out, err = cli(
+        "dqn", "train", "bellkit/DeepSea-v0", "--preset", "bootstrapped", "--config", FAST + ",ensemble=3",
+        "--steps", "400", "--eval-episodes", "1", "--format", "json", "--no-progress", "--save", str(model),
+    )  # fmt: skip
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["config"]["ensemble"] == 3 and report["config"]["prior_scale"] == 3.0
+    code, out, err = cli("dqn", "eval", str(model), "--episodes", "1", "--format", "json")
+    assert code == 0, err
+    assert json.loads(out)["mean"] == report["eval"]["0"]["mean"]
+    code, out, err = cli(
+        "dqn", "train", "Acrobot-v1", "--compiled", "--config", FAST + ",distributional=c51,prioritized=true",
+        "--steps", "300", "--eval-episodes", "1", "--format", "json",
+    )  # fmt: skip
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["config"]["distributional"] == "c51" and report["config"]["prioritized"] is True
+    assert report["eval"]["0"]["mean"] == -500.0  # untrained: Acrobot's step limit
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--preset", "rainbow"], "unknown DQN preset 'rainbow'; known: dqn, double, c51"),
+        (["--config", "prioritized=maybe"], "prioritized must be true or false, got 'maybe'"),
+        (["--config", "distributional=iqn"], "distributional must be 'none', 'c51' or 'qr'"),
+        (["--preset", "c51", "--config", "ensemble=4"], "ensemble = 4 needs distributional = 'none'"),
+    ],
+)
+def test_bad_presets_and_trick_values_are_one_line_errors(cli, args, message):
+    code, out, err = cli("dqn", "train", "CartPole-v1", "--steps", "10", *args)
+    assert code == 2 and out == ""
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -13,7 +13,10 @@ import bellkit as bk
 from bellkit.deep import Acrobot, CartPole, DeepSea, MountainCar, make_jax_env, train_many
 
 
-@pytest.mark.parametrize(("jax_env", "env_id"), [(Acrobot(), "Acrobot-v1"), (MountainCar(), "MountainCar-v0"), (CartPole(), "CartPole-v1")])
+@pytest.mark.parametrize(
+    ("jax_env", "env_id"),
+    [(Acrobot(), "Acrobot-v1"), (MountainCar(), "MountainCar-v0"), (CartPole(), "CartPole-v1")],
+)
 def test_each_step_matches_gymnasium_from_the_same_state(jax_env, env_id):
     """10^4 random steps: from Gymnasium's state, the JAX step's observation, termination and reward."""
     gym_env = gym.make(env_id).unwrapped

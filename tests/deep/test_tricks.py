@@ -1,5 +1,7 @@
 """Prioritized replay, C51, QR-DQN and bootstrapped DQN: each rule against its formula or a reference."""
 
+import itertools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -40,7 +42,9 @@ def test_sum_tree_sums_and_samples_in_proportion():
     np.testing.assert_allclose(np.asarray(tree[leaves : leaves + n]), values)
     # every inner node is the sum of its children
     inner = np.arange(1, leaves)
-    np.testing.assert_allclose(np.asarray(tree[inner]), np.asarray(tree[2 * inner] + tree[2 * inner + 1]), rtol=1e-5)
+    np.testing.assert_allclose(
+        np.asarray(tree[inner]), np.asarray(tree[2 * inner] + tree[2 * inner + 1]), rtol=1e-5
+    )
     # 10^6 draws against the numpy reference p_i = v_i / sum v (chi-square, 0.1% level)
     keys = jax.random.split(jax.random.key(1), 1000)
     draws = np.asarray(jax.jit(jax.vmap(lambda k: rb.tree_sample(tree, k, 1000)))(keys)).ravel()
@@ -84,7 +88,7 @@ def test_a_slot_enters_at_max_priority_once_its_window_is_complete(n_step):
     many = jax.jit(rb.add_many, static_argnums=3)
     one_by_one = replay
     for t in range(9):  # one row per call, then all at once: the same tree
-        row = jax.tree.map(lambda x: x[t : t + 1], steps)
+        row = jax.tree.map(lambda x, t=t: x[t : t + 1], steps)
         one_by_one = many(one_by_one, row, jnp.int32(1), n_step)
         written = min(t + 1, capacity)
         leaf = np.asarray(one_by_one.priority[8 * 2 :][: capacity * envs]).reshape(capacity, envs)
@@ -138,7 +142,9 @@ def test_categorical_projection_by_hand():
     exact = categorical_projection(support, probs[:1], jnp.array([1.0]), jnp.array([1.0]))
     np.testing.assert_allclose(np.asarray(exact[0]), [0.0, 0.2, 0.8], atol=1e-7)
     logits = jnp.log(jnp.array([[0.1, 0.75, 0.15]]))
-    np.testing.assert_allclose(float(categorical_loss(logits, jnp.asarray(m[:1]))[0]), stats.entropy(m[0]), rtol=1e-5)
+    np.testing.assert_allclose(
+        float(categorical_loss(logits, jnp.asarray(m[:1]))[0]), stats.entropy(m[0]), rtol=1e-5
+    )
 
 
 def test_quantile_huber_loss_against_its_formula():
@@ -183,7 +189,9 @@ def test_dueling_distributional_head_combines_atom_by_atom():
     adv = (h @ np.asarray(w.advantage[0]).T + np.asarray(w.advantage[1])).reshape(6, 4, 5)
     val = (h @ np.asarray(w.value[0]).T + np.asarray(w.value[1])).reshape(6, 1, 5)
     np.testing.assert_allclose(out, val + adv - adv.mean(axis=1, keepdims=True), rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(mlp_q(core.host_weights(np.asarray(core.params_of(net))), obs, np), out, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        mlp_q(core.host_weights(np.asarray(core.params_of(net))), obs, np), out, rtol=1e-5, atol=1e-6
+    )
 
 
 VARIANTS = {
@@ -204,7 +212,9 @@ def test_each_variant_resumes_bit_for_bit(tmp_path, name):
     config = VARIANTS[name]
     whole = DQN("CartPole-v1", config, seed=3).learn(700)
     ckpt = tmp_path / "run.ckpt"
-    DQN("CartPole-v1", config, seed=3).learn(700, checkpoint=ckpt, callback=lambda a, info: info.env_steps < 417)
+    DQN("CartPole-v1", config, seed=3).learn(
+        700, checkpoint=ckpt, callback=lambda a, info: info.env_steps < 417
+    )
     resumed = DQN.resume(ckpt)
     assert resumed._env_steps == 417
     resumed.learn(700)
@@ -237,7 +247,7 @@ def test_bootstrap_masks_do_not_depend_on_how_steps_are_stored():
     together = core.store_many(state, rows, jnp.int32(8))
     apart = state
     for t in range(8):
-        apart = core.store(apart, jax.tree.map(lambda x: x[t], rows))
+        apart = core.store(apart, jax.tree.map(lambda x, t=t: x[t], rows))
     np.testing.assert_array_equal(np.asarray(together.replay.boot_mask), np.asarray(apart.replay.boot_mask))
     many = np.asarray(core.bootstrap_masks(state.boot_key, jnp.int32(0), 20_000))
     assert many.shape == (20_000, 1, 4)
@@ -257,7 +267,7 @@ def test_heads_act_per_episode_priors_stay_fixed_and_each_head_learns_alone():
     heads = []
     rerun = DQN("CartPole-v1", config, seed=1)
     rerun.learn(600, callback=lambda a, info: heads.append((info.env_steps, int(a._heads[0]))) or True)
-    changes = [step for (_, before), (step, after) in zip(heads, heads[1:], strict=False) if after != before]
+    changes = [step for (_, before), (step, after) in itertools.pairwise(heads) if after != before]
     assert len(changes) > 3 and set(changes) <= set(rerun.episode_ends)
     # evaluation: the mean of the heads' values, or their vote
     obs = np.random.default_rng(0).normal(size=(5, 4)).astype(np.float32)
@@ -268,7 +278,9 @@ def test_heads_act_per_episode_priors_stay_fixed_and_each_head_learns_alone():
     np.testing.assert_array_equal(agent.predict(obs), np.argmax(q.mean(axis=0), axis=1))
     np.testing.assert_allclose(agent.q_values(obs), q.mean(axis=0), rtol=1e-5, atol=1e-5)
     voter = agent.core.__class__(config.replace(ensemble_eval="vote"), (4,), jnp.float32, 2)
-    np.testing.assert_array_equal(np.asarray(voter.greedy(state.params, obs, state.prior_params)), np.asarray(vote(jnp.asarray(q))))
+    np.testing.assert_array_equal(
+        np.asarray(voter.greedy(state.params, obs, state.prior_params)), np.asarray(vote(jnp.asarray(q)))
+    )
 
 
 def test_vote_takes_the_lowest_action_on_ties():

@@ -41,6 +41,13 @@ def add_parser(sub: Any) -> None:
         help="DQNConfig fields, e.g. learning_rate=1e-3,double_dqn=true",
     )
     t.add_argument(
+        "--preset",
+        default=None,
+        metavar="NAME",
+        help="a named variant: dqn, double, c51, qr-dqn, per, rainbow-lite (C51 + PER + 3-step + dueling + "
+        "Double) or bootstrapped (10 heads with priors); --config changes apply on top",
+    )
+    t.add_argument(
         "--rl-zoo",
         action="store_true",
         help="start from RL-Zoo's tuned hyperparameters for ENV (CartPole, Acrobot, MountainCar)",
@@ -92,7 +99,7 @@ def add_parser(sub: Any) -> None:
 
 
 def _config(args: argparse.Namespace) -> tuple[Any, int]:
-    from bellkit.deep import RL_ZOO, DQNConfig
+    from bellkit.deep import RL_ZOO, DQNConfig, preset
 
     if args.rl_zoo:
         if args.env not in RL_ZOO:
@@ -102,6 +109,8 @@ def _config(args: argparse.Namespace) -> tuple[Any, int]:
         config, budget = RL_ZOO[args.env]
     else:
         config, budget = DQNConfig(), 50_000
+    if args.preset is not None:
+        config = preset(args.preset, config)
     changes = parse_kwargs(args.config)
     if "hidden_sizes" in changes:
         text = str(changes["hidden_sizes"])
@@ -146,7 +155,7 @@ def run_train(args: argparse.Namespace) -> int:
         per_seed = {int(s): _summary_row(r) for s, r in zip(res.seeds, res.eval_returns, strict=True)}
     else:
         if args.resume:
-            asked = config if (args.config or args.rl_zoo) else None
+            asked = config if (args.config or args.rl_zoo or args.preset) else None
             agent = DQN.resume(args.resume, env=args.env, config=asked, verify=not args.no_verify)
             config = agent.config
         else:

@@ -190,13 +190,17 @@ class CartPole(JaxEnv):
         self, physics: jax.Array, action: jax.Array, terminated: jax.Array, params: jax.Array | None
     ) -> jax.Array:
         """1 for every step, the last included."""
-        return jnp.float32(1.0)
+        return jnp.ones((), jnp.float32)
 
 
 def _wrap(x: jax.Array, low: float, high: float) -> jax.Array:
     """Gymnasium's ``wrap``: ``x`` moved by whole periods into ``[low, high]``."""
     diff = high - low
-    return jnp.where(x > high, x - diff * jnp.ceil((x - high) / diff), jnp.where(x < low, x + diff * jnp.ceil((low - x) / diff), x))
+    return jnp.where(
+        x > high,
+        x - diff * jnp.ceil((x - high) / diff),
+        jnp.where(x < low, x + diff * jnp.ceil((low - x) / diff), x),
+    )
 
 
 @dataclass(frozen=True)
@@ -221,7 +225,7 @@ class Acrobot(JaxEnv):
 
     @staticmethod
     def derivatives(s: jax.Array, torque: jax.Array) -> jax.Array:
-        """``d/dt (theta1, theta2, dtheta1, dtheta2)`` (Sutton and Barto's equations, masses and lengths 1)."""
+        """``d/dt (theta1, theta2, dtheta1, dtheta2)``: Sutton and Barto's equations, unit masses."""
         m1 = m2 = l1 = i1 = i2 = 1.0
         lc1 = lc2 = 0.5
         g = 9.8
@@ -291,8 +295,10 @@ class MountainCar(JaxEnv):
         return jnp.stack([position, jnp.float32(0.0)])
 
     def dynamics(self, physics: jax.Array, action: jax.Array, params: jax.Array | None = None) -> jax.Array:
-        """``v += (a - 1) 0.001 - 0.0025 cos(3 x)``, clipped to 0.07; ``x += v``, clipped to [-1.2, 0.6]
-        (stopping at the left wall)."""
+        """One step of the car: ``v += (a - 1) 0.001 - 0.0025 cos(3 x)`` clipped to 0.07, ``x += v``.
+
+        The position is clipped to [-1.2, 0.6] and the car stops at the left wall.
+        """
         position, velocity = physics[0], physics[1]
         velocity = velocity + (action.astype(jnp.float32) - 1.0) * 0.001 + jnp.cos(3 * position) * (-0.0025)
         velocity = jnp.clip(velocity, -0.07, 0.07)
@@ -308,7 +314,7 @@ class MountainCar(JaxEnv):
         self, physics: jax.Array, action: jax.Array, terminated: jax.Array, params: jax.Array | None
     ) -> jax.Array:
         """-1 per step."""
-        return jnp.float32(-1.0)
+        return -jnp.ones((), jnp.float32)
 
 
 @dataclass(frozen=True)
@@ -335,10 +341,12 @@ class DeepSea(JaxEnv):
 
     @property
     def obs_shape(self) -> tuple[int, ...]:  # type: ignore[override]
+        """The one-hot grid, ``(N, N)``."""
         return (self.size, self.size)
 
     @property
     def max_episode_steps(self) -> int:  # type: ignore[override]
+        """``N``: every episode terminates after ``N`` steps."""
         return self.size
 
     @property
@@ -380,7 +388,7 @@ class DeepSea(JaxEnv):
     def reward(
         self, physics: jax.Array, action: jax.Array, terminated: jax.Array, params: jax.Array | None
     ) -> jax.Array:
-        """"right" costs ``move_cost / N``; "right" in the last column pays 1."""
+        """Moving right costs ``move_cost / N``; right in the last column pays 1."""
         right = self._right(physics, action, params)
         treasure = right & (physics[1] == self.size - 1)
         return jnp.where(right, -self.move_cost / self.size, 0.0) + jnp.where(treasure, 1.0, 0.0)

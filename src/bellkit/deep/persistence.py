@@ -257,7 +257,10 @@ def save_model(agent: DQN, path: str | Path) -> Path:
     out = Path(path)
     state = agent.state
     if agent.core.heads > 1:  # an ensemble: every head's flat weights and the fixed priors
-        arrays = {"ensemble/params": np.asarray(state.params), "ensemble/prior": np.asarray(state.prior_params)}
+        arrays = {
+            "ensemble/params": np.asarray(state.params),
+            "ensemble/prior": np.asarray(state.prior_params),
+        }
     else:
         arrays = _leaves_to_numpy(eqx.filter(agent.core.model(state.params), eqx.is_array), "params")
     _write(out, arrays, MODEL_FORMAT, _meta(agent))

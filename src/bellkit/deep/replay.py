@@ -198,7 +198,9 @@ def importance_weights(tree: jax.Array, leaves: jax.Array, valid: jax.Array, bet
     return weights
 
 
-def update_priorities(replay: Replay, leaves: jax.Array, errors: jax.Array, alpha: float, eps: float) -> Replay:
+def update_priorities(
+    replay: Replay, leaves: jax.Array, errors: jax.Array, alpha: float, eps: float
+) -> Replay:
     """Give the sampled transitions the priority ``(error + eps) ** alpha``; the maximum follows."""
     assert replay.priority is not None and replay.max_priority is not None
     values = (jnp.abs(errors) + eps) ** alpha

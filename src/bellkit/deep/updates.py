@@ -175,8 +175,11 @@ def quantile_huber_loss(quantiles: jax.Array, target: jax.Array, kappa: float = 
 
 
 def action_values(config: DQNConfig, out: Any, support: Any, xp: Any) -> Any:
-    """``Q(s, a)`` from the network's outputs: as they are, C51's mean ``sum_i p_i z_i``, or the
-    quantiles' mean (``xp`` is ``jax.numpy`` or ``numpy``)."""
+    """``Q(s, a)`` from the network's outputs.
+
+    As they are, C51's mean ``sum_i p_i z_i``, or the quantiles' mean (``xp`` is ``jax.numpy`` or
+    ``numpy``).
+    """
     if config.distributional == "c51":
         shifted = out - xp.max(out, axis=-1, keepdims=True)
         e = xp.exp(shifted)
@@ -343,8 +346,10 @@ class DQNCore:
 
     # -- learning -------------------------------------------------------------------------------
     def outputs(self, params: Params, prior: Params, obs: jax.Array) -> jax.Array:
-        """The network's outputs: ``(batch, actions[, atoms])``, or ``(heads, batch, actions)`` for an
-        ensemble, each head plus ``prior_scale`` times its prior network."""
+        """The network's outputs: ``(batch, actions[, atoms])``, or ``(heads, batch, actions)``.
+
+        An ensemble's heads each add ``prior_scale`` times their prior network's output.
+        """
         if self.heads == 1:
             return batched_q(self.model(params), obs)
         out = jax.vmap(lambda p: batched_q(self.model(p), obs))(params)
@@ -402,7 +407,9 @@ class DQNCore:
         if self.heads == 1:
             losses, errors = self.sample_losses(out, out_next, target_next, batch)
             return jnp.mean(weight * losses), errors
-        losses, errors = jax.vmap(lambda o, n, t: self.sample_losses(o, n, t, batch))(out, out_next, target_next)
+        losses, errors = jax.vmap(lambda o, n, t: self.sample_losses(o, n, t, batch))(
+            out, out_next, target_next
+        )
         mask = jnp.ones_like(losses) if batch.boot_mask is None else batch.boot_mask.T.astype(jnp.float32)
         return jnp.sum(jnp.mean(weight * mask * losses, axis=1)), jnp.mean(errors, axis=0)
 
@@ -420,7 +427,9 @@ class DQNCore:
             return rb.sample_prioritized(state.replay, key, cfg.batch_size, cfg.n_step, cfg.gamma, beta)
         return rb.sample(state.replay, key, cfg.batch_size, cfg.n_step, cfg.gamma)
 
-    def gradient_step(self, state: TrainState, total_steps: jax.Array | int = 1) -> tuple[TrainState, jax.Array]:
+    def gradient_step(
+        self, state: TrainState, total_steps: jax.Array | int = 1
+    ) -> tuple[TrainState, jax.Array]:
         """Sample a batch, take one clipped Adam step on the loss (each head its own); returns the loss.
 
         Under prioritized replay the sampled transitions then get their new priorities.
@@ -440,10 +449,14 @@ class DQNCore:
             assert batch.leaf is not None
             errors = jax.lax.stop_gradient(errors)
             replay = rb.update_priorities(replay, batch.leaf, errors, cfg.priority_alpha, cfg.priority_eps)
-        new = state._replace(params=params, opt_state=opt_state, key=key, updates=state.updates + 1, replay=replay)
+        new = state._replace(
+            params=params, opt_state=opt_state, key=key, updates=state.updates + 1, replay=replay
+        )
         return new, loss
 
-    def train_phase(self, state: TrainState, total_steps: jax.Array | int = 1) -> tuple[TrainState, jax.Array]:
+    def train_phase(
+        self, state: TrainState, total_steps: jax.Array | int = 1
+    ) -> tuple[TrainState, jax.Array]:
         """``updates_per_phase`` gradient steps in a row; returns the mean loss."""
 
         def body(s: TrainState, _: None) -> tuple[TrainState, jax.Array]:
@@ -490,17 +503,23 @@ class DQNCore:
         return jnp.argmax(q, axis=-1).astype(jnp.int32)
 
     def head_greedy(self, params: Params, prior: Params, obs: jax.Array, heads: jax.Array) -> jax.Array:
-        """Each row's greedy action under its own head (``heads``, one per row); plain greedy without
-        an ensemble."""
+        """Each row's greedy action under its own head (``heads``, one per row).
+
+        Without an ensemble, plain greedy.
+        """
         if self.heads == 1:
             return self.greedy(params, obs)
         q = self.values(self.outputs(params, prior, obs))  # (heads, batch, actions)
         mine = jnp.take_along_axis(q, heads[None, :, None], axis=0)[0]
         return jnp.argmax(mine, axis=-1).astype(jnp.int32)
 
-    def exploration(self, key: jax.Array, epsilon: jax.Array, n: int) -> tuple[jax.Array, jax.Array, jax.Array]:
-        """Epsilon-greedy's coin flips for ``n`` envs: whether each explores, its random action, and
-        the head it takes if an episode starts (0 without an ensemble).
+    def exploration(
+        self, key: jax.Array, epsilon: jax.Array, n: int
+    ) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """Epsilon-greedy's coin flips for ``n`` envs, and the heads of episodes that start.
+
+        Whether each env explores, its random action, and the head it takes if an episode starts
+        (0 without an ensemble).
 
         With action masks the second value is a uniform number in [0, 1) per env instead, which
         :func:`allowed_action` turns into a uniform choice among the actions allowed then.
@@ -586,8 +605,10 @@ class DQNCore:
     def maybe_train(
         self, state: TrainState, due: jax.Array, total_steps: jax.Array | int = 1
     ) -> tuple[TrainState, jax.Array]:
-        """``train_phase`` when ``due`` (loss NaN otherwise), passing only what training changes
-        (and the priorities, under prioritized replay)."""
+        """``train_phase`` when ``due`` (loss NaN otherwise), passing only what training changes.
+
+        Under prioritized replay that includes the priorities.
+        """
         prioritized = self.config.prioritized
 
         def train(s: TrainState) -> tuple[Any, jax.Array]:

@@ -71,7 +71,9 @@ class DeepSeaEnv(gym.Env[np.ndarray, np.int64]):
             obs[self._row, self._column] = 1.0
         return obs
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """Back to the top-left cell (drawing the mapping on the first reset, see ``mapping_seed``)."""
         super().reset(seed=seed)
         if self.mapping is None:

@@ -536,7 +536,7 @@ def six_arms(gamma: float = 0.95) -> FiniteMDP:
 
 
 def deep_sea_mapping(size: int, seed: int | None) -> np.ndarray:
-    """bsuite's per-cell action mapping: the action that is "right" in each cell, ``(size, size)``.
+    """Bsuite's per-cell action mapping: the action that is "right" in each cell, ``(size, size)``.
 
     ``seed`` ``None`` is action 1 everywhere; an int is ``RandomState(seed).binomial(1, 0.5, [N, N])``,
     bsuite's draw (``deep_sea.DeepSea(mapping_seed=seed)``).
