@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-portable lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-sweep bench-exploration clean
+.PHONY: demo test test-portable lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-dqn-tricks bench-sweep bench-exploration clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -100,6 +100,12 @@ $(DEEP_BENCH)/.installed: pyproject.toml
 
 bench-dqn: $(DEEP_BENCH)/.installed
 	$(DEEP_BENCH)/bin/python benchmarks/dqn.py --json benchmarks/results/dqn.json
+
+# DQN's tricks (issue 25): CleanRL's classic-control table, DeepSea, and speed against c51_jax.py
+# (CLEANRL=<a clone of vwxyzjn/cleanrl> adds the peer).
+bench-dqn-tricks: $(DEEP_BENCH)/.installed
+	$(DEEP_BENCH)/bin/python benchmarks/dqn_tricks.py --json benchmarks/results/dqn-tricks.jsonl \
+		--plot docs/img/deepsea.png $(if $(CLEANRL),--cleanrl $(CLEANRL))
 
 bench-sweep: $(STAMP)
 	$(BIN)/python benchmarks/sweep.py --json benchmarks/results/sweep.json

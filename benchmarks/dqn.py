@@ -153,14 +153,19 @@ CLEANRL_PATCHES = (
 )
 
 
-def cleanrl_run(repo: Path, seed: int, script: str = "dqn_jax.py", steps: int = CLEANRL_STEPS) -> dict:
-    """A CleanRL script (gymnasium-1.x edits only) in a fresh process on one core; whole-process CPU."""
+def cleanrl_run(
+    repo: Path, seed: int, script: str = "dqn_jax.py", steps: int = CLEANRL_STEPS, extra: tuple = ()
+) -> dict:
+    """A CleanRL script (gymnasium-1.x edits only) in a fresh process on one core; whole-process CPU.
+
+    ``extra``: more ``(old, new)`` edits the script needs (c51_jax.py: jax's renamed ``clip`` keywords).
+    """
     import resource
     import shutil
     import tempfile
 
     source = (repo / "cleanrl" / script).read_text()
-    for old, new in CLEANRL_PATCHES:
+    for old, new in (*CLEANRL_PATCHES, *extra):
         if old not in source:
             raise RuntimeError(f"CleanRL's {script} has changed; cannot apply the edit for {old!r}")
         source = source.replace(old, new)

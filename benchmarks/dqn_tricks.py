@@ -150,6 +150,37 @@ def deepsea(sizes: list[int], seeds: int, episodes: dict[int, int], out: Path | 
             )  # fmt: skip
 
 
+def plot_deepsea(records: list[dict[str, Any]], path: Path) -> None:
+    """Episodes to the first treasure against N (log scale): each seed, and the budget where none."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
+    colors = {"epsilon-greedy": "tab:red", "bootstrapped": "tab:blue"}
+    for agent, color in colors.items():
+        rows = sorted((r for r in records if r["agent"] == agent), key=lambda r: r["size"])
+        for r in rows:
+            found = [f for f in r["first_treasure"] if f is not None]
+            missed = len(r["first_treasure"]) - len(found)
+            ax.scatter([r["size"]] * len(found), found, color=color, alpha=0.7, s=18)
+            if missed:
+                ax.scatter([r["size"]], [r["episodes"]], marker="^", color=color, s=60, facecolors="none")
+        sizes = [r["size"] for r in rows]
+        medians = [np.median([r["episodes"] if f is None else f for f in r["first_treasure"]]) for r in rows]
+        ax.plot(sizes, medians, color=color, label=f"{agent} (median; triangle: none within the budget)")
+        bx.plot(sizes, [np.mean(r["average_regret"]) for r in rows], "o-", color=color, label=agent)
+    n = np.array(sorted({r["size"] for r in records}))
+    ax.plot(n, 2.0**n, "k:", label="2^N (uniform random)")
+    ax.set(xlabel="N", ylabel="episodes to the first treasure", yscale="log", title="DeepSea(N)")
+    bx.set(xlabel="N", ylabel="average regret per episode", ylim=(0, 1.05), title="over the whole budget")
+    ax.legend(fontsize=7)
+    bx.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def per_cost(out: Path | None, repeats: int = 5) -> None:
     """CPU per gradient step, prioritized vs uniform replay (CleanRL's CartPole settings, full buffer)."""
     import jax
@@ -211,8 +242,13 @@ print(json.dumps({"wall_s": time.perf_counter() - t0, "cpu_s": ru.ru_utime + ru.
 """
 
 
+#: c51_jax.py calls ``jnp.clip(a_min=, a_max=)``, keywords JAX 0.10 renamed to ``min``/``max``.
+C51_JAX_EDITS = (("a_min=", "min="), ("a_max=", "max="))
+
+
 def speed_c51(cleanrl: Path | None, seeds: list[int], steps: int, out: Path | None) -> None:
     """bellkit's ``c51`` on the Gymnasium agent and CleanRL's ``c51_jax.py``, each pinned, CPU seconds."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from benchmarks.dqn import cleanrl_run
 
     settings = {**CLEANRL_SETTINGS, "hidden_sizes": list(CLEANRL_SETTINGS["hidden_sizes"])}
@@ -235,7 +271,7 @@ def speed_c51(cleanrl: Path | None, seeds: list[int], steps: int, out: Path | No
         emit({"part": "speed", "who": "bellkit c51", "seed": seed, "steps": steps, **row}, out)
     if cleanrl is not None:
         for seed in seeds:
-            row = cleanrl_run(cleanrl, seed + 1, "c51_jax.py", steps)
+            row = cleanrl_run(cleanrl, seed + 1, "c51_jax.py", steps, C51_JAX_EDITS)
             rows["cleanrl"].append(row["cpu_s"])
             emit({"part": "speed", "who": "cleanrl c51_jax", "seed": seed + 1, "steps": steps, **row}, out)
         ratio = float(np.median(rows["cleanrl"]) / np.median(rows["bellkit"]))
@@ -259,6 +295,7 @@ def main() -> None:
     p.add_argument("--speed-steps", type=int, default=100_000)
     p.add_argument("--speed-seeds", default="0,1")
     p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--plot", type=Path, default=None, help="DeepSea's plot, from --json's deepsea records")
     args = p.parse_args()
     print(json.dumps({"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
                       "python": platform.python_version()}), flush=True)  # fmt: skip
@@ -268,6 +305,9 @@ def main() -> None:
     if "deepsea" in parts:
         episodes = {int(k): int(v) for k, v in (pair.split(":") for pair in args.episodes.split(","))}
         deepsea([int(n) for n in args.sizes.split(",")], args.deep_seeds, episodes, args.json)
+    if args.plot is not None and args.json is not None:
+        lines = [json.loads(x) for x in args.json.read_text().splitlines() if x.strip()]
+        plot_deepsea([r for r in lines if r.get("part") == "deepsea"], args.plot)
     if "speed" in parts:
         per_cost(args.json)
         seeds = [int(s) for s in args.speed_seeds.split(",")]

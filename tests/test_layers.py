@@ -20,7 +20,18 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 #: Lowest first. A room may import only rooms on lower floors.
 FLOORS: list[set[str]] = [
     {"_types", "_version"},
-    {"seeding", "choice", "specs", "_files", "_memory", "_progress", "_ray", "_json", "gym_make"},
+    {
+        "seeding",
+        "choice",
+        "specs",
+        "_files",
+        "_memory",
+        "_progress",
+        "_ray",
+        "_json",
+        "gym_make",
+        "_gym_registration",
+    },
     {"stats"},
     {"mdp"},
     {"planning", "bandits", "deep"},

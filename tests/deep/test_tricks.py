@@ -30,21 +30,24 @@ TINY = DQNConfig(
 
 
 # -- the sum tree ------------------------------------------------------------------------------------
+def flat(tree):
+    return np.concatenate([np.asarray(level) for level in tree])
+
+
 def test_sum_tree_sums_and_samples_in_proportion():
     rng = np.random.default_rng(0)
     n = 1000
     leaves = rb.tree_leaves(n, 1)
-    assert leaves == 1024 and rb.tree_leaves(1024, 1) == 2048  # always a padding leaf
+    assert leaves == 4096 and rb.tree_leaves(4096, 1) == 65536 and rb.tree_leaves(4095, 1) == 4096  # a padding leaf
     values = rng.gamma(0.5, size=n).astype(np.float32)
     values[rng.random(n) < 0.1] = 0.0  # empty leaves are never drawn
-    tree = rb.tree_set(jnp.zeros(2 * leaves, jnp.float32), jnp.arange(n), jnp.asarray(values))
-    np.testing.assert_allclose(float(tree[1]), values.sum(), rtol=1e-5)
-    np.testing.assert_allclose(np.asarray(tree[leaves : leaves + n]), values)
-    # every inner node is the sum of its children
-    inner = np.arange(1, leaves)
-    np.testing.assert_allclose(
-        np.asarray(tree[inner]), np.asarray(tree[2 * inner] + tree[2 * inner + 1]), rtol=1e-5
-    )
+    tree = rb.tree_set(rb.empty_tree(leaves), jnp.arange(n), jnp.asarray(values))
+    np.testing.assert_allclose(float(rb.tree_total(tree)), values.sum(), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(tree[-1][:n]), values)
+    for upper, lower in itertools.pairwise(tree):  # every node is the sum of its children
+        np.testing.assert_allclose(
+            np.asarray(upper), np.asarray(lower).reshape(-1, rb.FANOUT).sum(1), rtol=1e-5
+        )
     # 10^6 draws against the numpy reference p_i = v_i / sum v (chi-square, 0.1% level)
     keys = jax.random.split(jax.random.key(1), 1000)
     draws = np.asarray(jax.jit(jax.vmap(lambda k: rb.tree_sample(tree, k, 1000)))(keys)).ravel()
@@ -57,14 +60,17 @@ def test_sum_tree_sums_and_samples_in_proportion():
 
 
 def test_tree_set_with_repeated_leaves_and_priority_updates():
-    tree = jnp.zeros(16, jnp.float32)
+    tree = rb.empty_tree(rb.tree_leaves(8, 1))
     tree = rb.tree_set(tree, jnp.array([3, 3, 5, 0]), jnp.array([2.0, 2.0, 1.0, 4.0]))
-    assert float(tree[1]) == 7.0 and float(tree[8 + 3]) == 2.0
+    assert float(rb.tree_total(tree)) == 7.0 and float(tree[-1][3]) == 2.0
     replay = rb.init_replay(8, 1, (1,), jnp.float32, prioritized=True)
     replay = replay._replace(priority=tree)
     new = rb.update_priorities(replay, jnp.array([3, 5]), jnp.array([-0.5, 3.0]), alpha=0.6, eps=1e-6)
-    np.testing.assert_allclose(float(new.priority[8 + 3]), (0.5 + 1e-6) ** 0.6, rtol=1e-6)
+    np.testing.assert_allclose(float(new.priority[-1][3]), (0.5 + 1e-6) ** 0.6, rtol=1e-6)
     np.testing.assert_allclose(float(new.max_priority), (3.0 + 1e-6) ** 0.6, rtol=1e-6)
+    # a draw never lands on an empty leaf, even for a number at the very top of the total
+    edge = rb.tree_set(rb.empty_tree(rb.FANOUT**2), jnp.array([4]), jnp.array([1.0]))
+    assert set(np.asarray(rb.tree_sample(edge, jax.random.key(0), 64)).tolist()) == {4}
 
 
 def _steps(rows, num_envs, seed=0):
@@ -91,18 +97,18 @@ def test_a_slot_enters_at_max_priority_once_its_window_is_complete(n_step):
         row = jax.tree.map(lambda x, t=t: x[t : t + 1], steps)
         one_by_one = many(one_by_one, row, jnp.int32(1), n_step)
         written = min(t + 1, capacity)
-        leaf = np.asarray(one_by_one.priority[8 * 2 :][: capacity * envs]).reshape(capacity, envs)
+        leaf = np.asarray(one_by_one.priority[-1][: capacity * envs]).reshape(capacity, envs)
         newest = [(t - k) % capacity for k in range(min(n_step - 1, written))]
         for slot in range(capacity):
             complete = slot not in newest and (slot <= t or t >= capacity)
             assert (leaf[slot] == (2.0 if complete else 0.0)).all(), (t, slot, leaf)
     in_blocks = many(many(replay, jax.tree.map(lambda x: x[:4], steps), jnp.int32(4), n_step),
                      jax.tree.map(lambda x: x[4:], steps), jnp.int32(5), n_step)  # fmt: skip
-    np.testing.assert_array_equal(np.asarray(in_blocks.priority), np.asarray(one_by_one.priority))
+    np.testing.assert_array_equal(flat(in_blocks.priority), flat(one_by_one.priority))
     # rows past count change nothing, the padding leaf included
     partial = many(replay, steps, jnp.int32(2), n_step)
     first_two = many(replay, jax.tree.map(lambda x: x[:2], steps), jnp.int32(2), n_step)
-    np.testing.assert_array_equal(np.asarray(partial.priority), np.asarray(first_two.priority))
+    np.testing.assert_array_equal(flat(partial.priority), flat(first_two.priority))
 
 
 def test_prioritized_sampling_skips_incomplete_windows_and_weights_as_schaul():
@@ -115,7 +121,7 @@ def test_prioritized_sampling_skips_incomplete_windows_and_weights_as_schaul():
     np.testing.assert_allclose(np.asarray(batch.weight), 1.0)  # equal priorities: equal weights
     tree = rb.tree_set(replay.priority, jnp.array([0, 1]), jnp.array([4.0, 0.25]))
     w = rb.importance_weights(tree, jnp.array([0, 1]), jnp.int32(18), jnp.float32(0.5))
-    total = float(tree[1])
+    total = float(rb.tree_total(tree))
     expected = (18 * np.array([4.0, 0.25]) / total) ** -0.5
     np.testing.assert_allclose(np.asarray(w), expected / expected.max(), rtol=1e-5)
 
@@ -222,7 +228,7 @@ def test_each_variant_resumes_bit_for_bit(tmp_path, name):
     assert resumed.episode_returns == whole.episode_returns
     assert np.isfinite([loss for _, loss in whole.losses]).all()
     if config.prioritized:  # the priorities moved off their entry value
-        leaves = np.asarray(whole.state.replay.priority)
+        leaves = np.asarray(whole.state.replay.priority[-1])
         assert len(np.unique(leaves[leaves > 0])) > 10
 
 

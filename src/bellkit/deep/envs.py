@@ -324,7 +324,7 @@ class DeepSea(JaxEnv):
     The physics is ``(row, column)``; the observation the ``N x N`` one-hot grid (all zeros after the
     last row, as bsuite's). Each run draws its action mapping (which action is "right" in each
     cell) at its first reset, a fair coin per cell from the run's key (bsuite draws it with numpy's
-    ``RandomState(seed)``; :class:`bellkit.deep.gym_envs.DeepSeaEnv` does exactly that).
+    ``RandomState(seed)``; :class:`bellkit.mdp.deep_sea_env.DeepSeaEnv` does exactly that).
 
     Attributes:
         size: ``N``, the grid's side and the episode's length.

@@ -29,7 +29,8 @@ class Replay(NamedTuple):
         size: Filled slots per env (at most the capacity).
         next_mask: The actions allowed in ``next_obs`` (``(capacity, num_envs, num_actions)``), or
             None for an env without action masks.
-        priority: Prioritized replay's sum tree (:func:`tree_set`, :func:`tree_sample`) over the slots
+        priority: Prioritized replay's sum tree (:func:`tree_set`, :func:`tree_sample`; one array per
+            level, the leaves last) over the slots
             ``t * num_envs + e``, each leaf ``priority ** alpha`` (0 for a slot whose n-step window is
             not complete yet), or None for uniform sampling.
         max_priority: The largest leaf ever set (new transitions enter with it), or None.
@@ -46,7 +47,7 @@ class Replay(NamedTuple):
     pos: jax.Array
     size: jax.Array
     next_mask: jax.Array | None = None
-    priority: jax.Array | None = None
+    priority: tuple[jax.Array, ...] | None = None
     max_priority: jax.Array | None = None
     boot_mask: jax.Array | None = None
 
@@ -102,12 +103,36 @@ class Step(NamedTuple):
     next_mask: Any = None
 
 
+#: Children per node of prioritized replay's sum tree. A wide tree is shallow: sampling and updating
+#: walk 4 levels for a 10^4-slot buffer instead of a binary tree's 14, and each level is one gather
+#: of ``FANOUT`` sums, which costs about what one binary level does on a CPU.
+FANOUT = 16
+
+
 def tree_leaves(capacity: int, num_envs: int) -> int:
-    """Leaves of the sum tree for a buffer: the next power of two above ``capacity * num_envs``.
+    """Leaves of the sum tree for a buffer: the first power of :data:`FANOUT` above ``capacity * num_envs``.
 
     At least one leaf is padding (always 0), which :func:`add_many` writes for rows it drops.
     """
-    return 1 << (capacity * num_envs).bit_length()
+    leaves = FANOUT
+    while leaves <= capacity * num_envs:
+        leaves *= FANOUT
+    return leaves
+
+
+def empty_tree(leaves: int) -> tuple[jax.Array, ...]:
+    """A sum tree of zeros: one array per level, the root's ``(1,)`` first, the leaves' last."""
+    levels, size = [], 1
+    while size < leaves:
+        levels.append(jnp.zeros(size, jnp.float32))
+        size *= FANOUT
+    levels.append(jnp.zeros(leaves, jnp.float32))
+    return tuple(levels)
+
+
+def tree_total(tree: tuple[jax.Array, ...]) -> jax.Array:
+    """The sum of all leaves (the root)."""
+    return tree[0][0]
 
 
 def init_replay(
@@ -142,47 +167,52 @@ def init_replay(
         pos=jnp.zeros((), jnp.int32),
         size=jnp.zeros((), jnp.int32),
         next_mask=jnp.zeros((*lead, mask_actions), jnp.bool_) if mask_actions else None,
-        priority=jnp.zeros(2 * tree_leaves(capacity, num_envs), jnp.float32) if prioritized else None,
+        priority=empty_tree(tree_leaves(capacity, num_envs)) if prioritized else None,
         max_priority=jnp.ones((), jnp.float32) if prioritized else None,
         boot_mask=jnp.zeros((*lead, heads), jnp.bool_) if heads else None,
     )
 
 
-# -- prioritized replay's sum tree: node 1 is the root, node i's children are 2i and 2i + 1 ---------
-def tree_set(tree: jax.Array, leaves: jax.Array, values: jax.Array) -> jax.Array:
+# -- prioritized replay's sum tree: level k holds FANOUT**k nodes; node i's children are
+# i * FANOUT ... i * FANOUT + FANOUT - 1 of level k + 1 ------------------------------------------------
+def tree_set(tree: tuple[jax.Array, ...], leaves: jax.Array, values: jax.Array) -> tuple[jax.Array, ...]:
     """Set some leaves and recompute the sums above them.
 
-    A leaf given twice must be given the same value (the sums are recomputed from the children, so
-    they are right whatever order the writes land in).
+    A leaf given twice must be given the same value (each sum is recomputed from its children, so
+    the sums are right whatever order the writes land in).
     """
-    size = tree.shape[0] // 2
-    node = leaves + size
-    tree = tree.at[node].set(values.astype(tree.dtype))
-    for _ in range(size.bit_length() - 1):
-        node = node // 2
-        tree = tree.at[node].set(tree[2 * node] + tree[2 * node + 1])
-    return tree
+    levels = list(tree)
+    levels[-1] = levels[-1].at[leaves].set(values.astype(jnp.float32))
+    node = leaves
+    for k in range(len(levels) - 2, -1, -1):
+        node = node // FANOUT
+        children = levels[k + 1].reshape(-1, FANOUT)[node]
+        levels[k] = levels[k].at[node].set(jnp.sum(children, axis=-1))
+    return tuple(levels)
 
 
-def tree_sample(tree: jax.Array, key: jax.Array, batch_size: int) -> jax.Array:
+def tree_sample(tree: tuple[jax.Array, ...], key: jax.Array, batch_size: int) -> jax.Array:
     """Leaves drawn in proportion to their values, stratified: one draw per ``1 / batch_size`` of the total.
 
-    Each draw walks down from the root, going right when its number is past the left child's sum
-    (and never into a subtree whose sum is 0, so rounding cannot pick an empty leaf).
+    Each draw walks down from the root, at each level into the first child whose running sum
+    passes its number (never into a child whose sum is 0, so rounding cannot pick an empty leaf).
     """
-    size = tree.shape[0] // 2
-    total = tree[1]
-    u = (jnp.arange(batch_size) + jax.random.uniform(key, (batch_size,))) * (total / batch_size)
-    node = jnp.ones(batch_size, jnp.int32)
-    for _ in range(size.bit_length() - 1):
-        left, right = tree[2 * node], tree[2 * node + 1]
-        go_right = ((u >= left) & (right > 0)) | (left <= 0)
-        u = jnp.where(go_right, u - left, u)
-        node = 2 * node + go_right.astype(jnp.int32)
-    return node - size
+    u = (jnp.arange(batch_size) + jax.random.uniform(key, (batch_size,))) * (tree_total(tree) / batch_size)
+    node = jnp.zeros(batch_size, jnp.int32)
+    for level in tree[1:]:
+        children = level.reshape(-1, FANOUT)[node]  # (batch, FANOUT)
+        running = jnp.cumsum(children, axis=-1)
+        last_positive = FANOUT - 1 - jnp.argmax((children > 0)[:, ::-1], axis=-1)
+        j = jnp.minimum(jnp.sum(running <= u[:, None], axis=-1), last_positive)
+        before = jnp.take_along_axis(running - children, j[:, None], axis=-1)[:, 0]
+        u = u - before
+        node = node * FANOUT + j.astype(jnp.int32)
+    return node
 
 
-def importance_weights(tree: jax.Array, leaves: jax.Array, valid: jax.Array, beta: jax.Array) -> jax.Array:
+def importance_weights(
+    tree: tuple[jax.Array, ...], leaves: jax.Array, valid: jax.Array, beta: jax.Array
+) -> jax.Array:
     """Schaul et al.'s ``w_i = (N P(i)) ** -beta``, divided by the batch's largest.
 
     Args:
@@ -191,8 +221,7 @@ def importance_weights(tree: jax.Array, leaves: jax.Array, valid: jax.Array, bet
         valid: ``N``, the number of transitions that can be sampled.
         beta: The exponent.
     """
-    size = tree.shape[0] // 2
-    prob = tree[leaves + size] / tree[1]
+    prob = tree[-1][leaves] / tree_total(tree)
     w = (valid.astype(jnp.float32) * prob) ** -beta
     weights: jax.Array = w / jnp.max(w)
     return weights
@@ -264,7 +293,7 @@ def add_many(
     )
 
 
-def _enter_priorities(replay: Replay, j: jax.Array, count: jax.Array, n_step: int) -> jax.Array:
+def _enter_priorities(replay: Replay, j: jax.Array, count: jax.Array, n_step: int) -> tuple[jax.Array, ...]:
     """The tree after rows ``j < count`` are written, in one :func:`tree_set`.
 
     Each written slot gets the largest priority if the row ``n_step - 1`` later is written in this
@@ -275,7 +304,7 @@ def _enter_priorities(replay: Replay, j: jax.Array, count: jax.Array, n_step: in
     """
     assert replay.priority is not None and replay.max_priority is not None
     capacity, num_envs = replay.action.shape
-    pad = replay.priority.shape[0] // 2 - 1
+    pad = replay.priority[-1].shape[0] - 1
     written = j < count
     slot = (replay.pos + j) % capacity
     back = (slot - (n_step - 1)) % capacity

@@ -129,9 +129,11 @@ def categorical_projection(
 ) -> jax.Array:
     """C51's target: the distribution of ``reward + discount * Z`` projected onto ``support``.
 
-    Each shifted atom ``Tz_j = clip(r + discount z_j, v_min, v_max)`` gives its probability to the
-    two support points around it in proportion to nearness (Bellemare et al. 2017, Algorithm 1):
-    ``m_i = sum_j p_j max(0, 1 - |Tz_j - z_i| / dz)``; an atom exactly on a point gives it all.
+    Each shifted atom ``Tz_j = clip(r + discount z_j, v_min, v_max)`` lies between support points
+    ``l = floor(b_j)`` and ``u = ceil(b_j)``, ``b_j = (Tz_j - v_min) / dz``, and gives them
+    ``p_j (u - b_j)`` and ``p_j (b_j - l)`` (Bellemare et al. 2017, Algorithm 1); an atom exactly on
+    a point (``l = u``) gives it all of ``p_j``. That is ``m_i = sum_j p_j max(0, 1 - |Tz_j - z_i| / dz)``,
+    computed with two scatter-adds of ``batch x atoms`` entries rather than the ``atoms^2`` kernel.
 
     Args:
         support: The atoms ``z``, evenly spaced, ``(atoms,)``.
@@ -142,10 +144,17 @@ def categorical_projection(
     Returns:
         ``(batch, atoms)`` probabilities.
     """
+    n = support.shape[0]
     dz = support[1] - support[0]
     shifted = jnp.clip(reward[:, None] + discount[:, None] * support[None, :], support[0], support[-1])
-    nearness = jnp.clip(1.0 - jnp.abs(shifted[:, None, :] - support[None, :, None]) / dz, 0.0, 1.0)
-    return jnp.sum(nearness * probs[:, None, :], axis=-1)
+    b = jnp.clip((shifted - support[0]) / dz, 0.0, n - 1)
+    lower, upper = jnp.floor(b), jnp.ceil(b)
+    to_lower = probs * jnp.where(upper == lower, 1.0, upper - b)
+    to_upper = probs * (b - lower)
+    rows = jnp.broadcast_to(jnp.arange(probs.shape[0])[:, None], probs.shape)
+    m = jnp.zeros_like(probs).at[rows, lower.astype(jnp.int32)].add(to_lower)
+    projected: jax.Array = m.at[rows, upper.astype(jnp.int32)].add(to_upper)
+    return projected
 
 
 def categorical_loss(logits: jax.Array, target: jax.Array) -> jax.Array:
