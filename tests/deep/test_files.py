@@ -155,3 +155,23 @@ def test_resuming_on_another_env_id_is_refused_naming_both(tmp_path):
     with pytest.raises(ValueError, match="was on 'CartPole-v1' and cannot resume on 'CartPole-v0'"):
         DQN.resume(ckpt, env="CartPole-v0")  # the same spaces, another env
     assert DQN.load(agent.save(tmp_path / "m.safetensors"), env="CartPole-v0").env_id == "CartPole-v0"
+
+
+def test_a_checkpoint_from_before_ensembles_resumes_exactly(tmp_path):
+    """Files written before issue 25 lack the state's last three leaves (prior, heads, bootstrap key)."""
+    whole = DQN("CartPole-v1", FAST, seed=4).learn(600)
+    ckpt = tmp_path / "old.ckpt"
+    DQN("CartPole-v1", FAST, seed=4).learn(
+        600, checkpoint=ckpt, callback=lambda a, info: info.env_steps < 301
+    )
+
+    def drop_new_leaves(arrays):
+        names = sorted(k for k in arrays if k.startswith("state/"))
+        for name in names[-3:]:
+            del arrays[name]
+
+    _rewrite(ckpt, change_arrays=drop_new_leaves)
+    resumed = DQN.resume(ckpt, verify=False)  # the digest no longer matches the edited file
+    resumed.learn(600)
+    assert resumed.episode_returns == whole.episode_returns
+    np.testing.assert_array_equal(np.asarray(resumed.state.params), np.asarray(whole.state.params))

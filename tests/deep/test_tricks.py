@@ -38,7 +38,9 @@ def test_sum_tree_sums_and_samples_in_proportion():
     rng = np.random.default_rng(0)
     n = 1000
     leaves = rb.tree_leaves(n, 1)
-    assert leaves == 4096 and rb.tree_leaves(4096, 1) == 65536 and rb.tree_leaves(4095, 1) == 4096  # a padding leaf
+    assert (
+        leaves == 4096 and rb.tree_leaves(4096, 1) == 65536 and rb.tree_leaves(4095, 1) == 4096
+    )  # a padding leaf
     values = rng.gamma(0.5, size=n).astype(np.float32)
     values[rng.random(n) < 0.1] = 0.0  # empty leaves are never drawn
     tree = rb.tree_set(rb.empty_tree(leaves), jnp.arange(n), jnp.asarray(values))

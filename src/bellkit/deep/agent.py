@@ -197,6 +197,8 @@ class DQN:
         self._horizon = np.int32(1)
         self._total = np.int32(1)
         self._new_episode = np.ones(self.config.num_envs, np.bool_)  # whose next act starts an episode
+        self._ensemble = self.config.ensemble > 1
+        self._support = None if self.config.distributional == "none" else self.core.support
         self.state = _init(self.core, np.uint32(self.seed))
 
     # -- the training state, and what waits on the host to join it -------------------------------
@@ -263,9 +265,8 @@ class DQN:
         explore, random_actions = self._draws.explore[i], self._draws.random_actions[i]
         epsilon = float(self._draws.epsilon[i])
         self._used = i + 1
-        if self.core.heads > 1 and self._new_episode.any():
+        if self._ensemble and self._new_episode.any():
             self._heads = np.where(self._new_episode, self._draws.heads[i], self._heads).astype(np.int32)
-        self._new_episode = np.zeros_like(self._new_episode)
         if mask is not None:
             random_actions = allowed_action(mask, random_actions)
         if explore.all():
@@ -290,10 +291,10 @@ class DQN:
                     (core.host_weights(params[k]), core.host_weights(prior[k]) if with_prior else None)
                     for k in range(core.heads)
                 ]
-        support = np.asarray(core.support)
-        if core.heads == 1:
+        support = self._support
+        if not self._ensemble:
             out = mlp_q(self._host_net[0][0], obs, np)
-            q: np.ndarray = action_values(core.config, out, support, np)
+            q: np.ndarray = out if support is None else action_values(core.config, out, support, np)
             return q
         rows = []
         for e, head in enumerate(self._heads.tolist()):
@@ -413,7 +414,7 @@ class DQN:
         """Reset the envs (seeded) and pick the first actions."""
         obs, info = self.env.reset(seed=self.seed)
         self._obs = np.asarray(obs, np.float32)
-        self._new_episode[:] = True
+        self._new_episode = np.ones(self.config.num_envs, np.bool_)
         self._mask = _masks(info) if self.core.masked else None
         self._action, _ = self._choose(self._obs, self._mask)
 
@@ -453,7 +454,8 @@ class DQN:
         elif self._staged_count == len(self._staged.action):
             self._catch_up(train=False, next_act=self._vec_steps)
         self._obs, self._mask = next_obs, mask
-        self._new_episode = np.asarray(done, np.bool_)
+        if self._ensemble:
+            self._new_episode = np.asarray(done, np.bool_)
         self._action, epsilon = self._choose(next_obs, mask)
         return StepInfo(self._env_steps, ended, step_loss, epsilon)
 

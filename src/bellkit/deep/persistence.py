@@ -340,6 +340,27 @@ def save_checkpoint(agent: DQN, path: str | Path) -> Path:
     return out
 
 
+#: The training state's last leaves that checkpoints written before ensembles (issue 25) lack:
+#: ``prior_params``, ``heads`` and ``boot_key``.
+_ENSEMBLE_LEAVES = 3
+
+
+def _fill_pre_ensemble_leaves(agent: DQN, arrays: dict[str, np.ndarray]) -> None:
+    """Give a checkpoint from before ensembles its last three state leaves, as a run without one has them.
+
+    Without an ensemble those leaves are never read (an empty prior, head 0, an unused key), so the
+    fresh state's values are exact and the run continues as it would have; for an ensemble nothing
+    is filled and the file is refused as not matching.
+    """
+    leaves = jax.tree.leaves(agent.state)
+    stored = sum(1 for k in arrays if k.startswith("state/"))
+    if agent.core.heads != 1 or stored != len(leaves) - _ENSEMBLE_LEAVES:
+        return
+    fresh = _leaves_to_numpy(agent.state, "state")
+    for i in range(stored, len(leaves)):
+        arrays[f"state/{i:04d}"] = fresh[f"state/{i:04d}"]
+
+
 def resume_run(
     cls: type[DQN],
     path: str | Path,
@@ -362,6 +383,7 @@ def resume_run(
                 + "; ".join(differ)
             )
     agent = _from_meta(cls, meta, env, p, same_env=True)
+    _fill_pre_ensemble_leaves(agent, arrays)
     agent.state = _numpy_to_leaves(agent.state, arrays, "state", p)
     agent.total_steps = meta["total_steps"]
     agent.counts = RunCounts.from_meta(meta, agent.config.num_envs)

@@ -544,13 +544,6 @@ class DQNCore:
         random_actions = jax.random.randint(k_action, (n,), 0, self.num_actions).astype(jnp.int32)
         return explore, random_actions, heads
 
-    def epsilon_greedy(self, params: Params, obs: jax.Array, epsilon: jax.Array, key: jax.Array) -> jax.Array:
-        """Uniform random action with probability epsilon, else greedy, for each observation."""
-        if self.masked:
-            raise NotImplementedError("masked epsilon-greedy runs on the host (DQN), not in JAX envs")
-        explore, random_actions, _ = self.exploration(key, epsilon, obs.shape[0])
-        return jnp.where(explore, random_actions, self.greedy(params, obs)).astype(jnp.int32)
-
     def behaviour_epsilon(self, env_steps: jax.Array, horizon: jax.Array | int) -> jax.Array:
         """Epsilon to act with after ``env_steps``: 1 (uniform) before ``learning_starts``, as in SB3."""
         eps = self.epsilon(env_steps, horizon)
