@@ -20,6 +20,10 @@ Parts (``--parts``, comma-separated):
     clone of vwxyzjn/cleanrl; run this script with the benchmark venv's python, which has flax), each
     a fresh process pinned to one core (``benchmarks/dqn.py``'s ``cleanrl_run``).
 
+``before_after``
+    The plain DQN agent of another checkout (``--before-src <tree>/src``) against this one at
+    CleanRL's CartPole settings, alternated ``--reps`` times, each pinned.
+
 Results go to ``--json`` (one record per cell, appended as each finishes) and stdout.
 """
 
@@ -279,6 +283,50 @@ def speed_c51(cleanrl: Path | None, seeds: list[int], steps: int, out: Path | No
               "cleanrl_over_bellkit": ratio}, out)  # fmt: skip
 
 
+CHILD_BELLKIT_DQN = """
+import json, resource, sys, time
+t0 = time.perf_counter()
+import bellkit
+from bellkit.deep import DQN, DQNConfig
+settings = json.loads(sys.argv[2])
+settings["hidden_sizes"] = tuple(settings["hidden_sizes"])
+agent = DQN("CartPole-v1", DQNConfig(**settings), seed=int(sys.argv[1])).learn(int(sys.argv[3]))
+ru = resource.getrusage(resource.RUSAGE_SELF)
+last20 = sum(agent.episode_returns[-20:]) / len(agent.episode_returns[-20:])
+cpu = ru.ru_utime + ru.ru_stime
+print(json.dumps({"src": bellkit.__file__, "wall_s": time.perf_counter() - t0, "cpu_s": cpu, "last20": last20}))
+"""
+
+
+def before_after(before_src: Path, reps: int, steps: int, out: Path | None) -> None:
+    """The plain DQN agent of another tree (``--before-src``, its ``src``) against this one, alternated."""
+    settings = {**CLEANRL_SETTINGS, "hidden_sizes": list(CLEANRL_SETTINGS["hidden_sizes"])}
+    here = Path(__file__).resolve().parents[1] / "src"
+    rows: dict[str, list[float]] = {"before": [], "after": []}
+    for rep in range(reps):
+        for label, src in (("before", before_src), ("after", here)):
+            env = {**os.environ, "PYTHONPATH": str(src)}
+            cmd = [
+                "taskset",
+                "-c",
+                "0",
+                sys.executable,
+                "-c",
+                CHILD_BELLKIT_DQN,
+                "0",
+                json.dumps(settings),
+                str(steps),
+            ]
+            done = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+            row = json.loads(done.stdout.strip().splitlines()[-1])
+            rows[label].append(row["cpu_s"])
+            emit({"part": "before_after", "label": label, "rep": rep, **row}, out)
+    med = {k: float(np.median(v)) for k, v in rows.items()}
+    emit(
+        {"part": "before_after", "median_cpu_s": med, "after_over_before": med["after"] / med["before"]}, out
+    )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--parts", default="table,deepsea,speed")
@@ -294,6 +342,8 @@ def main() -> None:
     p.add_argument("--cleanrl", type=Path, default=None)
     p.add_argument("--speed-steps", type=int, default=100_000)
     p.add_argument("--speed-seeds", default="0,1")
+    p.add_argument("--before-src", type=Path, default=None, help="part before_after: another tree's src")
+    p.add_argument("--reps", type=int, default=4)
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--plot", type=Path, default=None, help="DeepSea's plot, from --json's deepsea records")
     args = p.parse_args()
@@ -308,6 +358,8 @@ def main() -> None:
     if args.plot is not None and args.json is not None:
         lines = [json.loads(x) for x in args.json.read_text().splitlines() if x.strip()]
         plot_deepsea([r for r in lines if r.get("part") == "deepsea"], args.plot)
+    if "before_after" in parts and args.before_src is not None:
+        before_after(args.before_src, args.reps, args.speed_steps, args.json)
     if "speed" in parts:
         per_cost(args.json)
         seeds = [int(s) for s in args.speed_seeds.split(",")]
