@@ -293,8 +293,8 @@ settings["hidden_sizes"] = tuple(settings["hidden_sizes"])
 agent = DQN("CartPole-v1", DQNConfig(**settings), seed=int(sys.argv[1])).learn(int(sys.argv[3]))
 ru = resource.getrusage(resource.RUSAGE_SELF)
 last20 = sum(agent.episode_returns[-20:]) / len(agent.episode_returns[-20:])
-cpu = ru.ru_utime + ru.ru_stime
-print(json.dumps({"src": bellkit.__file__, "wall_s": time.perf_counter() - t0, "cpu_s": cpu, "last20": last20}))
+row = {"src": bellkit.__file__, "wall_s": time.perf_counter() - t0, "cpu_s": ru.ru_utime + ru.ru_stime}
+print(json.dumps({**row, "last20": last20}))
 """
 
 
