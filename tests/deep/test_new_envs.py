@@ -22,26 +22,44 @@ def test_each_step_matches_gymnasium_from_the_same_state(jax_env, env_id):
     gym_env = gym.make(env_id).unwrapped
     gym_env.reset(seed=0)
     rng = np.random.default_rng(0)
+    states, actions, observations, terminals, rewards = [], [], [], [], []
+    for _ in range(10_000):
+        action = int(rng.integers(gym_env.action_space.n))
+        states.append(np.asarray(gym_env.state, np.float64))
+        obs, reward, terminated, _, _ = gym_env.step(action)
+        actions.append(action)
+        observations.append(obs)
+        terminals.append(terminated)
+        rewards.append(reward)
+        if terminated or rng.random() < 0.005:  # also restart now and then, from fresh states
+            gym_env.reset(seed=int(rng.integers(2**31)))
 
-    @jax.jit
     def step(physics, action):
         nxt = jax_env.dynamics(physics, action, None)
         terminated = jax_env.terminal(nxt)
         return jax_env.observe(nxt), terminated, jax_env.reward(physics, action, terminated, None)
 
-    worst, episodes = 0.0, 0
-    for _ in range(10_000):
-        action = int(rng.integers(gym_env.action_space.n))
-        state = np.asarray(gym_env.state, np.float64)
-        obs, terminated, reward = step(jnp.asarray(state, jnp.float32), jnp.int32(action))
-        g_obs, g_reward, g_terminated, _, _ = gym_env.step(action)
-        worst = max(worst, float(np.max(np.abs(np.asarray(obs) - g_obs) / (1.0 + np.abs(g_obs)))))
-        assert bool(terminated) == g_terminated and float(reward) == g_reward
-        if g_terminated or rng.random() < 0.005:  # also restart now and then, from fresh states
-            gym_env.reset(seed=int(rng.integers(2**31)))
-            episodes += 1
+    physics = jnp.asarray(np.stack(states), jnp.float32)
+    obs, terminated, reward = jax.jit(jax.vmap(step))(physics, jnp.asarray(actions, jnp.int32))
+    g_obs = np.stack(observations)
+    worst = float(np.max(np.abs(np.asarray(obs) - g_obs) / (1.0 + np.abs(g_obs))))
     assert worst < 1e-6, worst  # float32 against Gymnasium's float64: agreement to float32's rounding
-    assert episodes > 20
+    np.testing.assert_array_equal(np.asarray(terminated), terminals)
+    np.testing.assert_array_equal(np.asarray(reward), rewards)
+    # the goal itself, from states around it (random pushes rarely get there)
+    if env_id == "Acrobot-v1":
+        near = rng.uniform(-1, 1, size=(200, 4)) * [np.pi, np.pi, 1, 1]
+    elif env_id == "MountainCar-v0":
+        near = np.stack([rng.uniform(0.4, 0.55, 200), rng.uniform(-0.07, 0.07, 200)], axis=1)
+    else:
+        near = rng.uniform(-0.25, 0.25, size=(200, 4))
+    one, ended = jax.jit(step), 0
+    for state in near:
+        gym_env.state = state.copy()
+        g_terminated = gym_env.step(1)[2]
+        assert bool(one(jnp.asarray(state, jnp.float32), jnp.int32(1))[1]) == g_terminated
+        ended += g_terminated
+    assert 0 < ended < len(near)  # both sides of the goal's boundary were checked
 
 
 @pytest.mark.parametrize("jax_env", [Acrobot(), MountainCar()])
