@@ -6,7 +6,8 @@ Parts (``--parts``, comma-separated):
     CleanRL's classic-control settings (``dqn_jax.py``/``c51_jax.py`` defaults: 500k steps, lr
     2.5e-4, buffer 10,000, learning_starts 10,000, batch 128, train_freq 10, target every 500
     steps, epsilon 1 -> 0.05 over half the run, MLP 120-84), bellkit's ``dqn``, ``c51`` (101 atoms
-    on [-100, 100], as ``c51_jax.py``), ``qr-dqn`` (51 quantiles) and ``rainbow-lite`` on the
+    on [-100, 100] and Adam's epsilon 0.01 / 128, as ``c51_jax.py``), ``qr-dqn`` (51 quantiles) and
+    ``rainbow-lite`` on the
     compiled path, ``--seeds`` seeds each, beside CleanRL's published rows (3 seeds). Each cell:
     the mean of each seed's last 100 training episodes (mean, 95% t interval, IQM over seeds) and
     the greedy evaluation.
@@ -58,7 +59,7 @@ SB3_CONTRIB_QRDQN_CARTPOLE = (386.0, 64.0)
 
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "dqn": ("dqn", {}),
-    "c51": ("c51", {"n_atoms": 101, "v_min": -100.0, "v_max": 100.0}),
+    "c51": ("c51", {"n_atoms": 101, "v_min": -100.0, "v_max": 100.0, "adam_eps": 0.01 / 128}),
     "qr-dqn": ("qr-dqn", {"n_atoms": 51}),
     "rainbow-lite": ("rainbow-lite", {"n_atoms": 101, "v_min": -100.0, "v_max": 100.0}),
 }

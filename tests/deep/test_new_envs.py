@@ -56,6 +56,7 @@ def test_each_step_matches_gymnasium_from_the_same_state(jax_env, env_id):
     one, ended = jax.jit(step), 0
     for state in near:
         gym_env.state = state.copy()
+        gym_env.steps_beyond_terminated = None  # CartPole warns on a step after its terminal one
         g_terminated = gym_env.step(1)[2]
         assert bool(one(jnp.asarray(state, jnp.float32), jnp.int32(1))[1]) == g_terminated
         ended += g_terminated

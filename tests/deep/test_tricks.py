@@ -321,6 +321,7 @@ def test_an_ensemble_model_file_round_trips(tmp_path):
         ({"ensemble": 2, "distributional": "c51"}, "ensemble = 2 needs distributional = 'none'"),
         ({"ensemble_eval": "max"}, "ensemble_eval"),
         ({"prioritized": "yes"}, "prioritized must be true or false"),
+        ({"adam_eps": 0.0}, "adam_eps must be > 0"),
     ],
 )
 def test_bad_values_name_the_field(changes, message):

@@ -23,6 +23,7 @@ _REALS = (
     "exploration_initial_eps",
     "exploration_final_eps",
     "max_grad_norm",
+    "adam_eps",
     "v_min",
     "v_max",
     "priority_alpha",
@@ -63,6 +64,7 @@ class DQNConfig:
         loss: ``"huber"`` (delta 1, as in the DQN paper and SB3) or ``"squared"`` (half squared error)
             Bellman error.
         max_grad_norm: Gradients are clipped to this global norm before the Adam step.
+        adam_eps: Adam's epsilon (optax's default 1e-8; CleanRL's C51 uses ``0.01 / batch_size``).
         double_dqn: Use Double DQN's target (van Hasselt et al. 2016): the online network picks the
             next action, the target network values it.
         dueling: Use a dueling head (Wang et al. 2016): ``Q = V + A - mean(A)``.
@@ -106,6 +108,7 @@ class DQNConfig:
     activation: Activation = "relu"
     loss: Loss = "huber"
     max_grad_norm: float = 10.0
+    adam_eps: float = 1e-8
     double_dqn: bool = False
     dueling: bool = False
     n_step: int = 1
@@ -154,6 +157,8 @@ class DQNConfig:
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"DQNConfig.{name} must lie in [0, 1], got {value!r}")
+        if not self.adam_eps > 0:
+            raise ValueError(f"DQNConfig.adam_eps must be > 0, got {self.adam_eps!r}")
         if not self.max_grad_norm > 0:
             raise ValueError(f"DQNConfig.max_grad_norm must be > 0, got {self.max_grad_norm!r}")
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:

@@ -234,7 +234,8 @@ class DQNCore:
     def optimizer(self) -> optax.GradientTransformation:
         """Gradient clipping to ``max_grad_norm`` then Adam."""
         return optax.chain(
-            optax.clip_by_global_norm(self.config.max_grad_norm), optax.adam(self.config.learning_rate)
+            optax.clip_by_global_norm(self.config.max_grad_norm),
+            optax.adam(self.config.learning_rate, eps=self.config.adam_eps),
         )
 
     def network(self, key: jax.Array) -> QNetwork:
