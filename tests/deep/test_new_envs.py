@@ -177,3 +177,11 @@ def test_bootstrapped_dqn_with_priors_solves_deep_sea_8():
         assert first.size and first[0] < 120, first[:1]  # epsilon-greedy: about 2^8 / epsilon episodes
         assert returns[-10:].mean() > 0.9
     np.testing.assert_allclose(res.eval_returns, 0.99, atol=1e-5)  # the greedy mean of the heads
+
+
+@pytest.mark.parametrize("size", [0, -3, True, 2.5, 10**7])
+def test_deep_sea_refuses_sizes_that_cannot_be(size):
+    with pytest.raises(ValueError, match="size|memory"):
+        DeepSea(size)
+    with pytest.raises(ValueError, match="size|memory"):
+        gym.make("bellkit/DeepSea-v0", size=size)

@@ -23,6 +23,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from bellkit._memory import require_memory
+from bellkit.specs import check_count, check_number
+
 
 class EnvState(NamedTuple):
     """One env's state: its ``physics`` (the dynamic variables), step count, return and key.
@@ -338,6 +341,12 @@ class DeepSea(JaxEnv):
 
     name = "bellkit/DeepSea-v0"
     num_actions = 2
+
+    def __post_init__(self) -> None:
+        """Refuse a size that is not a positive integer or whose grids cannot fit in memory."""
+        object.__setattr__(self, "size", int(check_count("DeepSea.size", self.size)))
+        require_memory(8 * self.size**2, f"DeepSea's {self.size} x {self.size} grid")
+        check_number("DeepSea.move_cost", self.move_cost, finite=True)
 
     @property
     def obs_shape(self) -> tuple[int, ...]:  # type: ignore[override]

@@ -14,6 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from bellkit._memory import require_memory
 from bellkit.mdp.examples import deep_sea_mapping as action_mapping
 from bellkit.specs import check_count, check_number
 
@@ -47,6 +48,7 @@ class DeepSeaEnv(gym.Env[np.ndarray, np.int64]):
         move_cost: float = 0.01,
     ) -> None:
         self.size = int(check_count("size", size))
+        require_memory(4 * self.size**2, f"DeepSea's {self.size} x {self.size} observation")
         self.move_cost = float(check_number("move_cost", move_cost, finite=True))
         if mapping_seed is not None:
             mapping_seed = int(check_count("mapping_seed", mapping_seed, low=0))
