@@ -171,17 +171,34 @@ def test_keyboard_interrupt_exits_130(cli, monkeypatch):
 
 
 @pytest.mark.slow
+def _as_a_shell_starts_it() -> None:
+    """SIGINT delivered and handled by default, as a terminal's shell starts a command.
+
+    A child inherits its parent's signal mask and ignored signals; a test worker whose threads left
+    SIGINT blocked or ignored (seen once in the full suite) would otherwise pass that on.
+    """
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_in_a_real_process(tmp_path):
+    inherited = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []))
     proc = subprocess.Popen(
         [sys.executable, "-m", "bellkit", "bandit", "testbed", "--runs", "2000", "--steps", "200000"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         cwd=tmp_path,
+        preexec_fn=_as_a_shell_starts_it,
     )
     time.sleep(6)
     proc.send_signal(signal.SIGINT)
-    _out, err = proc.communicate(timeout=60)
+    try:
+        _out, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail(f"the child ignored SIGINT for 60 s (this worker's SIGINT handler and mask: {inherited})")
     assert proc.returncode == 130, err
     assert err.strip().splitlines() == ["bellkit bandit: interrupted"]
 
