@@ -251,6 +251,14 @@ print(json.dumps({"wall_s": time.perf_counter() - t0, "cpu_s": ru.ru_utime + ru.
 C51_JAX_EDITS = (("a_min=", "min="), ("a_max=", "max="))
 
 
+def pinned_child(code: str, args: list[str], env: dict[str, str] | None = None) -> dict[str, Any]:
+    """Run ``code`` in a fresh Python pinned to core 0; its last stdout line, as JSON."""
+    cmd = ["taskset", "-c", "0", sys.executable, "-c", code, *args]
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    row: dict[str, Any] = json.loads(done.stdout.strip().splitlines()[-1])
+    return row
+
+
 def speed_c51(cleanrl: Path | None, seeds: list[int], steps: int, out: Path | None) -> None:
     """bellkit's ``c51`` on the Gymnasium agent and CleanRL's ``c51_jax.py``, each pinned, CPU seconds."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -259,19 +267,7 @@ def speed_c51(cleanrl: Path | None, seeds: list[int], steps: int, out: Path | No
     settings = {**CLEANRL_SETTINGS, "hidden_sizes": list(CLEANRL_SETTINGS["hidden_sizes"])}
     rows: dict[str, list[float]] = {"bellkit": [], "cleanrl": []}
     for seed in seeds:
-        cmd = [
-            "taskset",
-            "-c",
-            "0",
-            sys.executable,
-            "-c",
-            CHILD_BELLKIT_C51,
-            str(seed),
-            json.dumps(settings),
-            str(steps),
-        ]
-        done = subprocess.run(cmd, capture_output=True, text=True, check=True)
-        row = json.loads(done.stdout.strip().splitlines()[-1])
+        row = pinned_child(CHILD_BELLKIT_C51, [str(seed), json.dumps(settings), str(steps)])
         rows["bellkit"].append(row["cpu_s"])
         emit({"part": "speed", "who": "bellkit c51", "seed": seed, "steps": steps, **row}, out)
     if cleanrl is not None:
@@ -307,19 +303,7 @@ def before_after(before_src: Path, reps: int, steps: int, out: Path | None) -> N
     for rep in range(reps):
         for label, src in (("before", before_src), ("after", here)):
             env = {**os.environ, "PYTHONPATH": str(src)}
-            cmd = [
-                "taskset",
-                "-c",
-                "0",
-                sys.executable,
-                "-c",
-                CHILD_BELLKIT_DQN,
-                "0",
-                json.dumps(settings),
-                str(steps),
-            ]
-            done = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
-            row = json.loads(done.stdout.strip().splitlines()[-1])
+            row = pinned_child(CHILD_BELLKIT_DQN, ["0", json.dumps(settings), str(steps)], env)
             rows[label].append(row["cpu_s"])
             emit({"part": "before_after", "label": label, "rep": rep, **row}, out)
     med = {k: float(np.median(v)) for k, v in rows.items()}
