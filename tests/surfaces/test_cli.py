@@ -170,26 +170,36 @@ def test_keyboard_interrupt_exits_130(cli, monkeypatch):
     assert code == 130 and err.strip() == "bellkit solve: interrupted" and out == ""
 
 
+#: ``python -m bellkit ...`` with SIGINT unblocked and handled as Python's default, as a terminal's
+#: shell starts a command: a child inherits its parent's signal mask and ignored signals, and a test
+#: worker whose threads left SIGINT blocked or ignored (seen in full-suite runs) would pass that on.
+#: Reset in the child itself, not with ``preexec_fn`` (a fork of a multithreaded worker).
+AS_A_SHELL_STARTS_IT = (
+    "import runpy, signal, sys; signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT}); "
+    "signal.signal(signal.SIGINT, signal.default_int_handler); sys.argv = ['bellkit', *sys.argv[1:]]; "
+    "runpy.run_module('bellkit', run_name='__main__', alter_sys=True)"
+)
+
+
 @pytest.mark.slow
-def _as_a_shell_starts_it() -> None:
-    """SIGINT delivered and handled by default, as a terminal's shell starts a command.
-
-    A child inherits its parent's signal mask and ignored signals; a test worker whose threads left
-    SIGINT blocked or ignored (seen once in the full suite) would otherwise pass that on.
-    """
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def test_ctrl_c_in_a_real_process(tmp_path):
     inherited = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "bellkit", "bandit", "testbed", "--runs", "2000", "--steps", "200000"],
+        [
+            sys.executable,
+            "-c",
+            AS_A_SHELL_STARTS_IT,
+            "bandit",
+            "testbed",
+            "--runs",
+            "2000",
+            "--steps",
+            "200000",
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         cwd=tmp_path,
-        preexec_fn=_as_a_shell_starts_it,
     )
     time.sleep(6)
     proc.send_signal(signal.SIGINT)
