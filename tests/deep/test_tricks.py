@@ -180,9 +180,11 @@ def test_action_values_agree_on_host_and_device():
         device = np.asarray(action_values(cfg, jnp.asarray(out), jnp.asarray(support), jnp))
         np.testing.assert_allclose(host, device, rtol=1e-5, atol=1e-6)
     probs = np.exp(out) / np.exp(out).sum(-1, keepdims=True)
-    np.testing.assert_allclose(host_c51 := action_values(DQNConfig(distributional="c51", n_atoms=7, v_min=-3, v_max=3), out,
-                                                     np.linspace(-3, 3, 7, dtype=np.float32), np), probs @ np.linspace(-3, 3, 7), rtol=1e-5)  # fmt: skip
+    support = np.linspace(-3, 3, 7, dtype=np.float32)
+    c51 = DQNConfig(distributional="c51", n_atoms=7, v_min=-3, v_max=3)
+    host_c51 = action_values(c51, out, support, np)  # the mean of the softmax over the support
     assert host_c51.shape == (3, 2)
+    np.testing.assert_allclose(host_c51, probs @ support, rtol=1e-5)
 
 
 def test_dueling_distributional_head_combines_atom_by_atom():
