@@ -17,6 +17,7 @@ gymnax was not used either: it pins gymnasium below 1.4, which bellkit needs.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -65,7 +66,7 @@ class TimeStep(NamedTuple):
     episode_return: jax.Array
 
 
-class JaxEnv:
+class JaxEnv(ABC):
     """An episodic env as pure functions: ``reset(key)`` and ``step(state, action)`` with autoreset.
 
     A subclass gives ``initial`` (the first physics of an episode), ``dynamics``, ``observe``,
@@ -79,31 +80,35 @@ class JaxEnv:
     obs_dtype = jnp.float32
     max_episode_steps: int = 0
 
+    @abstractmethod
     def initial(self, key: jax.Array) -> jax.Array:
         """The physics an episode starts from."""
-        raise NotImplementedError
+        ...
 
     def draw_params(self, key: jax.Array) -> jax.Array | None:
         """Per-run constants, drawn once at the first reset (none by default)."""
         return None
 
+    @abstractmethod
     def dynamics(self, physics: jax.Array, action: jax.Array, params: jax.Array | None) -> jax.Array:
         """The physics after one step."""
-        raise NotImplementedError
+        ...
 
     def observe(self, physics: jax.Array) -> jax.Array:
         """The observation of the physics."""
         return physics
 
+    @abstractmethod
     def terminal(self, physics: jax.Array) -> jax.Array:
         """Whether the physics is a terminal state."""
-        raise NotImplementedError
+        ...
 
+    @abstractmethod
     def reward(
         self, physics: jax.Array, action: jax.Array, terminated: jax.Array, params: jax.Array | None
     ) -> jax.Array:
         """The reward of acting ``action`` in ``physics`` (``terminated``: the step ends the episode)."""
-        raise NotImplementedError
+        ...
 
     def reset(self, key: jax.Array) -> tuple[EnvState, jax.Array]:
         """A new episode (and, for a new run, the per-run constants)."""
