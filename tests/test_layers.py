@@ -4,7 +4,8 @@ A room is a top-level module (``bellkit/seeding.py``) or a package (``bellkit/pl
 are the ones ``docs/architecture.md`` draws. Imports under ``if TYPE_CHECKING:`` are not arrows
 (they never run). The deliberate facades are allowed their upward imports, inside functions only:
 ``bellkit/__init__.py`` (``bk.value_iteration``) and ``FiniteMDP``'s methods that hand over to the
-modules beside it (``FiniteMDP.save`` is ``mdp.io``'s, ``FiniteMDP.from_function`` ``mdp.builders``').
+modules beside it (``FiniteMDP.save`` is ``mdp.io``'s, ``FiniteMDP.from_function`` ``mdp.builders``'),
+and ``Transitions.to_minari``/``from_minari``, which are ``estimation.offline``'s.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ FLOORS: list[set[str]] = [
 ]
 
 #: Modules whose function-level imports may run back up (see the module docstring).
-FACADES = {"bellkit", "bellkit.mdp.model"}
+FACADES = {"bellkit", "bellkit.mdp.model", "bellkit.estimation.transitions"}
 
 
 def _modules() -> dict[str, Path]:

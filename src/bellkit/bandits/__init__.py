@@ -1,5 +1,7 @@
-"""k-armed bandits: problems, explore/exploit policies, and vectorised simulation with regret."""
+"""k-armed bandits: problems, explore/exploit policies, vectorised simulation, off-policy evaluation."""
 
+from bellkit.bandits import ope
+from bellkit.bandits._regression import RidgeRewardModel
 from bellkit.bandits.contextual import (
     EpsilonGreedyRegressor,
     FullInformationRidge,
@@ -13,7 +15,7 @@ from bellkit.bandits.contextual import (
     parse_contextual_policy,
     run_contextual,
 )
-from bellkit.bandits.ope import LoggedBandit, doubly_robust, ips, snips
+from bellkit.bandits.ope import BanditLog, Estimate, LoggedBandit, doubly_robust, ips, relative_error, snips
 from bellkit.bandits.policies import (
     EXP3,
     KLUCB,
@@ -27,17 +29,25 @@ from bellkit.bandits.policies import (
 )
 from bellkit.bandits.problems import BernoulliBandit, GaussianBandit, Testbed
 from bellkit.bandits.simulate import BanditResult, lai_robbins_constant, simulate
+from bellkit.bandits.synthetic import (
+    SyntheticBanditProblem,
+    ipw_learner,
+    multiclass_logged_data,
+    synthetic_logged_data,
+)
 
 __all__ = [
     "EXP3",
     "KLUCB",
     "POLICIES",
     "UCB1",
+    "BanditLog",
     "BanditResult",
     "BernoulliBandit",
     "DiscountedUCB",
     "EpsilonGreedy",
     "EpsilonGreedyRegressor",
+    "Estimate",
     "FullInformationRidge",
     "GaussianBandit",
     "GradientBandit",
@@ -46,17 +56,24 @@ __all__ = [
     "LinearThompson",
     "LoggedBandit",
     "PerState",
+    "RidgeRewardModel",
     "SupervisedBandit",
+    "SyntheticBanditProblem",
     "TabularContextual",
     "Testbed",
     "ThompsonSampling",
     "digits_bandit",
     "doubly_robust",
     "ips",
+    "ipw_learner",
     "lai_robbins_constant",
+    "multiclass_logged_data",
+    "ope",
     "parse_contextual_policy",
     "parse_policy",
+    "relative_error",
     "run_contextual",
     "simulate",
     "snips",
+    "synthetic_logged_data",
 ]

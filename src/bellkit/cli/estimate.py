@@ -38,7 +38,14 @@ def add_parsers(sub: Any) -> None:
         help="'random', a Q-table from 'bellkit learn --save', or a solution from 'bellkit solve --out'",
     )
     p.add_argument("--epsilon", type=float, default=0.0, help="with a FILE policy: act at random this often")
-    p.add_argument("--out", required=True, metavar="DATA.(npz|parquet)")
+    p.add_argument("--out", default=None, metavar="DATA.(npz|parquet)", help="write a transitions file")
+    p.add_argument(
+        "--to",
+        default=None,
+        metavar="minari:ID",
+        help="write a local Minari dataset instead (the offline extra), with the env spec and each "
+        "action's behaviour probability in the infos",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--gym-kwargs", default="", metavar="K=V,...")
     p.set_defaults(run=run_collect)
@@ -114,6 +121,10 @@ def run_collect(args: argparse.Namespace) -> int:
     from bellkit.gym_make import make_env
     from bellkit.mdp.registry import resolve
 
+    if (args.out is None) == (args.to is None):
+        raise ValueError("give one of --out DATA.(npz|parquet) and --to minari:ID")
+    if args.to is not None and not args.to.startswith("minari:"):
+        raise ValueError(f"--to {args.to!r}: write minari:ID, e.g. minari:bellkit/frozenlake-random-v0")
     check_output(args.out, "--out")
     check_number("--steps", args.steps, low=1, integer=True)
     check_number("--epsilon", args.epsilon, low=0.0, high=1.0)
@@ -128,12 +139,28 @@ def run_collect(args: argparse.Namespace) -> int:
             Q[np.arange(policy.size), policy] = 1.0
             policy = EpsilonGreedyPolicy(Q, args.epsilon)
     data = collect(env, policy, args.steps, seed=args.seed, progress=show_progress(args.progress))
-    with atomic_output(args.out) as tmp:
-        data.save(tmp)
+    if args.to is not None:
+        from bellkit.estimation.offline import to_minari
+
+        dataset_id = args.to.removeprefix("minari:")
+        spec = args.env if args.env in gym.registry else None
+        n_states = int(env.observation_space.n) if spec is not None else int(env.n_states)  # type: ignore[union-attr]
+        n_actions = int(env.action_space.n) if spec is not None else int(env.n_actions)  # type: ignore[union-attr]
+        to_minari(
+            data,
+            dataset_id,
+            env=spec,
+            n_states=n_states,
+            n_actions=n_actions,
+            algorithm_name=f"bellkit collect --policy {args.policy}",
+        )
+        where = args.to
+    else:
+        with atomic_output(args.out) as tmp:
+            data.save(tmp)
+        where = args.out
     episodes = int(data.episode.max()) + 1 if data.episode is not None and len(data) else 0
-    console().print(
-        f"{len(data):,} transitions, {episodes:,} episodes, return {data.r.sum():g} -> {args.out}"
-    )
+    console().print(f"{len(data):,} transitions, {episodes:,} episodes, return {data.r.sum():g} -> {where}")
     return 0
 
 

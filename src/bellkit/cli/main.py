@@ -56,7 +56,7 @@ def _parsers(parser: argparse.ArgumentParser) -> Iterator[tuple[argparse.Argumen
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser for every subcommand."""
-    from bellkit.cli import bandit, dqn, estimate, learn, solve, sweep, tour, view
+    from bellkit.cli import bandit, dqn, estimate, learn, ope, solve, sweep, tour, view
 
     parser = argparse.ArgumentParser(
         prog="bellkit",
@@ -68,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_parser(sub)
     learn.add_parser(sub)
     estimate.add_parsers(sub)
+    ope.add_parser(sub)
     bandit.add_parser(sub)
     dqn.add_parser(sub)
     sweep.add_parser(sub)

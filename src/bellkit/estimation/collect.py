@@ -13,7 +13,7 @@ from bellkit.estimation.transitions import Transitions
 from bellkit.seeding import make_rng
 from bellkit.specs import check_count, check_number
 
-__all__ = ["EpsilonGreedyPolicy", "collect"]
+__all__ = ["EpsilonGreedyPolicy", "behavior_probabilities", "collect"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -31,6 +31,12 @@ class EpsilonGreedyPolicy:
         if q.ndim != 2:
             raise ValueError(f"Q must have shape (S, A), got {q.shape}")
         object.__setattr__(self, "Q", q)
+
+    def probabilities(self) -> FloatArray:
+        """``mu(a | s)`` for every state and action ``(S, A)``: ``epsilon / A`` plus the greedy share."""
+        best = self.Q.max(axis=1, keepdims=True) == self.Q
+        A = self.Q.shape[1]
+        return np.asarray(self.epsilon / A + (1 - self.epsilon) * best / best.sum(axis=1, keepdims=True))
 
     def __call__(self, s: int, rng: np.random.Generator) -> int:
         """The action in state ``s``."""
@@ -59,7 +65,8 @@ def collect(
         progress: Show a progress bar (rich) while collecting.
 
     Returns:
-        :class:`Transitions` with episode ids.
+        :class:`Transitions` with episode ids, and the behaviour's probability of each action
+        (``propensity``) for every policy but a callable.
 
     Raises:
         ValueError: If the env's spaces are not Discrete or the policy does not fit them.
@@ -81,6 +88,7 @@ def collect(
     S, A = int(env.observation_space.n), int(env.action_space.n)
     rng = make_rng(seed)
     act = _as_callable(policy, S, A)
+    probs = behavior_probabilities(policy, S, A)
     cols = {k: np.zeros(steps, dtype=np.int64) for k in ("s", "a", "s_next", "episode")}
     r = np.zeros(steps)
     terminated = np.zeros(steps, dtype=bool)
@@ -102,7 +110,29 @@ def collect(
             bar.advance(10_000)
     if bar is not None:
         bar.close()
-    return Transitions(cols["s"], cols["a"], r, cols["s_next"], terminated, truncated, cols["episode"])
+    propensity = None if probs is None else probs[cols["s"], cols["a"]]
+    return Transitions(
+        cols["s"], cols["a"], r, cols["s_next"], terminated, truncated, cols["episode"], propensity
+    )
+
+
+def behavior_probabilities(policy: Any, S: int, A: int) -> FloatArray | None:
+    """``mu(a | s)`` ``(S, A)`` of a policy :func:`collect` takes; ``None`` for a callable.
+
+    Raises:
+        ValueError: For a policy that does not fit ``S`` and ``A`` (as :func:`collect`).
+    """
+    _as_callable(policy, S, A)  # the one validation
+    if isinstance(policy, str):
+        return np.full((S, A), 1.0 / A)
+    if isinstance(policy, EpsilonGreedyPolicy):
+        return policy.probabilities()
+    if callable(policy):
+        return None
+    arr = np.asarray(policy)
+    if arr.shape == (S,):
+        return np.asarray(np.eye(A)[arr])
+    return np.asarray(arr, dtype=np.float64)
 
 
 def _as_callable(policy: Any, S: int, A: int) -> Callable[[int, np.random.Generator], int]:

@@ -1,4 +1,4 @@
-"""Experience as columns: ``s, a, r, s_next, terminated, truncated`` (and optional episode ids)."""
+"""Experience as columns: ``s, a, r, s_next, terminated, truncated``, episode ids, propensities."""
 
 from __future__ import annotations
 
@@ -31,6 +31,8 @@ class Transitions:
         terminated: The transition ended the episode in a terminal state ``(n,)``.
         truncated: The episode was cut off after this transition (a time limit) ``(n,)``.
         episode: Optional episode id of each transition ``(n,)``.
+        propensity: Optional probability ``mu(a | s)`` with which the behaviour took each action
+            ``(n,)``, in ``(0, 1]`` (off-policy evaluation reads it).
 
     Raises:
         ValueError: If the columns differ in length, or a row holds a negative or non-integer index
@@ -44,6 +46,7 @@ class Transitions:
     terminated: BoolArray
     truncated: BoolArray
     episode: IntArray | None = None
+    propensity: FloatArray | None = None
 
     def __post_init__(self) -> None:
         cols: dict[str, Any] = {f.name: getattr(self, f.name) for f in fields(self)}
@@ -60,6 +63,11 @@ class Transitions:
                 raise ValueError(f"column {name!r} has {arr.shape[0]} rows but column 's' has {n}")
             if name in _INT_COLUMNS or name == "episode":
                 arr = _as_index(arr, name)
+            elif name == "propensity":
+                arr = np.array(arr, dtype=np.float64)
+                bad = np.flatnonzero(~((arr > 0) & (arr <= 1)))
+                if bad.size:
+                    raise ValueError(f"row {int(bad[0])}: propensity = {arr[bad[0]]} is outside (0, 1]")
             elif name == "r":
                 arr = np.array(arr, dtype=np.float64)
                 bad = np.flatnonzero(~np.isfinite(arr))
@@ -80,16 +88,18 @@ class Transitions:
 
     @classmethod
     def concatenate(cls, parts: Sequence[Transitions]) -> Transitions:
-        """All of ``parts``, in order (episode ids kept only if every part has them)."""
+        """All of ``parts``, in order (episode ids and propensities kept only if every part has them)."""
         if not parts:
             return cls.empty()
         has_ep = all(p.episode is not None for p in parts)
+        has_p = all(p.propensity is not None for p in parts)
         return cls(
             *(
                 np.concatenate([getattr(p, c) for p in parts])
                 for c in ("s", "a", "r", "s_next", "terminated", "truncated")
             ),
             episode=np.concatenate([p.episode for p in parts]) if has_ep else None,  # type: ignore[misc]
+            propensity=np.concatenate([p.propensity for p in parts]) if has_p else None,
         )
 
     def append(self, other: Transitions) -> Transitions:
@@ -112,6 +122,7 @@ class Transitions:
             self.terminated[index],
             self.truncated[index],
             None if self.episode is None else self.episode[index],
+            None if self.propensity is None else self.propensity[index],
         )
 
     def __repr__(self) -> str:
@@ -192,14 +203,31 @@ class Transitions:
                 data["terminated"],
                 data["truncated"],
                 data.get("episode"),
+                data.get("propensity"),
             )
         except ValueError as exc:
             raise ValueError(f"{p}: {exc}") from None
+
+    # ------------------------------------------------------------------ Minari
+    def to_minari(self, dataset_id: str, env: Any = None, **kwargs: Any) -> Any:
+        """Write a local Minari dataset (``offline`` extra): :func:`bellkit.estimation.offline.to_minari`."""
+        from bellkit.estimation.offline import to_minari
+
+        return to_minari(self, dataset_id, env, **kwargs)
+
+    @classmethod
+    def from_minari(cls, dataset: Any) -> Transitions:
+        """Read a Minari dataset or local id; see :func:`bellkit.estimation.offline.from_minari`."""
+        from bellkit.estimation.offline import from_minari
+
+        return from_minari(dataset)
 
     def _columns(self) -> dict[str, np.ndarray]:
         cols = {c: getattr(self, c) for c in ("s", "a", "r", "s_next", "terminated", "truncated")}
         if self.episode is not None:
             cols["episode"] = self.episode
+        if self.propensity is not None:
+            cols["propensity"] = self.propensity
         return cols
 
 

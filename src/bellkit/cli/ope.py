@@ -1,0 +1,175 @@
+"""``bellkit ope``: off-policy evaluation of logged bandit rounds or logged MDP episodes."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bellkit.cli.output import console, emit_json, fmt_number
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``ope``."""
+    p = sub.add_parser(
+        "ope",
+        help="off-policy evaluation: estimate a policy's value from data another policy logged",
+        description="Estimate the value of --policy from DATA: a bandit log (.npz from "
+        "BanditLog.save: context, action, reward, pscore) or transitions with episode ids (.npz or "
+        ".parquet from 'bellkit collect', or minari:ID for a local Minari dataset).",
+    )
+    p.add_argument("data", metavar="DATA")
+    p.add_argument(
+        "--policy",
+        required=True,
+        metavar="uniform|FILE",
+        help="the evaluation policy: 'uniform'; a .npy array ((n, A) for a bandit log; (S,) actions or "
+        "(S, A) probabilities for episodes); or, for episodes, a solution from 'bellkit solve --out' or "
+        "a Q-table from 'bellkit learn --save' (greedy)",
+    )
+    p.add_argument(
+        "--behavior",
+        default=None,
+        metavar="uniform|FILE",
+        help="episodes: the logging policy, as --policy (default: the data's propensity column)",
+    )
+    p.add_argument(
+        "--estimators", default=None, metavar="SPEC,...", help="estimators (default: all of the kind)"
+    )
+    p.add_argument("--gamma", type=float, default=0.9, help="episodes: discount")
+    p.add_argument("--horizon", type=int, default=None, help="episodes: estimate the H-step value")
+    p.add_argument("--states", type=int, default=None, help="episodes: |S| (default: from the policy)")
+    p.add_argument("--actions", type=int, default=None, help="|A| (default: from the policy)")
+    p.add_argument("--folds", type=int, default=1, help="bandit log: cross-fitting folds of the reward model")
+    p.add_argument(
+        "--interval", choices=["clt", "bootstrap"], default="clt", help="bandit log: interval rule"
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--format", choices=["table", "json"], default="table")
+    p.set_defaults(run=run_ope)
+
+
+def _array(path: str, what: str) -> Any:
+    p = Path(path)
+    if p.suffix != ".npy":
+        raise ValueError(f"{what} {path!r}: give 'uniform' or a .npy array")
+    if not p.exists():
+        raise FileNotFoundError(f"no such file: {path}")
+    try:
+        return np.load(p, allow_pickle=False)
+    except ValueError as exc:
+        raise ValueError(f"{path}: not a readable .npy array ({exc})") from None
+
+
+def _episode_policy(text: str, S: int | None, A: int | None, what: str) -> Any:
+    if text == "uniform":
+        if S is None or A is None:
+            raise ValueError(f"{what} uniform needs --states and --actions")
+        return np.full((S, A), 1.0 / A)
+    if Path(text).suffix == ".npz":
+        from bellkit.cli.estimate import _load_policy
+
+        policy = _load_policy(text, 0.0)
+        return policy if isinstance(policy, np.ndarray) else policy.probabilities()
+    return _array(text, what)
+
+
+def _is_bandit_log(path: str) -> bool:
+    if path.startswith("minari:") or Path(path).suffix != ".npz":
+        return False
+    from bellkit.mdp.io import read_npz
+
+    fmt = str(read_npz(path, ("bellkit.BanditLog", "bellkit.Transitions"), 1)["format"])
+    return fmt == "bellkit.BanditLog"
+
+
+def run_ope(args: argparse.Namespace) -> int:
+    """Entry point of ``bellkit ope``."""
+    if _is_bandit_log(args.data):
+        rows = _bandit(args)
+        kind = "bandit"
+    else:
+        rows = _episodes(args)
+        kind = "mdp"
+    if args.format == "json":
+        emit_json({"data": args.data, "kind": kind, "estimates": rows})
+        return 0
+    from rich.table import Table
+
+    table = Table(title=f"off-policy estimates from {args.data}", title_justify="left")
+    for col in ("estimator", "value", "95% low", "95% high", "used"):
+        table.add_column(col, justify="left" if col in ("estimator", "used") else "right")
+    for key, e in rows.items():
+        table.add_row(
+            key,
+            fmt_number(e["value"], 6),
+            fmt_number(e["low"], 6),
+            fmt_number(e["high"], 6),
+            e.get("used", key),
+        )
+    console().print(table)
+    return 0
+
+
+def _bandit(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
+    from bellkit.bandits.ope import ESTIMATORS, BanditLog, evaluate
+
+    for option, value in (
+        ("--behavior", args.behavior),
+        ("--horizon", args.horizon),
+        ("--states", args.states),
+    ):
+        if value is not None:
+            raise ValueError(f"{option} is for episodes; a bandit log carries its propensities (pscore)")
+    log = BanditLog.load(args.data)
+    A = int(log.n_actions or 0)
+    if args.actions is not None and args.actions != A:
+        raise ValueError(f"--actions {args.actions} but the log has {A} actions")
+    pi = np.full((log.n_rounds, A), 1.0 / A) if args.policy == "uniform" else _array(args.policy, "--policy")
+    specs = _specs(args.estimators) or [f.name for f in ESTIMATORS.forms]
+    out = evaluate(log, pi, specs, seed=args.seed, folds=args.folds, interval=args.interval)
+    return {
+        k: {
+            "value": e.value,
+            "low": e.low,
+            "high": e.high,
+            "parameter": e.parameter,
+            "used": k if e.parameter is None else f"{k.split(':')[0]}:{e.parameter:g}",
+        }
+        for k, e in out.items()
+    }
+
+
+def _episodes(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
+    from bellkit.estimation import Transitions
+    from bellkit.estimation.ope import ESTIMATORS, evaluate
+
+    for option, value, default in (("--folds", args.folds, 1), ("--interval", args.interval, "clt")):
+        if value != default:
+            raise ValueError(f"{option} is for bandit logs")
+    if args.data.startswith("minari:"):
+        from bellkit.estimation.offline import from_minari
+
+        data = from_minari(args.data.removeprefix("minari:"))
+    else:
+        data = Transitions.load(args.data)
+    pi = _episode_policy(args.policy, args.states, args.actions, "--policy")
+    S = args.states if args.states is not None else int(np.shape(pi)[0])
+    A = args.actions if args.actions is not None else (int(np.shape(pi)[1]) if np.ndim(pi) == 2 else None)
+    mu = None if args.behavior is None else _episode_policy(args.behavior, S, A, "--behavior")
+    if A is None and mu is not None and np.ndim(mu) == 2:
+        A = int(np.shape(mu)[1])
+    specs = _specs(args.estimators) or [f.name for f in ESTIMATORS.forms]
+    out = evaluate(data, pi, mu, args.gamma, specs, n_states=S, n_actions=A, horizon=args.horizon)
+    return {k: {"value": e.value, "low": e.low, "high": e.high} for k, e in out.items()}
+
+
+def _specs(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    specs = [s.strip() for s in text.split(",")]
+    if any(not s for s in specs):
+        raise ValueError(f"--estimators {text!r} has an empty entry; write SPEC,SPEC,...")
+    return specs

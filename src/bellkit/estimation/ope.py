@@ -1,0 +1,462 @@
+"""Off-policy evaluation for finite MDPs, with the exact truth beside it.
+
+Episodes logged by a behaviour policy ``mu`` estimate the discounted value of an evaluation policy
+``pi`` from the start, ``v(pi) = E[sum_t gamma^t r_t]``. With ``rho_t = pi(a_t|s_t) / mu(a_t|s_t)``
+and ``w_{0:t} = prod_{k<=t} rho_k`` (``w_{0:-1} = 1``), over ``n`` episodes ``i``:
+
+==============  ==============================================================================
+spec            estimate
+==============  ==============================================================================
+``is``          ``1/n sum_i w_{0:T-1} G_i``: trajectory importance sampling (Precup et al. 2000)
+``wis``         ``sum_i w_{0:T-1} G_i / sum_i w_{0:T-1}``: weighted
+``pdis``        ``1/n sum_i sum_t gamma^t w_{0:t} r_t``: per-decision
+``pdwis``       ``sum_t gamma^t sum_i (w_{0:t} / sum_j w_{0:t}) r_t``: weighted per-decision
+``dr``          ``1/n sum_i sum_t gamma^t (w_{0:t} (r_t - Q(s_t, a_t)) + w_{0:t-1} V(s_t))``
+                (Jiang and Li 2016), ``Q`` from the ``model-based`` estimate
+``wdr``         ``dr`` with the weights of ``pdwis`` (Thomas and Brunskill 2016)
+``fqe``         ``mean_i V(s_0)``, ``Q`` the exact fixed point of fitted Q evaluation on a
+                table: ``Q = r_hat + gamma P_hat pi Q`` over the visited pairs, 0 elsewhere
+``model-based`` ``mean_i V(s_0)`` of ``evaluate_policy`` on ``estimate_mdp`` (Laplace correction)
+==============  ==============================================================================
+
+Episodes of unequal length are padded with an absorbing state of reward 0 and ratio 1, as in
+Thomas and Brunskill. With ``horizon=H`` the target is the ``H``-step value (episodes cut at
+``H``; the models plan ``H - t`` steps ahead at step ``t``, so DR is exact when the model is);
+without it the target is the infinite-horizon value, which the logged episodes must reach (by
+terminating) for the importance-sampling estimators to be unbiased.
+
+:func:`sample_episodes` rolls out a policy on a :class:`FiniteMDP` for many episodes at once,
+recording the behaviour's probabilities, and :func:`true_value` is the exact answer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from bellkit._types import FloatArray, IntArray, Seed
+from bellkit.estimation.transitions import Transitions
+from bellkit.mdp.model import FiniteMDP
+from bellkit.seeding import make_rng
+from bellkit.specs import Form, Registry, check_count, check_number
+
+__all__ = ["ESTIMATORS", "Episodes", "evaluate", "policy_matrix", "sample_episodes", "true_value"]
+
+_NAMES = ("is", "wis", "pdis", "pdwis", "dr", "wdr", "fqe", "model-based")
+ESTIMATORS = Registry("MDP OPE estimator", tuple(Form(name, (), (lambda n=name: n)) for name in _NAMES))
+"""The estimator specs of :func:`evaluate`."""
+
+
+def policy_matrix(policy: Any, n_states: int, n_actions: int, what: str = "policy") -> FloatArray:
+    """``(S, A)`` probabilities from a deterministic ``(S,)`` policy or a stochastic ``(S, A)`` one.
+
+    Raises:
+        ValueError: Naming the first bad state, for an action out of range or a row that is not a
+            distribution, or for another shape.
+    """
+    arr = np.asarray(policy)
+    if arr.shape == (n_states,) and np.issubdtype(arr.dtype, np.integer):
+        bad = np.flatnonzero((arr < 0) | (arr >= n_actions))
+        if bad.size:
+            raise ValueError(f"{what}[{int(bad[0])}] = {arr[bad[0]]} is not an action in 0..{n_actions - 1}")
+        return np.asarray(np.eye(n_actions)[arr])
+    if arr.shape == (n_states, n_actions):
+        p = np.asarray(arr, dtype=np.float64)
+        ok = np.isfinite(p).all(axis=1) & (p.min(axis=1) >= 0) & (np.abs(p.sum(axis=1) - 1) <= 1e-8)
+        if not ok.all():
+            raise ValueError(f"{what} row {int(np.argmin(ok))} is not a probability distribution")
+        return p
+    raise ValueError(
+        f"{what} must be ({n_states},) actions or ({n_states}, {n_actions}) probabilities, "
+        f"got shape {arr.shape}"
+    )
+
+
+def sample_episodes(
+    mdp: FiniteMDP, policy: Any, n_episodes: int, horizon: int, seed: Seed = None
+) -> Transitions:
+    """Roll out ``policy`` for ``n_episodes`` episodes of at most ``horizon`` steps, all at once.
+
+    Episodes start from ``mdp.initial`` and end on entering a terminal state (``terminated``) or
+    after ``horizon`` steps (``truncated``). Each transition records the behaviour's probability
+    of the action taken (``propensity``).
+
+    Returns:
+        :class:`Transitions` with episode ids ``0..n_episodes-1``, episode by episode.
+    """
+    S, A = mdp.n_states, mdp.n_actions
+    pi = policy_matrix(policy, S, A)
+    n = check_count("n_episodes", n_episodes)
+    H = check_count("horizon", horizon)
+    rng = make_rng(seed)
+    T = mdp.csr()
+    cum = np.cumsum(T.data)
+    entry_r = mdp.entry_rewards() if mdp.transition_rewards is not None else None
+    R = mdp.R.reshape(-1)
+    terminal = mdp.terminal
+    pi_cdf = np.cumsum(pi, axis=1)
+    s = np.minimum((rng.random((n, 1)) > np.cumsum(mdp.initial)[None, :]).sum(axis=1), S - 1)
+    cols: dict[str, list[IntArray | FloatArray]] = {
+        k: [] for k in ("s", "a", "r", "s2", "ep", "p", "term", "t")
+    }
+    alive = ~terminal[s]
+    for t in range(H):
+        idx = np.flatnonzero(alive)
+        if idx.size == 0:
+            break
+        st = s[idx]
+        a = np.minimum((rng.random((idx.size, 1)) > pi_cdf[st]).sum(axis=1), A - 1)
+        row = st * A + a
+        lo, hi = T.indptr[row], T.indptr[row + 1]
+        base = np.where(lo > 0, cum[np.maximum(lo - 1, 0)], 0.0)
+        mass = np.where(hi > lo, cum[np.maximum(hi - 1, 0)] - base, 0.0)
+        u = rng.random(idx.size)
+        explicit = u < mass
+        k = np.clip(np.searchsorted(cum, base + u, side="right"), lo, np.maximum(hi - 1, lo))
+        k = np.minimum(k, max(T.data.size - 1, 0))
+        s2 = np.where(explicit, T.indices[k], rng.integers(0, S, idx.size))
+        r = entry_r[k] if entry_r is not None else R[row]
+        term = terminal[s2]
+        for key, v in (
+            ("s", st),
+            ("a", a),
+            ("r", r),
+            ("s2", s2),
+            ("ep", idx),
+            ("p", pi[st, a]),
+            ("term", term),
+        ):
+            cols[key].append(v)
+        cols["t"].append(np.full(idx.size, t))
+        s[idx] = s2
+        alive[idx] = ~term
+    if not cols["s"]:
+        return Transitions.empty()
+    c: dict[str, Any] = {k: np.concatenate(v) for k, v in cols.items()}
+    order = np.lexsort((c["t"], c["ep"]))
+    truncated = (c["t"] == H - 1) & ~c["term"]
+    return Transitions(
+        c["s"][order],
+        c["a"][order],
+        c["r"][order],
+        c["s2"][order],
+        c["term"][order],
+        truncated[order],
+        c["ep"][order],
+        c["p"][order],
+    )
+
+
+def true_value(mdp: FiniteMDP, policy: Any, horizon: int | None = None) -> float:
+    """The exact value of ``policy`` from ``mdp.initial``: ``evaluate_policy``, or ``H`` backups.
+
+    With ``horizon=H`` it is ``sum_{t<H} gamma^t E[r_t]``, by ``H`` exact Bellman backups from 0.
+    """
+    pi = policy_matrix(policy, mdp.n_states, mdp.n_actions)
+    if horizon is None:
+        from bellkit.planning.evaluation import evaluate_policy
+
+        return float(mdp.initial @ evaluate_policy(mdp, pi))
+    Qs = _q_of_model(mdp, pi, horizon)
+    return float(mdp.initial @ (pi * Qs[0]).sum(axis=1))
+
+
+def _finite_horizon(backup: Any, terminal: Any, pi: FloatArray, H: int) -> FloatArray:
+    """``Q_t`` for ``t = 0..H-1`` (``H - t`` steps to go), terminal states worth 0: ``(H, S, A)``."""
+    S, A = pi.shape
+    Qs = np.zeros((H, S, A))
+    V = np.zeros(S)
+    for t in range(H - 1, -1, -1):
+        Q = backup(V)
+        Q[terminal] = 0.0
+        Qs[t] = Q
+        V = (pi * Q).sum(axis=1)
+    return Qs
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """Logged episodes as padded ``(n, H)`` arrays (steps past an episode's end: mask False)."""
+
+    s: IntArray
+    a: IntArray
+    r: FloatArray
+    mask: Any
+    rho: FloatArray
+    """``pi(a_t|s_t) / mu(a_t|s_t)``, 1 on padding."""
+
+    @classmethod
+    def from_transitions(
+        cls, data: Transitions, pi: FloatArray, mu: FloatArray | None, horizon: int | None
+    ) -> Episodes:
+        """Group by episode id (rows of an episode in order), cut at ``horizon``.
+
+        Raises:
+            ValueError: Without episode ids, without the behaviour's probabilities, or for an
+                action the behaviour never takes.
+        """
+        if data.episode is None:
+            raise ValueError("off-policy evaluation of an MDP needs episode ids (bk.collect records them)")
+        if len(data) == 0:
+            raise ValueError("no transitions to evaluate on")
+        ep = data.episode
+        if np.any(np.diff(ep) < 0) and not _grouped(ep):
+            raise ValueError("the rows of each episode must be contiguous")
+        starts = np.flatnonzero(np.r_[True, ep[1:] != ep[:-1]])
+        lengths = np.diff(np.r_[starts, ep.size])
+        n = starts.size
+        H = int(lengths.max()) if horizon is None else horizon
+        pos = np.arange(ep.size) - np.repeat(starts, lengths)
+        epi = np.repeat(np.arange(n), lengths)
+        keep = pos < H
+        if mu is not None:
+            mu_taken = mu[data.s, data.a]
+        elif data.propensity is not None:
+            mu_taken = data.propensity
+        else:
+            raise ValueError("give behavior (S, A) probabilities, or transitions with a propensity column")
+        bad = np.flatnonzero(mu_taken <= 0)
+        if bad.size:
+            row = int(bad[0])
+            raise ValueError(
+                f"row {row}: the behaviour takes a = {data.a[row]} in s = {data.s[row]} with probability 0"
+            )
+        shape = (n, H)
+        s = np.zeros(shape, dtype=np.int64)
+        a = np.zeros(shape, dtype=np.int64)
+        r = np.zeros(shape)
+        mask = np.zeros(shape, dtype=bool)
+        rho = np.ones(shape)
+        i, t = epi[keep], pos[keep]
+        s[i, t], a[i, t], r[i, t], mask[i, t] = data.s[keep], data.a[keep], data.r[keep], True
+        rho[i, t] = pi[data.s[keep], data.a[keep]] / mu_taken[keep]
+        return cls(s, a, r, mask, rho)
+
+    @property
+    def horizon(self) -> int:
+        """Padded length ``H``."""
+        return int(self.s.shape[1])
+
+
+def _grouped(ep: IntArray) -> bool:
+    """Whether equal ids are contiguous (ids need not be sorted)."""
+    starts = np.r_[True, ep[1:] != ep[:-1]]
+    return bool(np.unique(ep[starts]).size == int(starts.sum()))
+
+
+def _fqe(data: Transitions, pi: FloatArray, S: int, A: int, gamma: float, H: int | None) -> FloatArray:
+    """Tabular FQE's fixed point: ``Q = r_hat + gamma P_hat pi Q`` on the visited pairs, else 0.
+
+    ``P_hat`` counts only the transitions that did not terminate (a terminal next state is worth
+    0). Returns ``(S, A)``, or ``(H, S, A)`` with a horizon.
+    """
+    rows = data.s * A + data.a
+    visits = np.bincount(rows, minlength=S * A).astype(np.float64)
+    r_hat = np.divide(
+        np.bincount(rows, weights=data.r, minlength=S * A), visits, out=np.zeros(S * A), where=visits > 0
+    )
+    go = ~data.terminated
+    inv = np.divide(1.0, visits, out=np.zeros(S * A), where=visits > 0)
+    P = sp.csr_array((inv[rows[go]], (rows[go], data.s_next[go])), shape=(S * A, S))
+    Pi = sp.csr_array((pi.reshape(-1), (np.repeat(np.arange(S), A), np.arange(S * A))), shape=(S, S * A))
+    if H is None:
+        M = sp.identity(S * A, format="csc") - gamma * sp.csc_array(P @ Pi)
+        from scipy.sparse.linalg import spsolve
+
+        return np.asarray(spsolve(M, r_hat)).reshape(S, A)
+    no_terminal = np.zeros(S, dtype=bool)
+    return _finite_horizon(lambda V: (r_hat + gamma * (P @ V)).reshape(S, A), no_terminal, pi, H)
+
+
+def _model_q(data: Transitions, pi: FloatArray, S: int, A: int, gamma: float, H: int | None) -> FloatArray:
+    """``Q`` of ``pi`` on ``estimate_mdp``'s Laplace-corrected model: ``(S, A)`` or ``(H, S, A)``."""
+    from bellkit.estimation.estimate import estimate_mdp
+
+    return _q_of_model(estimate_mdp(data, S, A, gamma, laplace=1.0).mdp, pi, H)
+
+
+def _q_of_model(model: FiniteMDP, pi: FloatArray, H: int | None) -> FloatArray:
+    """Exact ``Q^pi`` of a model: ``(S, A)``, or ``(H, S, A)`` for ``H`` steps to go."""
+    gamma = model.gamma
+    if H is None:
+        from bellkit.planning.evaluation import evaluate_policy
+
+        V = evaluate_policy(model, pi)
+        Q = model.R + gamma * model.expected_next(V)
+        Q[model.terminal] = 0.0
+        return np.asarray(Q)
+    return _finite_horizon(lambda V: model.R + gamma * model.expected_next(V), model.terminal, pi, H)
+
+
+def _at_steps(Q: FloatArray, s: IntArray, a: IntArray | None, pi: FloatArray) -> FloatArray:
+    """``Q_t(s_t, a_t)`` (or ``V_t(s_t)`` when ``a`` is None) for every padded step ``(n, H)``."""
+    V = (pi[None] * Q).sum(axis=-1) if Q.ndim == 3 else (pi * Q).sum(axis=-1)
+    if Q.ndim == 2:
+        return Q[s, a] if a is not None else V[s]
+    t = np.broadcast_to(np.arange(s.shape[1]), s.shape)
+    return Q[t, s, a] if a is not None else V[t, s]
+
+
+@dataclass(frozen=True)
+class MDPEstimate:
+    """An MDP off-policy estimate with a 95% interval over episodes (CLT; delta method if weighted)."""
+
+    value: float
+    low: float
+    high: float
+    method: str
+
+
+def evaluate(
+    transitions: Transitions,
+    policy: Any,
+    behavior: Any = None,
+    gamma: float = 0.9,
+    estimators: Sequence[str] = _NAMES,
+    *,
+    n_states: int | None = None,
+    n_actions: int | None = None,
+    horizon: int | None = None,
+    model: FiniteMDP | None = None,
+) -> dict[str, MDPEstimate]:
+    """Estimate ``policy``'s discounted value from episodes logged under ``behavior``.
+
+    Args:
+        transitions: Logged transitions with episode ids (``bk.collect``, :func:`sample_episodes`).
+        policy: The evaluation policy, ``(S,)`` actions or ``(S, A)`` probabilities.
+        behavior: The logging policy, the same forms; ``None`` uses the transitions' ``propensity``.
+        gamma: Discount in ``[0, 1]``.
+        estimators: Specs among ``is``, ``wis``, ``pdis``, ``pdwis``, ``dr``, ``wdr``, ``fqe``,
+            ``model-based``.
+        n_states: ``S`` (default: the policy's rows).
+        n_actions: ``A`` (default: the policy's columns, or the largest action + 1).
+        horizon: Estimate the ``H``-step value (episodes cut at ``H``); ``None``: infinite horizon.
+        model: A model whose ``Q^pi`` ``dr``, ``wdr`` and ``model-based`` use instead of the
+            estimate from the data (the true model, to check an estimator, or one fitted on other
+            episodes); its discount is replaced by ``gamma``.
+
+    Returns:
+        ``{spec: MDPEstimate}`` in the order given.
+
+    Raises:
+        ValueError: For an unknown spec, a policy that does not fit, data without episode ids,
+            or an action the behaviour never takes.
+    """
+    gamma = check_number("gamma", gamma, low=0.0, high=1.0)
+    if horizon is not None:
+        horizon = check_count("horizon", horizon)
+    specs = [estimators] if isinstance(estimators, str) else list(estimators)
+    names = {}
+    for spec in specs:
+        key = spec.strip() if isinstance(spec, str) else spec
+        if key in names:
+            raise ValueError(f"estimator {key!r} is listed twice")
+        names[key] = ESTIMATORS.parse(spec)
+    if not names:
+        raise ValueError(f"no estimator given; use some of {ESTIMATORS.allowed()}")
+    arr = np.asarray(policy)
+    S = n_states if n_states is not None else int(arr.shape[0])
+    A = (
+        n_actions
+        if n_actions is not None
+        else (int(arr.shape[1]) if arr.ndim == 2 else int(transitions.a.max()) + 1)
+    )
+    transitions.validate(S, A)
+    pi = policy_matrix(policy, S, A)
+    mu = None if behavior is None else policy_matrix(behavior, S, A, "behavior")
+    ep = Episodes.from_transitions(transitions, pi, mu, horizon)
+    n, H = ep.s.shape
+    disc = gamma ** np.arange(H)
+    w: FloatArray = np.asarray(np.cumprod(ep.rho, axis=1), dtype=np.float64)
+    w_prev = np.hstack([np.ones((n, 1)), w[:, :-1]])
+    r = np.where(ep.mask, ep.r, 0.0)
+    data = transitions if horizon is None else _cut(transitions, horizon)
+    models: dict[str, FloatArray] = {}
+
+    if model is not None and (model.n_states, model.n_actions) != (S, A):
+        raise ValueError(
+            f"model has {model.n_states} states and {model.n_actions} actions, the data {S} and {A}"
+        )
+
+    def q_of(kind: str) -> FloatArray:
+        if kind not in models:
+            if kind == "fqe":
+                models[kind] = _fqe(data, pi, S, A, gamma, horizon)
+            elif model is not None:
+                models[kind] = _q_of_model(model.replace(gamma=gamma), pi, horizon)
+            else:
+                models[kind] = _model_q(data, pi, S, A, gamma, horizon)
+        return models[kind]
+
+    out: dict[str, MDPEstimate] = {}
+    for key, name in names.items():
+        if name in ("is", "wis"):
+            G = (disc * r).sum(axis=1)
+            wT = w[:, -1]
+            est = _mean(wT * G, key) if name == "is" else _ratio(wT * G, wT, key)
+        elif name == "pdis":
+            est = _mean((disc * w * r).sum(axis=1), key)
+        elif name == "pdwis":
+            norm = _normalise(w)
+            est = _weighted(n * (disc * norm * r).sum(axis=1), key)
+        elif name in ("dr", "wdr"):
+            Q = q_of("model-based")
+            q_sa = np.where(ep.mask, _at_steps(Q, ep.s, ep.a, pi), 0.0)
+            v_s = np.where(ep.mask, _at_steps(Q, ep.s, None, pi), 0.0)
+            if name == "dr":
+                terms = (disc * (w * (r - q_sa) + w_prev * v_s)).sum(axis=1)
+                est = _mean(terms, key)
+            else:
+                norm, norm_prev = _normalise(w), _normalise(w_prev)
+                terms = n * (disc * (norm * (r - q_sa) + norm_prev * v_s)).sum(axis=1)
+                est = _weighted(terms, key)
+        else:
+            Q = q_of("fqe" if name == "fqe" else "model-based")
+            V0 = (pi * (Q[0] if Q.ndim == 3 else Q)).sum(axis=1)
+            est = _mean(V0[ep.s[:, 0]], key)
+        out[key] = est
+    return out
+
+
+def _normalise(w: FloatArray) -> FloatArray:
+    """``w_{0:t} / sum_j w_{0:t}`` over episodes, step by step; 0 where every weight is 0."""
+    total = w.sum(axis=0, keepdims=True)
+    return np.asarray(np.divide(w, total, out=np.zeros_like(w), where=total > 0))
+
+
+def _cut(data: Transitions, horizon: int) -> Transitions:
+    """The first ``horizon`` transitions of each episode."""
+    assert data.episode is not None
+    ep = data.episode
+    starts = np.flatnonzero(np.r_[True, ep[1:] != ep[:-1]])
+    lengths = np.diff(np.r_[starts, ep.size])
+    pos = np.arange(ep.size) - np.repeat(starts, lengths)
+    return data[pos < horizon]
+
+
+def _mean(terms: FloatArray, method: str) -> MDPEstimate:
+    value = float(terms.mean())
+    half = (
+        1.959963984540054 * float(terms.std(ddof=1)) / np.sqrt(terms.size) if terms.size > 1 else float("nan")
+    )
+    return MDPEstimate(value, value - half, value + half, method)
+
+
+def _ratio(numer: FloatArray, denom: FloatArray, method: str) -> MDPEstimate:
+    if denom.sum() <= 0:  # no episode the evaluation policy could have produced: 0/0 read as 0
+        return MDPEstimate(0.0, 0.0, 0.0, method)
+    value = float(numer.sum() / denom.sum())
+    return _weighted(numer / denom.mean() - value * denom / denom.mean() + value, method, value)
+
+
+def _weighted(terms: FloatArray, method: str, value: float | None = None) -> MDPEstimate:
+    """An estimate whose per-episode terms average to it (an approximate interval for weighted ones)."""
+    v = float(terms.mean()) if value is None else value
+    half = (
+        1.959963984540054 * float(terms.std(ddof=1)) / np.sqrt(terms.size) if terms.size > 1 else float("nan")
+    )
+    return MDPEstimate(v, v - half, v + half, method)

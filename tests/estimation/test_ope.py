@@ -1,0 +1,178 @@
+"""MDP off-policy evaluation (``bk.estimation.ope``) against the exact truth."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+import bellkit as bk
+from bellkit.estimation import Transitions, ope
+from bellkit.mdp.model import FiniteMDP
+from bellkit.mdp.registry import resolve
+
+# A two-step example: 2 states, 2 actions, stochastic moves and rewards that depend on both.
+T = np.array(
+    [
+        [[0.7, 0.3], [0.2, 0.8]],
+        [[0.5, 0.5], [0.9, 0.1]],
+    ]
+)
+R = np.array([[1.0, 0.0], [2.0, -1.0]])
+MU = np.array([[0.6, 0.4], [0.3, 0.7]])
+PI = np.array([[0.1, 0.9], [0.8, 0.2]])
+GAMMA = 0.9
+
+
+def _tiny() -> FiniteMDP:
+    return FiniteMDP(T, R, GAMMA, initial=[0.5, 0.5])
+
+
+def _episodes_of_two_steps():
+    """Every trajectory (s0, a0, s1, a1, s2) with its probability under MU, as one-episode data."""
+    for s0, a0, s1, a1, s2 in itertools.product(range(2), repeat=5):
+        p = 0.5 * MU[s0, a0] * T[s0, a0, s1] * MU[s1, a1] * T[s1, a1, s2]
+        data = Transitions(
+            [s0, s1], [a0, a1], [R[s0, a0], R[s1, a1]], [s1, s2], [False, False], [False, True], [0, 0]
+        )
+        yield p, data
+
+
+def test_is_and_pdis_are_unbiased_on_the_two_step_example():
+    mdp = _tiny()
+    truth = ope.true_value(mdp, PI, horizon=2)
+    by_hand = 0.5 * sum(
+        PI[s, a] * (R[s, a] + GAMMA * sum(T[s, a, s1] * (PI[s1] @ R[s1]) for s1 in range(2)))
+        for s in range(2)
+        for a in range(2)
+    )
+    assert truth == pytest.approx(by_hand, rel=1e-14)
+    expected = dict.fromkeys(["is", "pdis", "dr"], 0.0)
+    total = 0.0
+    for p, data in _episodes_of_two_steps():
+        out = ope.evaluate(data, PI, MU, GAMMA, list(expected), horizon=2, model=mdp)
+        for k in expected:
+            expected[k] += p * out[k].value
+        total += p
+    assert total == pytest.approx(1.0)
+    for k, v in expected.items():  # the expectation over every dataset of one episode is the truth
+        assert v == pytest.approx(truth, rel=1e-12), k
+
+
+def test_dr_is_exact_when_the_model_is_exact_and_the_world_deterministic():
+    mdp = bk.examples.robot_line(slip=0.0)
+    pi_star = bk.value_iteration(mdp).policy
+    mu = np.full((7, 2), 0.5)
+    data = ope.sample_episodes(mdp, mu, 50, 12, seed=0)
+    truth = ope.true_value(mdp, pi_star, horizon=12)
+    out = ope.evaluate(data, pi_star, mu, 0.9, ["dr", "wdr", "model-based"], horizon=12, model=mdp)
+    for e in out.values():
+        assert e.value == pytest.approx(truth, rel=1e-12)
+    # and tabular FQE is exact once every pair is seen in a deterministic world
+    many = ope.sample_episodes(mdp, mu, 400, 12, seed=1)
+    fqe = ope.evaluate(many, pi_star, mu, 0.9, ["fqe"], horizon=12)["fqe"]
+    assert fqe.value == pytest.approx(truth, rel=1e-10)
+
+
+def test_on_policy_data_reduces_every_weight_to_one():
+    mdp = bk.examples.riverswim()
+    mu = np.full((6, 2), 0.5)
+    data = ope.sample_episodes(mdp, mu, 200, 15, seed=2)
+    out = ope.evaluate(data, mu, mu, 0.95, ["is", "wis", "pdis", "pdwis"], horizon=15)
+    returns = np.bincount(
+        data.episode,
+        weights=data.r * 0.95 ** (np.arange(len(data)) - np.searchsorted(data.episode, data.episode)),
+    )
+    for e in out.values():
+        assert e.value == pytest.approx(returns.mean(), rel=1e-12)
+
+
+def test_weighted_estimators_stay_within_the_returns():
+    mdp = bk.examples.robot_line()
+    mu = np.array([[0.7, 0.3]] * 7)
+    pi = bk.value_iteration(mdp).policy
+    for seed in range(5):
+        data = ope.sample_episodes(mdp, mu, 30, 10, seed=seed)
+        ep = ope.Episodes.from_transitions(data, np.eye(2)[pi], mu, 10)
+        G = (0.9 ** np.arange(10) * ep.r).sum(axis=1)
+        wis = ope.evaluate(data, pi, mu, 0.9, ["wis"], horizon=10)["wis"].value
+        assert G.min() - 1e-9 <= wis <= G.max() + 1e-9
+
+
+def test_estimators_converge_to_the_truth_on_frozenlake():
+    mdp = resolve("FrozenLake-v1", gamma=0.95).mdp
+    pi_star = bk.value_iteration(mdp).policy
+    mu = 0.9 * np.eye(4)[pi_star] + 0.1 / 4
+    truth = ope.true_value(mdp, pi_star, horizon=40)
+    data = ope.sample_episodes(mdp, mu, 3000, 40, seed=0)
+    out = ope.evaluate(data, pi_star, mu, 0.95, horizon=40)
+    assert set(out) == {"is", "wis", "pdis", "pdwis", "dr", "wdr", "fqe", "model-based"}
+    for k, e in out.items():  # each one's spread over seeds here is below 0.075 truth (IS: 0.075)
+        assert abs(e.value - truth) < (0.3 if k in ("is", "wis") else 0.2) * truth, (k, e.value, truth)
+    for k in ("pdis", "dr", "wdr"):
+        assert out[k].low <= truth <= out[k].high, k
+
+
+def test_sample_episodes_and_the_exact_value_agree():
+    mdp = bk.examples.robot_line()
+    pi = np.full((7, 2), 0.5)
+    data = ope.sample_episodes(mdp, pi, 4000, 20, seed=3)
+    assert data.propensity is not None and np.all(data.propensity == 0.5)
+    assert np.array_equal(np.unique(data.episode), np.arange(4000))
+    est = ope.evaluate(data, pi, None, 0.9, ["is"], horizon=20)["is"]  # propensities from the data
+    assert est.low <= ope.true_value(mdp, pi, horizon=20) <= est.high
+    again = ope.sample_episodes(mdp, pi, 4000, 20, seed=3)
+    assert np.array_equal(again.s, data.s) and np.array_equal(again.r, data.r)
+
+
+def test_terminal_states_end_episodes_and_infinite_horizon():
+    mdp = bk.examples.gridworld_4x4(gamma=1.0)
+    pi = np.full((mdp.n_states, mdp.n_actions), 0.25)
+    data = ope.sample_episodes(mdp, pi, 500, 10_000, seed=0)
+    assert data.terminated.sum() == 500 and not data.truncated.any()
+    truth = ope.true_value(mdp, pi)
+    out = ope.evaluate(data, pi, pi, 1.0, ["is", "model-based", "fqe"])
+    for e in out.values():
+        assert abs(e.value - truth) < 0.1 * abs(truth), (e, truth)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"estimators": ["nope"]}, r"unknown MDP OPE estimator 'nope'; use is, wis"),
+        ({"estimators": ["is", "is"]}, r"'is' is listed twice"),
+        ({"policy": np.zeros((2, 3))}, r"policy row 0 is not a probability distribution"),
+        ({"policy": np.array([0, 5])}, r"policy\[1\] = 5 is not an action in 0..1"),
+        ({"behavior": np.array([[1.0, 0.0], [1.0, 0.0]])}, r"takes a = 1 in s = 0 with probability 0"),
+        ({"gamma": 1.5}, r"gamma"),
+        ({"horizon": 0}, r"horizon"),
+    ],
+)
+def test_bad_input_is_named(kwargs, message):
+    data = Transitions([0, 1], [1, 0], [1.0, 0.0], [1, 0], [False, False], [False, True], [0, 0])
+    args = {"policy": PI, "behavior": MU, "gamma": 0.9, **kwargs}
+    with pytest.raises(ValueError, match=message):
+        ope.evaluate(data, args.pop("policy"), args.pop("behavior"), args.pop("gamma"), **args)
+
+
+def test_data_without_episodes_or_propensities_is_refused():
+    data = Transitions([0], [1], [1.0], [1], [False], [True])
+    with pytest.raises(ValueError, match="needs episode ids"):
+        ope.evaluate(data, PI, MU)
+    data = Transitions([0], [1], [1.0], [1], [False], [True], [0])
+    with pytest.raises(ValueError, match="propensity column"):
+        ope.evaluate(data, PI)
+    with pytest.raises(ValueError, match=r"row 0: propensity = 1.5 is outside \(0, 1\]"):
+        Transitions([0], [1], [1.0], [1], [False], [True], [0], [1.5])
+
+
+def test_collect_records_the_behaviour_probabilities():
+    mdp = bk.examples.robot_line()
+    Q = np.array([[1.0, 0.0]] * 7)
+    Q[3] = [1.0, 1.0]  # a tie: the greedy share is split
+    policy = bk.estimation.EpsilonGreedyPolicy(Q, 0.2)
+    data = bk.collect(mdp, policy, 500, seed=0)
+    probs = policy.probabilities()
+    assert np.allclose(probs[0], [0.9, 0.1]) and np.allclose(probs[3], [0.5, 0.5])
+    assert np.array_equal(data.propensity, probs[data.s, data.a])
+    assert bk.collect(mdp, lambda s, rng: 0, 10, seed=0).propensity is None
+    assert np.all(bk.collect(mdp, "random", 10, seed=0).propensity == 0.5)
