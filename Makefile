@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-portable lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-dqn-tricks bench-sweep bench-exploration clean
+.PHONY: demo test test-portable lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-dqn-tricks bench-ope bench-sweep bench-exploration clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -106,6 +106,17 @@ bench-dqn: $(DEEP_BENCH)/.installed
 bench-dqn-tricks: $(DEEP_BENCH)/.installed
 	$(DEEP_BENCH)/bin/python benchmarks/dqn_tricks.py --json benchmarks/results/dqn-tricks.jsonl \
 		--plot docs/img/deepsea.png $(if $(CLEANRL),--cleanrl $(CLEANRL))
+
+# Off-policy evaluation (issue 26): OBP 0.5.7 declares Python < 3.11 and torch 1.12, yet imports and
+# runs on 3.11 with the deep venv's torch; it goes in there, never into bellkit's dependencies.
+$(DEEP_BENCH)/.obp: $(DEEP_BENCH)/.installed
+	$(DEEP_BENCH)/bin/python -m pip install --quiet --ignore-requires-python --no-deps obp==0.5.7
+	$(DEEP_BENCH)/bin/python -m pip install --quiet scikit-learn pandas seaborn pyyaml tqdm
+	@touch $@
+
+bench-ope: $(DEEP_BENCH)/.obp
+	$(DEEP_BENCH)/bin/python -W ignore benchmarks/ope.py --json benchmarks/results/ope.jsonl \
+		--plot docs/img/ope-rmse.png | tee benchmarks/results/ope.txt
 
 bench-sweep: $(STAMP)
 	$(BIN)/python benchmarks/sweep.py --json benchmarks/results/sweep.json

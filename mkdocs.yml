@@ -40,6 +40,7 @@ nav:
       - Exploration in MDPs: exploration.md
       - Tabular Q-learning: tabular.md
       - Bandits: bandits.md
+      - Off-policy evaluation: ope.md
       - DQN: dqn.md
       - Sweeps and statistics: sweeps.md
   - bellkit view (the lecture in the browser): view.md

@@ -132,3 +132,42 @@ def test_collect_to_minari_then_ope(cli, tmp_path, monkeypatch):
     assert code == 2 and "write minari:ID" in err
     code, _, err = cli("collect", "FrozenLake-v1", "--steps", "3")
     assert code == 2 and "give one of --out" in err
+
+
+def test_true_model_gives_each_error(cli, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cli("solve", "FrozenLake-v1", "--out", "sol.npz")
+    cli(
+        "collect",
+        "FrozenLake-v1",
+        "--policy",
+        "sol.npz",
+        "--epsilon",
+        "0.3",
+        "--out",
+        "fl.npz",
+        "--steps",
+        "5000",
+    )
+    code, out, _ = cli(
+        "ope",
+        "fl.npz",
+        "--policy",
+        "sol.npz",
+        "--horizon",
+        "100",
+        "--true",
+        "FrozenLake-v1",
+        "--format",
+        "json",
+    )
+    doc = json.loads(out)
+    assert code == 0 and list(doc["estimates"]) == list(bk.estimation.ope.DEFAULT_ESTIMATORS)
+    pi = np.load("sol.npz")["policy"]
+    assert doc["truth"] == bk.estimation.ope.true_value(
+        bk.FiniteMDP.from_gymnasium("FrozenLake-v1", gamma=0.9), pi, 100
+    )
+    code, out, _ = cli("ope", "fl.npz", "--policy", "sol.npz", "--horizon", "100", "--true", "FrozenLake-v1")
+    assert code == 0 and "exact value" in out and "error" in out
+    code, _, err = cli("ope", "fl.npz", "--policy", "sol.npz", "--true", "robot-line")
+    assert code == 2 and "--true robot-line has 7 states" in err

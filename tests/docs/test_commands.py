@@ -70,6 +70,7 @@ def test_every_command_on_the_page_runs(page, tmp_path, monkeypatch, capsys):
     if not cmds:
         return
     monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))  # `collect --to minari:` stays here
     import bellkit as bk
 
     bk.examples.robot_line().save(tmp_path / "model.npz")  # the README's `solve model.npz` example file

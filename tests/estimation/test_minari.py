@@ -74,3 +74,11 @@ def test_refusals():
         Transitions.from_minari("bk/absent-v0")
     with pytest.raises(ValueError, match="needs the behaviour's probabilities"):
         offline.collect_to_minari("FrozenLake-v1", lambda s, rng: 0, 10, "bk/callable-v0")
+
+
+@pytest.mark.parametrize("bad", ["../escape-v0", "a/../b-v0", ".hidden-v0", "/abs/x-v0", "x", "x-v", ""])
+def test_ids_cannot_leave_minaris_folder(bad, tmp_path):
+    data = Transitions([0], [1], [0.0], [1], [0], [1])
+    with pytest.raises(ValueError, match=r"\[NAMESPACE/\]NAME-vVERSION"):
+        data.to_minari(bad)
+    assert not (tmp_path / "escape-v0").exists()

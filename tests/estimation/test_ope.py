@@ -176,3 +176,51 @@ def test_collect_records_the_behaviour_probabilities():
     assert np.array_equal(data.propensity, probs[data.s, data.a])
     assert bk.collect(mdp, lambda s, rng: 0, 10, seed=0).propensity is None
     assert np.all(bk.collect(mdp, "random", 10, seed=0).propensity == 0.5)
+
+
+def test_fqe_is_the_plain_model_when_every_pair_is_seen():
+    # Two ways to the same fixed point: FQE's linear solve on the counts, and estimate_mdp(laplace=0)
+    # evaluated by the planner; they agree once no pair is unvisited.
+    mdp = bk.examples.riverswim()
+    mu = np.full((6, 2), 0.5)
+    data = ope.sample_episodes(mdp, mu, 300, 30, seed=4)
+    assert np.all(np.bincount(data.s * 2 + data.a, minlength=12) > 0)
+    pi = bk.value_iteration(mdp).policy
+    for horizon in (None, 30):
+        out = ope.evaluate(data, pi, mu, 0.95, ["fqe", "model-based:0", "dr", "dr:fqe"], horizon=horizon)
+        assert out["fqe"].value == pytest.approx(out["model-based:0"].value, rel=1e-9)
+        assert out["dr"].value == out["dr:fqe"].value
+
+
+def test_model_estimators_get_a_bootstrap_interval_over_episodes():
+    mdp = resolve("FrozenLake-v1", gamma=0.95).mdp
+    pi_star = bk.value_iteration(mdp).policy
+    mu = 0.7 * np.eye(4)[pi_star] + 0.3 / 4
+    truth = ope.true_value(mdp, pi_star, horizon=40)
+    widths = []
+    for n in (200, 2000):
+        data = ope.sample_episodes(mdp, mu, n, 40, seed=n)
+        out = ope.evaluate(data, pi_star, mu, 0.95, ["fqe", "model-based:0", "pdis"], horizon=40, seed=0)
+        fqe = out["fqe"]
+        assert fqe.low <= fqe.value <= fqe.high and fqe.low <= truth <= fqe.high
+        widths.append(fqe.high - fqe.low)
+        again = ope.evaluate(data, pi_star, mu, 0.95, ["fqe", "model-based:0", "pdis"], horizon=40, seed=0)
+        assert again == out
+        boot = ope.evaluate(data, pi_star, mu, 0.95, ["pdis"], horizon=40, seed=0, interval="bootstrap")
+        assert boot["pdis"].value == out["pdis"].value
+        assert 0.6 < (boot["pdis"].high - boot["pdis"].low) / (out["pdis"].high - out["pdis"].low) < 1.6
+    assert widths[1] < 0.6 * widths[0]  # about sqrt(10) narrower
+    points = ope.evaluate(data, pi_star, mu, 0.95, ["fqe"], horizon=40, n_bootstrap=0)["fqe"]
+    assert points.value == fqe.value and np.isnan(points.low)
+
+
+def test_sizes_that_cannot_fit_are_refused_before_allocating():
+    mdp = bk.examples.robot_line()
+    with pytest.raises(
+        ValueError, match="sampling 1000000000 episodes of up to 1000000000 steps needs about"
+    ):
+        ope.sample_episodes(mdp, np.full((7, 2), 0.5), 10**9, 10**9)
+    # a horizon far past every episode pads only to the longest one
+    data = ope.sample_episodes(mdp, np.full((7, 2), 0.5), 5, 10, seed=0)
+    out = ope.evaluate(data, np.full((7, 2), 0.5), None, 0.9, ["pdis", "fqe"], horizon=10**5, n_bootstrap=0)
+    assert np.isfinite(out["pdis"].value) and np.isfinite(out["fqe"].value)

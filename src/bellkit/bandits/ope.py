@@ -23,7 +23,9 @@ spec                  estimate (``w = pi_e(a_i|x_i) / pi_b(a_i|x_i)``, ``q_hat``
 A hyperparameter written ``slope`` (the default of ``switch-dr``, ``dros``, ``sg-ipw`` and
 ``sg-dr``) is chosen from a grid by SLOPE (Su, Srinath and Krishnamurthy 2020, in Tucker and Lee's
 form that OBP implements): candidates are taken from the widest interval down, and the last one
-whose estimate stays within ``cnf_i + (sqrt 6 - 1) cnf_j`` of every wider one is kept.
+whose estimate stays within ``cnf_i + (sqrt 6 - 1) cnf_j`` of every wider one is kept; ``cnf`` is
+the one-sided Student t bound at ``1 - slope_delta`` (0.1, OBP's default). On the same arrays every
+estimator here gives OBP's value (``benchmarks/ope.py``).
 
 Every estimate is ``mean(direct_i) + sum(numer_i) / sum(denom_i)`` of per-round terms (``denom =
 1`` for the unnormalised ones); intervals are the CLT on the estimator's influence terms (the delta
@@ -457,12 +459,10 @@ def _policy(action_dist: Any, n: int, A: int) -> FloatArray:
         pi = pi[:, :, 0]
     if pi.shape != (n, A):
         raise ValueError(f"action_dist must have shape ({n}, {A}) (rounds, actions), got {pi.shape}")
-    if not np.isfinite(pi).all() or pi.min() < 0 or np.abs(pi.sum(axis=1) - 1.0).max() > 1e-6:
-        row = int(
-            np.argmax(
-                ~np.isfinite(pi).all(axis=1) | (pi.min(axis=1) < 0) | (np.abs(pi.sum(axis=1) - 1.0) > 1e-6)
-            )
-        )
+    # Row sums by a matrix-vector product (one fast pass; a NaN or an infinity makes its sum fail too).
+    bad = ~(np.abs(pi @ np.ones(A) - 1.0) <= 1e-6)
+    if bad.any() or pi.min() < 0:
+        row = int(np.argmax(bad | (pi.min(axis=1) < 0)))
         raise ValueError(f"action_dist row {row} is not a probability distribution over the {A} actions")
     return pi
 
@@ -478,7 +478,7 @@ def evaluate(
     interval: Literal["clt", "bootstrap"] = "clt",
     confidence: float = 0.95,
     n_bootstrap: int = 1000,
-    slope_delta: float = 0.05,
+    slope_delta: float = 0.1,
 ) -> dict[str, Estimate]:
     """Estimate the evaluation policy's value from logged data with each estimator.
 
@@ -497,7 +497,8 @@ def evaluate(
             (percentile, rounds resampled).
         confidence: Coverage of the intervals.
         n_bootstrap: Bootstrap resamples.
-        slope_delta: SLOPE's confidence parameter (OBP's 0.05).
+        slope_delta: SLOPE's confidence parameter: its widths are one-sided Student t bounds at
+            ``1 - slope_delta`` (OBP's default, 0.1).
 
     Returns:
         ``{spec: Estimate}`` in the order given.
@@ -548,7 +549,7 @@ def evaluate(
                 raise ValueError(
                     f"reward_model predictions must be a finite ({n}, {A}) array, got shape {q_hat.shape}"
                 )
-        direct = np.sum(pi * q_hat, axis=1)
+        direct = np.einsum("ij,ij->i", pi, q_hat)
         q_factual = q_hat[rows, log.action]
     if any(e.name == "bipw" for e in parsed.values()):
         w_bal = balancing_weights(log.context, log.action, pi, class_seed)

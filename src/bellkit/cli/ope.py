@@ -46,6 +46,13 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--interval", choices=["clt", "bootstrap"], default="clt", help="bandit log: interval rule"
     )
+    p.add_argument(
+        "--true",
+        metavar="MDP",
+        default=None,
+        help="episodes: the model that made them (a name, random:SxAxK with --seed, or a .npz); "
+        "prints the exact value and each estimate's error",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--format", choices=["table", "json"], default="table")
     p.set_defaults(run=run_ope)
@@ -87,28 +94,38 @@ def _is_bandit_log(path: str) -> bool:
 
 def run_ope(args: argparse.Namespace) -> int:
     """Entry point of ``bellkit ope``."""
+    truth: float | None = None
     if _is_bandit_log(args.data):
+        if args.true is not None:
+            raise ValueError("--true is for episodes; a synthetic bandit log carries its expected rewards")
         rows = _bandit(args)
         kind = "bandit"
     else:
-        rows = _episodes(args)
+        rows, truth = _episodes(args)
         kind = "mdp"
     if args.format == "json":
-        emit_json({"data": args.data, "kind": kind, "estimates": rows})
+        doc: dict[str, Any] = {"data": args.data, "kind": kind, "estimates": rows}
+        if truth is not None:
+            doc["truth"] = truth
+        emit_json(doc)
         return 0
     from rich.table import Table
 
-    table = Table(title=f"off-policy estimates from {args.data}", title_justify="left")
-    for col in ("estimator", "value", "95% low", "95% high", "used"):
+    title = f"off-policy estimates from {args.data}"
+    if truth is not None:
+        title += f"; exact value {fmt_number(truth, 6)}"
+    table = Table(title=title, title_justify="left")
+    cols = ["estimator", "value", "95% low", "95% high"]
+    cols += ["used"] if kind == "bandit" else (["error"] if truth is not None else [])
+    for col in cols:
         table.add_column(col, justify="left" if col in ("estimator", "used") else "right")
     for key, e in rows.items():
-        table.add_row(
-            key,
-            fmt_number(e["value"], 6),
-            fmt_number(e["low"], 6),
-            fmt_number(e["high"], 6),
-            e.get("used", key),
-        )
+        cells = [key, fmt_number(e["value"], 6), fmt_number(e["low"], 6), fmt_number(e["high"], 6)]
+        if kind == "bandit":
+            cells.append(e["used"])
+        elif truth is not None:
+            cells.append(fmt_number(e["value"] - truth, 6))
+        table.add_row(*cells)
     console().print(table)
     return 0
 
@@ -142,13 +159,12 @@ def _bandit(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
     }
 
 
-def _episodes(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
+def _episodes(args: argparse.Namespace) -> tuple[dict[str, dict[str, Any]], float | None]:
     from bellkit.estimation import Transitions
-    from bellkit.estimation.ope import ESTIMATORS, evaluate
+    from bellkit.estimation.ope import DEFAULT_ESTIMATORS, evaluate
 
-    for option, value, default in (("--folds", args.folds, 1), ("--interval", args.interval, "clt")):
-        if value != default:
-            raise ValueError(f"{option} is for bandit logs")
+    if args.folds != 1:
+        raise ValueError("--folds is for bandit logs (the cross-fitting of their reward model)")
     if args.data.startswith("minari:"):
         from bellkit.estimation.offline import from_minari
 
@@ -161,9 +177,29 @@ def _episodes(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
     mu = None if args.behavior is None else _episode_policy(args.behavior, S, A, "--behavior")
     if A is None and mu is not None and np.ndim(mu) == 2:
         A = int(np.shape(mu)[1])
-    specs = _specs(args.estimators) or [f.name for f in ESTIMATORS.forms]
-    out = evaluate(data, pi, mu, args.gamma, specs, n_states=S, n_actions=A, horizon=args.horizon)
-    return {k: {"value": e.value, "low": e.low, "high": e.high} for k, e in out.items()}
+    specs = _specs(args.estimators) or list(DEFAULT_ESTIMATORS)
+    out = evaluate(
+        data,
+        pi,
+        mu,
+        args.gamma,
+        specs,
+        n_states=S,
+        n_actions=A,
+        horizon=args.horizon,
+        interval=args.interval,
+        seed=args.seed,
+    )
+    truth = None
+    if args.true is not None:
+        from bellkit.estimation.ope import true_value
+        from bellkit.mdp.registry import resolve
+
+        mdp = resolve(args.true, gamma=args.gamma, seed=args.seed).mdp
+        if (mdp.n_states, mdp.n_actions) != (S, np.shape(pi)[1] if np.ndim(pi) == 2 else mdp.n_actions):
+            raise ValueError(f"--true {args.true} has {mdp.n_states} states and {mdp.n_actions} actions")
+        truth = true_value(mdp, pi, args.horizon)
+    return {k: {"value": e.value, "low": e.low, "high": e.high} for k, e in out.items()}, truth
 
 
 def _specs(text: str | None) -> list[str] | None:

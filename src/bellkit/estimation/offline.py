@@ -26,7 +26,8 @@ from bellkit.estimation.transitions import Transitions
 
 __all__ = ["collect_to_minari", "from_minari", "to_minari"]
 
-_ID = re.compile(r"^(?:[\w.-]+/)*[\w.-]+-v\d+$")
+_ID = re.compile(r"^(?:[A-Za-z0-9][\w.-]*/)*[A-Za-z0-9][\w.-]*-v\d+$")
+"""``[NAMESPACE/]NAME-vVERSION``; no segment starts with a dot, so no id reaches outside Minari's folder."""
 
 
 @contextmanager

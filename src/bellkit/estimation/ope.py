@@ -11,12 +11,13 @@ spec            estimate
 ``wis``         ``sum_i w_{0:T-1} G_i / sum_i w_{0:T-1}``: weighted
 ``pdis``        ``1/n sum_i sum_t gamma^t w_{0:t} r_t``: per-decision
 ``pdwis``       ``sum_t gamma^t sum_i (w_{0:t} / sum_j w_{0:t}) r_t``: weighted per-decision
-``dr``          ``1/n sum_i sum_t gamma^t (w_{0:t} (r_t - Q(s_t, a_t)) + w_{0:t-1} V(s_t))``
-                (Jiang and Li 2016), ``Q`` from the ``model-based`` estimate
-``wdr``         ``dr`` with the weights of ``pdwis`` (Thomas and Brunskill 2016)
+``dr[:Q]``      ``1/n sum_i sum_t gamma^t (w_{0:t} (r_t - Q(s_t, a_t)) + w_{0:t-1} V(s_t))``
+                (Jiang and Li 2016), ``Q`` that of ``fqe`` (the default) or ``model-based``
+``wdr[:Q]``     ``dr`` with the weights of ``pdwis`` (Thomas and Brunskill 2016)
 ``fqe``         ``mean_i V(s_0)``, ``Q`` the exact fixed point of fitted Q evaluation on a
                 table: ``Q = r_hat + gamma P_hat pi Q`` over the visited pairs, 0 elsewhere
-``model-based`` ``mean_i V(s_0)`` of ``evaluate_policy`` on ``estimate_mdp`` (Laplace correction)
+``model-based`` ``mean_i V(s_0)`` of ``evaluate_policy`` on ``estimate_mdp`` with the Laplace
+                correction (``model-based:LAPLACE`` sets the pseudo-count)
 ==============  ==============================================================================
 
 Episodes of unequal length are padded with an absorbing state of reward 0 and ratio 1, as in
@@ -33,7 +34,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import scipy.sparse as sp
@@ -42,13 +43,44 @@ from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.estimation.transitions import Transitions
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import make_rng
-from bellkit.specs import Form, Registry, check_count, check_number
+from bellkit.specs import Form, Param, Registry, check_count, check_number
 
-__all__ = ["ESTIMATORS", "Episodes", "evaluate", "policy_matrix", "sample_episodes", "true_value"]
+__all__ = [
+    "DEFAULT_ESTIMATORS",
+    "ESTIMATORS",
+    "Episodes",
+    "MDPEstimate",
+    "evaluate",
+    "policy_matrix",
+    "sample_episodes",
+    "true_value",
+]
 
 _NAMES = ("is", "wis", "pdis", "pdwis", "dr", "wdr", "fqe", "model-based")
-ESTIMATORS = Registry("MDP OPE estimator", tuple(Form(name, (), (lambda n=name: n)) for name in _NAMES))
-"""The estimator specs of :func:`evaluate`."""
+DEFAULT_ESTIMATORS = _NAMES
+"""Every estimator, in the table's order."""
+ESTIMATORS = Registry(
+    "MDP OPE estimator",
+    (
+        *(Form(name, (), (lambda n=name: (n, None))) for name in ("is", "wis", "pdis", "pdwis", "fqe")),
+        *(
+            Form(
+                name,
+                (Param("Q", "str", default="fqe", choices=("fqe", "model-based")),),
+                (lambda q, n=name: (n, q)),
+                note="Q: whose action values correct the weights",
+            )
+            for name in ("dr", "wdr")
+        ),
+        Form(
+            "model-based",
+            (Param("LAPLACE", "float", default=1.0, low=0.0),),
+            lambda lam: ("model-based", lam),
+            note="LAPLACE >= 0, the pseudo-count; 1 is the lecture's correction",
+        ),
+    ),
+)
+"""The estimator specs of :func:`evaluate` (each parses to ``(name, argument)``)."""
 
 
 def policy_matrix(policy: Any, n_states: int, n_actions: int, what: str = "policy") -> FloatArray:
@@ -92,6 +124,10 @@ def sample_episodes(
     pi = policy_matrix(policy, S, A)
     n = check_count("n_episodes", n_episodes)
     H = check_count("horizon", horizon)
+    from bellkit._memory import require_memory
+
+    # at most n H transitions: 8 columns of 8 bytes, and the sort's copies
+    require_memory(n * H * 8 * 8 * 3, f"sampling {n} episodes of up to {H} steps")
     rng = make_rng(seed)
     T = mdp.csr()
     cum = np.cumsum(T.data)
@@ -161,19 +197,29 @@ def true_value(mdp: FiniteMDP, policy: Any, horizon: int | None = None) -> float
         from bellkit.planning.evaluation import evaluate_policy
 
         return float(mdp.initial @ evaluate_policy(mdp, pi))
-    Qs = _q_of_model(mdp, pi, horizon)
+    Qs = _q_of_model(mdp, pi, horizon, keep=1)
     return float(mdp.initial @ (pi * Qs[0]).sum(axis=1))
 
 
-def _finite_horizon(backup: Any, terminal: Any, pi: FloatArray, H: int) -> FloatArray:
-    """``Q_t`` for ``t = 0..H-1`` (``H - t`` steps to go), terminal states worth 0: ``(H, S, A)``."""
+def _finite_horizon(
+    backup: Any, terminal: Any, pi: FloatArray, H: int, keep: int | None = None
+) -> FloatArray:
+    """``Q_t`` for ``t = 0..keep-1`` (``H - t`` steps to go), terminal states worth 0: ``(keep, S, A)``.
+
+    ``H`` backups from ``Q = 0``; only the first ``keep`` (default ``H``) are stored.
+    """
+    from bellkit._memory import require_memory
+
     S, A = pi.shape
-    Qs = np.zeros((H, S, A))
+    keep = H if keep is None else min(keep, H)
+    require_memory(keep * S * A * 8, f"action values for {keep} steps of {S} states x {A} actions")
+    Qs = np.zeros((keep, S, A))
     V = np.zeros(S)
     for t in range(H - 1, -1, -1):
         Q = backup(V)
         Q[terminal] = 0.0
-        Qs[t] = Q
+        if t < keep:
+            Qs[t] = Q
         V = (pi * Q).sum(axis=1)
     return Qs
 
@@ -209,7 +255,8 @@ class Episodes:
         starts = np.flatnonzero(np.r_[True, ep[1:] != ep[:-1]])
         lengths = np.diff(np.r_[starts, ep.size])
         n = starts.size
-        H = int(lengths.max()) if horizon is None else horizon
+        # padded to the longest episode kept (never to a horizon longer than every episode)
+        H = int(lengths.max()) if horizon is None else min(horizon, int(lengths.max()))
         pos = np.arange(ep.size) - np.repeat(starts, lengths)
         epi = np.repeat(np.arange(n), lengths)
         keep = pos < H
@@ -241,6 +288,10 @@ class Episodes:
         """Padded length ``H``."""
         return int(self.s.shape[1])
 
+    def take(self, rows: IntArray) -> Episodes:
+        """The episodes ``rows`` (repeats allowed), in that order."""
+        return Episodes(self.s[rows], self.a[rows], self.r[rows], self.mask[rows], self.rho[rows])
+
 
 def _grouped(ep: IntArray) -> bool:
     """Whether equal ids are contiguous (ids need not be sorted)."""
@@ -248,7 +299,9 @@ def _grouped(ep: IntArray) -> bool:
     return bool(np.unique(ep[starts]).size == int(starts.sum()))
 
 
-def _fqe(data: Transitions, pi: FloatArray, S: int, A: int, gamma: float, H: int | None) -> FloatArray:
+def _fqe(
+    data: Transitions, pi: FloatArray, S: int, A: int, gamma: float, H: int | None, keep: int | None = None
+) -> FloatArray:
     """Tabular FQE's fixed point: ``Q = r_hat + gamma P_hat pi Q`` on the visited pairs, else 0.
 
     ``P_hat`` counts only the transitions that did not terminate (a terminal next state is worth
@@ -269,17 +322,26 @@ def _fqe(data: Transitions, pi: FloatArray, S: int, A: int, gamma: float, H: int
 
         return np.asarray(spsolve(M, r_hat)).reshape(S, A)
     no_terminal = np.zeros(S, dtype=bool)
-    return _finite_horizon(lambda V: (r_hat + gamma * (P @ V)).reshape(S, A), no_terminal, pi, H)
+    return _finite_horizon(lambda V: (r_hat + gamma * (P @ V)).reshape(S, A), no_terminal, pi, H, keep)
 
 
-def _model_q(data: Transitions, pi: FloatArray, S: int, A: int, gamma: float, H: int | None) -> FloatArray:
-    """``Q`` of ``pi`` on ``estimate_mdp``'s Laplace-corrected model: ``(S, A)`` or ``(H, S, A)``."""
+def _model_q(
+    data: Transitions,
+    pi: FloatArray,
+    S: int,
+    A: int,
+    gamma: float,
+    H: int | None,
+    laplace: float = 1.0,
+    keep: int | None = None,
+) -> FloatArray:
+    """``Q`` of ``pi`` on ``estimate_mdp``'s model (pseudo-count ``laplace``): ``(S, A)`` or ``(H, S, A)``."""
     from bellkit.estimation.estimate import estimate_mdp
 
-    return _q_of_model(estimate_mdp(data, S, A, gamma, laplace=1.0).mdp, pi, H)
+    return _q_of_model(estimate_mdp(data, S, A, gamma, laplace=laplace).mdp, pi, H, keep)
 
 
-def _q_of_model(model: FiniteMDP, pi: FloatArray, H: int | None) -> FloatArray:
+def _q_of_model(model: FiniteMDP, pi: FloatArray, H: int | None, keep: int | None = None) -> FloatArray:
     """Exact ``Q^pi`` of a model: ``(S, A)``, or ``(H, S, A)`` for ``H`` steps to go."""
     gamma = model.gamma
     if H is None:
@@ -289,7 +351,7 @@ def _q_of_model(model: FiniteMDP, pi: FloatArray, H: int | None) -> FloatArray:
         Q = model.R + gamma * model.expected_next(V)
         Q[model.terminal] = 0.0
         return np.asarray(Q)
-    return _finite_horizon(lambda V: model.R + gamma * model.expected_next(V), model.terminal, pi, H)
+    return _finite_horizon(lambda V: model.R + gamma * model.expected_next(V), model.terminal, pi, H, keep)
 
 
 def _at_steps(Q: FloatArray, s: IntArray, a: IntArray | None, pi: FloatArray) -> FloatArray:
@@ -303,7 +365,7 @@ def _at_steps(Q: FloatArray, s: IntArray, a: IntArray | None, pi: FloatArray) ->
 
 @dataclass(frozen=True)
 class MDPEstimate:
-    """An MDP off-policy estimate with a 95% interval over episodes (CLT; delta method if weighted)."""
+    """An MDP off-policy estimate with its 95% interval over episodes."""
 
     value: float
     low: float
@@ -322,6 +384,9 @@ def evaluate(
     n_actions: int | None = None,
     horizon: int | None = None,
     model: FiniteMDP | None = None,
+    interval: Literal["clt", "bootstrap"] = "clt",
+    n_bootstrap: int = 200,
+    seed: Seed = None,
 ) -> dict[str, MDPEstimate]:
     """Estimate ``policy``'s discounted value from episodes logged under ``behavior``.
 
@@ -335,9 +400,16 @@ def evaluate(
         n_states: ``S`` (default: the policy's rows).
         n_actions: ``A`` (default: the policy's columns, or the largest action + 1).
         horizon: Estimate the ``H``-step value (episodes cut at ``H``); ``None``: infinite horizon.
-        model: A model whose ``Q^pi`` ``dr``, ``wdr`` and ``model-based`` use instead of the
-            estimate from the data (the true model, to check an estimator, or one fitted on other
-            episodes); its discount is replaced by ``gamma``.
+        model: A model whose ``Q^pi`` every model-based estimator (``dr``, ``wdr``, ``fqe``,
+            ``model-based``) uses instead of the estimate from the data (the true model, to check
+            an estimator, or one fitted on other episodes); its discount is replaced by ``gamma``.
+        interval: ``"clt"``: the normal interval of the per-episode terms (the delta method for
+            the weighted ones), and for ``fqe`` and ``model-based``, which have no such terms, a
+            percentile bootstrap over episodes (each resample refits the model); ``"bootstrap"``:
+            that bootstrap for every estimator.
+        n_bootstrap: Resamples of the bootstrap; 0 skips it (``fqe`` and ``model-based`` then
+            have NaN bounds: the point estimates alone, as a benchmark wants them).
+        seed: Seed of the bootstrap's resamples.
 
     Returns:
         ``{spec: MDPEstimate}`` in the order given.
@@ -369,31 +441,80 @@ def evaluate(
     pi = policy_matrix(policy, S, A)
     mu = None if behavior is None else policy_matrix(behavior, S, A, "behavior")
     ep = Episodes.from_transitions(transitions, pi, mu, horizon)
-    n, H = ep.s.shape
-    disc = gamma ** np.arange(H)
-    w: FloatArray = np.asarray(np.cumprod(ep.rho, axis=1), dtype=np.float64)
-    w_prev = np.hstack([np.ones((n, 1)), w[:, :-1]])
-    r = np.where(ep.mask, ep.r, 0.0)
     data = transitions if horizon is None else _cut(transitions, horizon)
-    models: dict[str, FloatArray] = {}
-
     if model is not None and (model.n_states, model.n_actions) != (S, A):
         raise ValueError(
             f"model has {model.n_states} states and {model.n_actions} actions, the data {S} and {A}"
         )
+    if interval not in ("clt", "bootstrap"):
+        raise ValueError(f"interval must be 'clt' or 'bootstrap', got {interval!r}")
+    n_bootstrap = check_count("n_bootstrap", n_bootstrap, low=0)
+    context = _Context(pi, gamma, horizon, S, A, model)
+    out = _point_estimates(ep, data, names, context)
+    # FQE and model-based have no per-episode terms: their interval is always the bootstrap's.
+    boot = [k for k, (name, _) in names.items() if interval == "bootstrap" or name in ("fqe", "model-based")]
+    n = ep.s.shape[0]
+    if boot and n > 1 and n_bootstrap > 0:
+        rng = make_rng(seed)
+        starts = np.flatnonzero(np.r_[True, data.episode[1:] != data.episode[:-1]])  # type: ignore[index]
+        lengths = np.diff(np.r_[starts, len(data)])
+        values: dict[str, list[float]] = {k: [] for k in boot}
+        for _ in range(n_bootstrap):
+            pick = np.asarray(rng.integers(0, n, n), dtype=np.int64)
+            lens = lengths[pick]
+            first = np.repeat(np.cumsum(lens) - lens, lens)
+            rows = np.repeat(starts[pick], lens) + np.arange(int(lens.sum())) - first
+            sub = data[rows]
+            sub = Transitions(
+                sub.s, sub.a, sub.r, sub.s_next, sub.terminated, sub.truncated,
+                np.repeat(np.arange(n), lens), sub.propensity,
+            )  # fmt: skip
+            again = _point_estimates(ep.take(pick), sub, {k: names[k] for k in boot}, context)
+            for k in boot:
+                values[k].append(again[k].value)
+        for k in boot:
+            low, high = np.quantile(values[k], [0.025, 0.975])
+            out[k] = MDPEstimate(out[k].value, float(low), float(high), k)
+    return out
 
-    def q_of(kind: str) -> FloatArray:
-        if kind not in models:
-            if kind == "fqe":
-                models[kind] = _fqe(data, pi, S, A, gamma, horizon)
-            elif model is not None:
-                models[kind] = _q_of_model(model.replace(gamma=gamma), pi, horizon)
+
+@dataclass(frozen=True)
+class _Context:
+    """What every estimate shares: the policy, the discount, the horizon, the sizes, a given model."""
+
+    pi: FloatArray
+    gamma: float
+    horizon: int | None
+    S: int
+    A: int
+    model: FiniteMDP | None
+
+
+def _point_estimates(
+    ep: Episodes, data: Transitions, names: dict[str, tuple[str, Any]], c: _Context
+) -> dict[str, MDPEstimate]:
+    """Each estimate, with the CLT interval of its per-episode terms (NaN for FQE and model-based)."""
+    pi, gamma = c.pi, c.gamma
+    n, L = ep.s.shape  # L: the padded length, at most the horizon
+    disc = gamma ** np.arange(L)
+    w: FloatArray = np.asarray(np.cumprod(ep.rho, axis=1), dtype=np.float64)
+    w_prev = np.hstack([np.ones((n, 1)), w[:, :-1]])
+    r = np.where(ep.mask, ep.r, 0.0)
+    models: dict[str, FloatArray] = {}
+
+    def q_of(kind: str, laplace: float = 1.0) -> FloatArray:
+        key = f"{kind}:{laplace}"
+        if key not in models:
+            if c.model is not None:
+                models[key] = _q_of_model(c.model.replace(gamma=gamma), pi, c.horizon, L)
+            elif kind == "fqe":
+                models[key] = _fqe(data, pi, c.S, c.A, gamma, c.horizon, L)
             else:
-                models[kind] = _model_q(data, pi, S, A, gamma, horizon)
-        return models[kind]
+                models[key] = _model_q(data, pi, c.S, c.A, gamma, c.horizon, laplace, L)
+        return models[key]
 
     out: dict[str, MDPEstimate] = {}
-    for key, name in names.items():
+    for key, (name, arg) in names.items():
         if name in ("is", "wis"):
             G = (disc * r).sum(axis=1)
             wT = w[:, -1]
@@ -404,7 +525,7 @@ def evaluate(
             norm = _normalise(w)
             est = _weighted(n * (disc * norm * r).sum(axis=1), key)
         elif name in ("dr", "wdr"):
-            Q = q_of("model-based")
+            Q = q_of(arg)
             q_sa = np.where(ep.mask, _at_steps(Q, ep.s, ep.a, pi), 0.0)
             v_s = np.where(ep.mask, _at_steps(Q, ep.s, None, pi), 0.0)
             if name == "dr":
@@ -415,9 +536,10 @@ def evaluate(
                 terms = n * (disc * (norm * (r - q_sa) + norm_prev * v_s)).sum(axis=1)
                 est = _weighted(terms, key)
         else:
-            Q = q_of("fqe" if name == "fqe" else "model-based")
+            Q = q_of("fqe") if name == "fqe" else q_of("model-based", arg)
             V0 = (pi * (Q[0] if Q.ndim == 3 else Q)).sum(axis=1)
-            est = _mean(V0[ep.s[:, 0]], key)
+            value = float(V0[ep.s[:, 0]].mean())
+            est = MDPEstimate(value, float("nan"), float("nan"), key)
         out[key] = est
     return out
 
