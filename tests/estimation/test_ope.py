@@ -224,3 +224,41 @@ def test_sizes_that_cannot_fit_are_refused_before_allocating():
     data = ope.sample_episodes(mdp, np.full((7, 2), 0.5), 5, 10, seed=0)
     out = ope.evaluate(data, np.full((7, 2), 0.5), None, 0.9, ["pdis", "fqe"], horizon=10**5, n_bootstrap=0)
     assert np.isfinite(out["pdis"].value) and np.isfinite(out["fqe"].value)
+
+
+def test_every_estimator_on_two_episodes_computed_by_hand():
+    # gamma = 1/2, pi(0) = 0, pi(1) = 1, mu uniform: rho = 2 where pi agrees, 0 where not.
+    # Episode 0: (0, 0, r=1) -> (1, 1, r=2): w = [2, 4], G = 1 + 2/2 = 2.
+    # Episode 1: (0, 1, r=0) -> (0, 0, r=4): w = [0, 0], G = 0 + 4/2 = 2.
+    data = Transitions(
+        [0, 1, 0, 0],
+        [0, 1, 1, 0],
+        [1.0, 2.0, 0.0, 4.0],
+        [1, 0, 0, 1],
+        [0, 0, 0, 0],
+        [0, 1, 0, 1],
+        [0, 0, 1, 1],
+    )
+    pi, mu = np.array([0, 1]), np.full((2, 2), 0.5)
+    # A model paying 1 everywhere: Q_0 = 1 + 1/2 (two steps to go), Q_1 = 1, and V the same.
+    ones = FiniteMDP(np.tile(np.eye(2)[:, None, :], (1, 2, 1)), np.ones((2, 2)), 0.5)
+    out = ope.evaluate(data, pi, mu, 0.5, horizon=2, model=ones, n_bootstrap=0)
+    hand = {
+        "is": (4 * 2 + 0 * 2) / 2,
+        "wis": (4 * 2) / 4,
+        "pdis": ((2 * 1 + 0.5 * 4 * 2) + 0) / 2,
+        "pdwis": 1 * 1 + 0.5 * (1 * 2),
+        # per episode: sum_t gamma^t (w_t (r_t - Q_t) + w_{t-1} V_t)
+        "dr": ((2 * (1 - 1.5) + 1.5 + 0.5 * (4 * (2 - 1) + 2 * 1)) + (0 + 1.5 + 0.5 * (0 + 0))) / 2,
+        # step 0: weights [1, 0], previous [1/2, 1/2]; step 1: [1, 0] and [1, 0]
+        "wdr": (1 * (1 - 1.5) + (0.5 * 1.5 + 0.5 * 1.5)) + 0.5 * (1 * (2 - 1) + 1 * 1),
+        "fqe": 1.5,
+        "model-based": 1.5,
+    }
+    for k, v in hand.items():
+        assert out[k].value == pytest.approx(v, rel=1e-14), k
+    # a model worth 0 everywhere turns DR into PDIS and WDR into PDWIS
+    zeros = ones.replace(R=np.zeros((2, 2)))
+    out0 = ope.evaluate(data, pi, mu, 0.5, ["dr", "wdr", "pdis", "pdwis"], horizon=2, model=zeros)
+    assert out0["dr"].value == pytest.approx(out0["pdis"].value)
+    assert out0["wdr"].value == pytest.approx(out0["pdwis"].value)
