@@ -336,7 +336,7 @@ MDP_ENVS = {  # name: (gamma, horizon)
     "Taxi-v4": (0.95, 100),
     "riverswim": (0.95, 20),
 }
-MDP_SPECS = ["is", "wis", "pdis", "pdwis", "dr", "wdr", "fqe", "model-based", "model-based:0"]
+MDP_SPECS = ["is", "wis", "pdis", "pdwis", "dr", "wdr", "magic", "fqe", "model-based", "model-based:0"]
 
 
 def part_mdp(args: argparse.Namespace) -> dict[str, Any]:
@@ -426,14 +426,15 @@ def _plot(results: dict[str, Any], path: str) -> None:
         for i, k in enumerate(MDP_SPECS):
             rel = [res["n"][n][k]["rmse"] / abs(res["truth"]) for n in ns]
             style = "--" if k in ("fqe", "model-based:0") else "-"  # the two coincide where all is seen
-            ax.plot(ns, rel, style, marker="os^vD<>xP"[i], label=k)
+            ax.plot(ns, rel, style, marker="os^vD<>xP*h"[i], label=k)
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_title(env)
         ax.set_xlabel("episodes n")
     np.atleast_1d(axes)[0].set_ylabel("RMSE / |truth|")
-    np.atleast_1d(axes)[-1].legend(fontsize=7)
-    fig.tight_layout()
+    handles, labels = np.atleast_1d(axes)[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="center right", fontsize=8)
+    fig.tight_layout(rect=(0, 0, 0.9, 1))
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
 

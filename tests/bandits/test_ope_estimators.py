@@ -238,3 +238,12 @@ def test_bad_input_is_named(call, message):
     pi = np.full((50, 3), 1 / 3)
     with pytest.raises(ValueError, match=message):
         call(data, pi)
+
+
+def test_an_overflowing_estimate_is_refused_naming_the_weights():
+    log = b.BanditLog([0, 1], [1e300, 1.0], [1e-300, 0.5], n_actions=2)
+    pi = np.array([[1.0, 0.0], [0.0, 1.0]])
+    with pytest.raises(ValueError, match=r"estimator 'ipw' overflowed: the importance weights reach 1e\+300"):
+        ope.evaluate(log, pi, ["ipw"])
+    # the self-normalised one is a ratio of the same sums and overflows too; a clipped one does not
+    assert np.isfinite(ope.evaluate(log, pi, ["ipw:10"])["ipw:10"].value)

@@ -105,7 +105,7 @@ def test_estimators_converge_to_the_truth_on_frozenlake():
     truth = ope.true_value(mdp, pi_star, horizon=40)
     data = ope.sample_episodes(mdp, mu, 3000, 40, seed=0)
     out = ope.evaluate(data, pi_star, mu, 0.95, horizon=40)
-    assert set(out) == {"is", "wis", "pdis", "pdwis", "dr", "wdr", "fqe", "model-based"}
+    assert set(out) == {"is", "wis", "pdis", "pdwis", "dr", "wdr", "magic", "fqe", "model-based"}
     for k, e in out.items():  # each one's spread over seeds here is below 0.075 truth (IS: 0.075)
         assert abs(e.value - truth) < (0.3 if k in ("is", "wis") else 0.2) * truth, (k, e.value, truth)
     for k in ("pdis", "dr", "wdr"):
@@ -262,3 +262,55 @@ def test_every_estimator_on_two_episodes_computed_by_hand():
     out0 = ope.evaluate(data, pi, mu, 0.5, ["dr", "wdr", "pdis", "pdwis"], horizon=2, model=zeros)
     assert out0["dr"].value == pytest.approx(out0["pdis"].value)
     assert out0["wdr"].value == pytest.approx(out0["pdwis"].value)
+
+
+def test_magic_blends_the_model_and_wdr():
+    mdp = resolve("FrozenLake-v1", gamma=0.95).mdp
+    pi_star = bk.value_iteration(mdp).policy
+    mu = 0.7 * np.eye(4)[pi_star] + 0.3 / 4
+    data = ope.sample_episodes(mdp, mu, 300, 40, seed=1)
+    out = ope.evaluate(data, pi_star, mu, 0.95, ["magic", "wdr", "fqe"], horizon=40, seed=0)
+    # the j-step returns: j = -1 is the model's estimate, the last WDR
+    pim = np.eye(4)[pi_star]
+    ep = ope.Episodes.from_transitions(data, pim, mu, 40)
+    Q = ope._fqe(data, pim, 16, 4, 0.95, 40, ep.horizon)
+    q_sa = np.where(ep.mask, ope._at_steps(Q, ep.s, ep.a, pim), 0.0)
+    v_s = np.where(ep.mask, ope._at_steps(Q, ep.s, None, pim), 0.0)
+    w = np.cumprod(ep.rho, axis=1)
+    w_prev = np.hstack([np.ones((w.shape[0], 1)), w[:, :-1]])
+    disc = 0.95 ** np.arange(ep.horizon)
+    with np.errstate(divide="ignore"):
+        W, W_prev = ope._normalise(np.log(w)), ope._normalise(np.log(w_prev))
+    G = ope.partial_returns(disc, W, W_prev, np.where(ep.mask, ep.r, 0.0), q_sa, v_s).sum(axis=0)
+    assert G[0] == pytest.approx(out["fqe"].value, rel=1e-12)
+    assert G[-1] == pytest.approx(out["wdr"].value, rel=1e-12)
+    assert G.min() - 1e-12 <= out["magic"].value <= G.max() + 1e-12  # a convex blend
+    assert out["magic"].low <= out["magic"].value <= out["magic"].high
+    # exact in a deterministic world with the true model: every j-step return is the truth
+    line = bk.examples.robot_line(slip=0.0)
+    pi = bk.value_iteration(line).policy
+    few = ope.sample_episodes(line, np.full((7, 2), 0.5), 30, 12, seed=0)
+    exact = ope.evaluate(few, pi, np.full((7, 2), 0.5), 0.9, ["magic"], horizon=12, model=line)["magic"]
+    assert exact.value == pytest.approx(ope.true_value(line, pi, horizon=12), rel=1e-10)
+
+
+def test_weights_past_the_largest_float_normalise_and_the_rest_is_refused():
+    # mu takes pi's action with probability 0.01 for 200 steps: w_{0:199} = 100^200 = 1e400
+    mdp = bk.examples.robot_line()
+    mu = np.array([[0.01, 0.99]] * 7)
+    pi = np.zeros(7, dtype=int)
+    data = Transitions(
+        np.zeros(400, dtype=int), np.zeros(400, dtype=int), np.ones(400), np.zeros(400, dtype=int),
+        np.zeros(400, dtype=bool), np.r_[np.zeros(199), 1, np.zeros(199), 1].astype(bool),
+        np.repeat([0, 1], 200),
+    )  # fmt: skip
+    out = ope.evaluate(data, pi, mu, 0.9, ["wis", "pdwis", "wdr", "magic", "fqe"], horizon=200, model=mdp)
+    G = (0.9 ** np.arange(200)).sum()
+    assert out["wis"].value == pytest.approx(G) and out["pdwis"].value == pytest.approx(G)
+    for k in ("wdr", "magic"):
+        assert np.isfinite(out[k].value), k
+    for k in ("is", "pdis", "dr"):
+        with pytest.raises(
+            ValueError, match=rf"estimator '{k}' overflowed: the importance weights reach about 1e400"
+        ):
+            ope.evaluate(data, pi, mu, 0.9, [k], horizon=200, model=mdp)

@@ -58,7 +58,6 @@ __all__ = [
     "snips",
 ]
 
-_Z = 1.959963984540054
 _GRID = (10.0, 50.0, 100.0, 500.0, 1000.0, 5000.0, 10000.0, float("inf"))
 """Hyperparameters SLOPE chooses from for clipping, Switch and DRos (OBP's synthetic example)."""
 _SG_GRID = (0.0, 0.001, 0.01, 0.05, 0.1, 0.2, 0.5)
@@ -441,15 +440,15 @@ def slope(values: Sequence[float], widths: Sequence[float]) -> int:
 
 
 def _tune(est: Estimator, x: _Inputs, delta: float) -> float:
-    from scipy.stats import t as student
+    from bellkit.stats import mean_interval
 
-    n = x.reward.size
-    q = student.ppf(1.0 - delta, max(n - 1, 1))
     values, widths = [], []
     for lam in est.grid:
         rounds = _influence(*_terms(est, x, lam))
-        values.append(float(rounds.mean()))
-        widths.append(float(q * rounds.std(ddof=1) / np.sqrt(n)) if n > 1 else 0.0)
+        # the one-sided Student t bound at 1 - delta is the two-sided interval at 1 - 2 delta
+        mean, half = mean_interval(rounds, confidence=1.0 - 2.0 * delta, method="t")
+        values.append(float(mean))
+        widths.append(float(half))
     return est.grid[slope(values, widths)]
 
 
@@ -559,14 +558,17 @@ def evaluate(
     for key, est in parsed.items():
         p = est.parameter
         lam = _tune(est, x, slope_delta) if p == "slope" else (float(p) if p is not None else float("inf"))
-        parts = _terms(est, x, lam)
-        value = _value(*parts)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
+            parts = _terms(est, x, lam)
+            value = _value(*parts)
+        if not np.isfinite(value):
+            raise ValueError(
+                f"estimator {key!r} overflowed: the importance weights reach {float(x.w.max()):.3g} "
+                f"(the smallest pscore is {float(log.pscore.min()):.3g}), the rewards "
+                f"{float(np.abs(log.reward).max()):.3g}; clip the weights (ipw:LAMBDA)"
+            )
         if interval == "clt":
-            from scipy.stats import norm
-
-            z = float(norm.ppf(0.5 + confidence / 2))
-            infl = _influence(*parts)
-            half = z * float(infl.std(ddof=1)) / np.sqrt(n)
+            half = _half_width(_influence(*parts), confidence)
             low, high = value - half, value + half
         else:
             low, high = _bootstrap(parts, confidence, n_bootstrap, boot_seed)
@@ -633,10 +635,17 @@ def _target(log: LoggedBandit, target: Any) -> tuple[FloatArray, FloatArray | No
     raise ValueError(f"target probabilities must have shape ({n},) or ({n}, k), got {t.shape}")
 
 
+def _half_width(terms: FloatArray, confidence: float = 0.95) -> float:
+    """Half-width of the normal interval of the mean of ``terms`` (``stats.mean_interval``'s)."""
+    from bellkit.stats import mean_interval
+
+    with np.errstate(over="ignore"):  # terms near the largest float: an infinite width, said as such
+        return float(mean_interval(terms, confidence=confidence, method="normal")[1])
+
+
 def _clt(parts: tuple[FloatArray, FloatArray, FloatArray | None], method: str) -> Estimate:
     value = _value(*parts)
-    infl = _influence(*parts)
-    half = _Z * float(infl.std(ddof=1)) / np.sqrt(infl.size) if infl.size > 1 else float("nan")
+    half = _half_width(_influence(*parts))
     return Estimate(value, value - half, value + half, method)
 
 

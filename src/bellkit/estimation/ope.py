@@ -14,6 +14,8 @@ spec            estimate
 ``dr[:Q]``      ``1/n sum_i sum_t gamma^t (w_{0:t} (r_t - Q(s_t, a_t)) + w_{0:t-1} V(s_t))``
                 (Jiang and Li 2016), ``Q`` that of ``fqe`` (the default) or ``model-based``
 ``wdr[:Q]``     ``dr`` with the weights of ``pdwis`` (Thomas and Brunskill 2016)
+``magic[:Q]``   MAGIC (Thomas and Brunskill 2016): the blend of importance sampling up to step
+                ``j`` and the model after it that minimises an estimate of the MSE
 ``fqe``         ``mean_i V(s_0)``, ``Q`` the exact fixed point of fitted Q evaluation on a
                 table: ``Q = r_hat + gamma P_hat pi Q`` over the visited pairs, 0 elsewhere
 ``model-based`` ``mean_i V(s_0)`` of ``evaluate_policy`` on ``estimate_mdp`` with the Laplace
@@ -33,17 +35,19 @@ recording the behaviour's probabilities, and :func:`true_value` is the exact ans
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
 import scipy.sparse as sp
 
 from bellkit._types import FloatArray, IntArray, Seed
+from bellkit.bandits.ope import Estimate
 from bellkit.estimation.transitions import Transitions
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import make_rng
 from bellkit.specs import Form, Param, Registry, check_count, check_number
+from bellkit.stats import mean_interval
 
 __all__ = [
     "DEFAULT_ESTIMATORS",
@@ -56,7 +60,7 @@ __all__ = [
     "true_value",
 ]
 
-_NAMES = ("is", "wis", "pdis", "pdwis", "dr", "wdr", "fqe", "model-based")
+_NAMES = ("is", "wis", "pdis", "pdwis", "dr", "wdr", "magic", "fqe", "model-based")
 DEFAULT_ESTIMATORS = _NAMES
 """Every estimator, in the table's order."""
 ESTIMATORS = Registry(
@@ -70,7 +74,7 @@ ESTIMATORS = Registry(
                 (lambda q, n=name: (n, q)),
                 note="Q: whose action values correct the weights",
             )
-            for name in ("dr", "wdr")
+            for name in ("dr", "wdr", "magic")
         ),
         Form(
             "model-based",
@@ -363,14 +367,8 @@ def _at_steps(Q: FloatArray, s: IntArray, a: IntArray | None, pi: FloatArray) ->
     return Q[t, s, a] if a is not None else V[t, s]
 
 
-@dataclass(frozen=True)
-class MDPEstimate:
-    """An MDP off-policy estimate with its 95% interval over episodes."""
-
-    value: float
-    low: float
-    high: float
-    method: str
+MDPEstimate = Estimate
+"""An MDP estimate is a bandit one: value, interval, method (``parameter`` is None)."""
 
 
 def evaluate(
@@ -387,7 +385,7 @@ def evaluate(
     interval: Literal["clt", "bootstrap"] = "clt",
     n_bootstrap: int = 200,
     seed: Seed = None,
-) -> dict[str, MDPEstimate]:
+) -> dict[str, Estimate]:
     """Estimate ``policy``'s discounted value from episodes logged under ``behavior``.
 
     Args:
@@ -398,7 +396,8 @@ def evaluate(
         estimators: Specs among ``is``, ``wis``, ``pdis``, ``pdwis``, ``dr``, ``wdr``, ``fqe``,
             ``model-based``.
         n_states: ``S`` (default: the policy's rows).
-        n_actions: ``A`` (default: the policy's columns, or the largest action + 1).
+        n_actions: ``A`` (default: the policy's columns, else the behaviour's, else the largest
+            logged action + 1).
         horizon: Estimate the ``H``-step value (episodes cut at ``H``); ``None``: infinite horizon.
         model: A model whose ``Q^pi`` every model-based estimator (``dr``, ``wdr``, ``fqe``,
             ``model-based``) uses instead of the estimate from the data (the true model, to check
@@ -432,11 +431,15 @@ def evaluate(
         raise ValueError(f"no estimator given; use some of {ESTIMATORS.allowed()}")
     arr = np.asarray(policy)
     S = n_states if n_states is not None else int(arr.shape[0])
-    A = (
-        n_actions
-        if n_actions is not None
-        else (int(arr.shape[1]) if arr.ndim == 2 else int(transitions.a.max()) + 1)
-    )
+    mu_arr = None if behavior is None else np.asarray(behavior)
+    if n_actions is not None:
+        A = n_actions
+    elif arr.ndim == 2:
+        A = int(arr.shape[1])
+    elif mu_arr is not None and mu_arr.ndim == 2:
+        A = int(mu_arr.shape[1])
+    else:
+        A = int(transitions.a.max()) + 1
     transitions.validate(S, A)
     pi = policy_matrix(policy, S, A)
     mu = None if behavior is None else policy_matrix(behavior, S, A, "behavior")
@@ -449,7 +452,7 @@ def evaluate(
     if interval not in ("clt", "bootstrap"):
         raise ValueError(f"interval must be 'clt' or 'bootstrap', got {interval!r}")
     n_bootstrap = check_count("n_bootstrap", n_bootstrap, low=0)
-    context = _Context(pi, gamma, horizon, S, A, model)
+    context = _Context(pi, gamma, horizon, S, A, model, n_bootstrap, seed)
     out = _point_estimates(ep, data, names, context)
     # FQE and model-based have no per-episode terms: their interval is always the bootstrap's.
     boot = [k for k, (name, _) in names.items() if interval == "bootstrap" or name in ("fqe", "model-based")]
@@ -469,12 +472,13 @@ def evaluate(
                 sub.s, sub.a, sub.r, sub.s_next, sub.terminated, sub.truncated,
                 np.repeat(np.arange(n), lens), sub.propensity,
             )  # fmt: skip
-            again = _point_estimates(ep.take(pick), sub, {k: names[k] for k in boot}, context)
+            inner = replace(context, n_bootstrap=0)  # no bootstrap inside the bootstrap
+            again = _point_estimates(ep.take(pick), sub, {k: names[k] for k in boot}, inner)
             for k in boot:
                 values[k].append(again[k].value)
         for k in boot:
             low, high = np.quantile(values[k], [0.025, 0.975])
-            out[k] = MDPEstimate(out[k].value, float(low), float(high), k)
+            out[k] = Estimate(out[k].value, float(low), float(high), k)
     return out
 
 
@@ -488,17 +492,25 @@ class _Context:
     S: int
     A: int
     model: FiniteMDP | None
+    n_bootstrap: int = 0
+    """MAGIC's bootstrap of WDR (0: its CLT interval instead)."""
+    seed: Seed = None
 
 
 def _point_estimates(
     ep: Episodes, data: Transitions, names: dict[str, tuple[str, Any]], c: _Context
-) -> dict[str, MDPEstimate]:
+) -> dict[str, Estimate]:
     """Each estimate, with the CLT interval of its per-episode terms (NaN for FQE and model-based)."""
     pi, gamma = c.pi, c.gamma
     n, L = ep.s.shape  # L: the padded length, at most the horizon
-    disc = gamma ** np.arange(L)
-    w: FloatArray = np.asarray(np.cumprod(ep.rho, axis=1), dtype=np.float64)
-    w_prev = np.hstack([np.ones((n, 1)), w[:, :-1]])
+    disc: FloatArray = np.asarray(gamma ** np.arange(L), dtype=np.float64)
+    # The running products in logs: their normalised forms stay exact where the products overflow.
+    with np.errstate(divide="ignore", over="ignore"):
+        log_w = np.cumsum(np.log(ep.rho), axis=1)
+        log_prev = np.hstack([np.zeros((n, 1)), log_w[:, :-1]])
+        w: FloatArray = np.exp(log_w)
+        w_prev: FloatArray = np.exp(log_prev)
+    W, W_prev = _normalise(log_w), _normalise(log_prev)
     r = np.where(ep.mask, ep.r, 0.0)
     models: dict[str, FloatArray] = {}
 
@@ -513,41 +525,129 @@ def _point_estimates(
                 models[key] = _model_q(data, pi, c.S, c.A, gamma, c.horizon, laplace, L)
         return models[key]
 
-    out: dict[str, MDPEstimate] = {}
+    out: dict[str, Estimate] = {}
     for key, (name, arg) in names.items():
-        if name in ("is", "wis"):
-            G = (disc * r).sum(axis=1)
-            wT = w[:, -1]
-            est = _mean(wT * G, key) if name == "is" else _ratio(wT * G, wT, key)
-        elif name == "pdis":
-            est = _mean((disc * w * r).sum(axis=1), key)
-        elif name == "pdwis":
-            norm = _normalise(w)
-            est = _weighted(n * (disc * norm * r).sum(axis=1), key)
-        elif name in ("dr", "wdr"):
-            Q = q_of(arg)
-            q_sa = np.where(ep.mask, _at_steps(Q, ep.s, ep.a, pi), 0.0)
-            v_s = np.where(ep.mask, _at_steps(Q, ep.s, None, pi), 0.0)
-            if name == "dr":
-                terms = (disc * (w * (r - q_sa) + w_prev * v_s)).sum(axis=1)
-                est = _mean(terms, key)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
+            if name in ("is", "wis"):
+                G = (disc * r).sum(axis=1)
+                # WIS from the normalised weights: the ratio does not change, and it stays finite
+                est = _mean(w[:, -1] * G, key) if name == "is" else _ratio(W[:, -1] * G, W[:, -1], key)
+            elif name == "pdis":
+                est = _mean((disc * w * r).sum(axis=1), key)
+            elif name == "pdwis":
+                est = _weighted(n * (disc * W * r).sum(axis=1), key)
+            elif name in ("dr", "wdr", "magic"):
+                Q = q_of(arg)
+                q_sa = np.where(ep.mask, _at_steps(Q, ep.s, ep.a, pi), 0.0)
+                v_s = np.where(ep.mask, _at_steps(Q, ep.s, None, pi), 0.0)
+                if name == "magic":
+                    est = _magic(disc, W, W_prev, log_w, log_prev, r, q_sa, v_s, c, key)
+                elif name == "dr":
+                    terms = (disc * (w * (r - q_sa) + w_prev * v_s)).sum(axis=1)
+                    est = _mean(terms, key)
+                else:
+                    terms = n * (disc * (W * (r - q_sa) + W_prev * v_s)).sum(axis=1)
+                    est = _weighted(terms, key)
             else:
-                norm, norm_prev = _normalise(w), _normalise(w_prev)
-                terms = n * (disc * (norm * (r - q_sa) + norm_prev * v_s)).sum(axis=1)
-                est = _weighted(terms, key)
-        else:
-            Q = q_of("fqe") if name == "fqe" else q_of("model-based", arg)
-            V0 = (pi * (Q[0] if Q.ndim == 3 else Q)).sum(axis=1)
-            value = float(V0[ep.s[:, 0]].mean())
-            est = MDPEstimate(value, float("nan"), float("nan"), key)
+                Q = q_of("fqe") if name == "fqe" else q_of("model-based", arg)
+                V0 = (pi * (Q[0] if Q.ndim == 3 else Q)).sum(axis=1)
+                value = float(V0[ep.s[:, 0]].mean())
+                est = Estimate(value, float("nan"), float("nan"), key)
+        if not np.isfinite(est.value):
+            top = float(np.max(log_w)) / np.log(10.0)
+            raise ValueError(
+                f"estimator {key!r} overflowed: the importance weights reach about 1e{top:.0f}; the "
+                "weighted ones (wis, pdwis, wdr, magic) and the models (fqe, model-based) stay finite"
+            )
         out[key] = est
     return out
 
 
-def _normalise(w: FloatArray) -> FloatArray:
-    """``w_{0:t} / sum_j w_{0:t}`` over episodes, step by step; 0 where every weight is 0."""
-    total = w.sum(axis=0, keepdims=True)
-    return np.asarray(np.divide(w, total, out=np.zeros_like(w), where=total > 0))
+def partial_returns(
+    disc: FloatArray, W: FloatArray, W_prev: FloatArray, r: FloatArray, q_sa: FloatArray, v_s: FloatArray
+) -> FloatArray:
+    """MAGIC's off-policy ``j``-step returns, episode by episode: ``(n, L + 1)``, column ``j + 1``.
+
+    ``g^(j) = sum_i [sum_{t<=j} gamma^t (W_t (r_t - Q_t) + W_{t-1} V_t) + gamma^{j+1} W_j V_{j+1}]``
+    with the weighted (normalised) importance weights ``W`` and ``W_prev`` (``W_{t-1}``, whose first
+    column is ``1/n``): importance sampling up to step ``j``, the model after it. Column 0
+    (``j = -1``) sums to the model's estimate, the last (``j = L - 1``) to WDR.
+    """
+    n = r.shape[0]
+    steps = disc * (W * (r - q_sa) + W_prev * v_s)
+    head = np.hstack([np.zeros((n, 1)), np.cumsum(steps, axis=1)])
+    W_ext = np.hstack([np.full((n, 1), 1.0 / n), W])
+    V_next = np.hstack([v_s, np.zeros((n, 1))])
+    disc_ext = np.r_[disc, 0.0]  # gamma^(j+1) for j = -1..L-1; after the last step V is 0 anyway
+    return np.asarray(head + disc_ext * W_ext * V_next)
+
+
+def _magic(
+    disc: FloatArray,
+    W: FloatArray,
+    W_prev: FloatArray,
+    log_w: FloatArray,
+    log_prev: FloatArray,
+    r: FloatArray,
+    q_sa: FloatArray,
+    v_s: FloatArray,
+    c: _Context,
+    key: str,
+) -> Estimate:
+    """MAGIC (Thomas and Brunskill 2016, Algorithm 1): the blend of ``j``-step returns of least MSE.
+
+    The MSE of a blend ``x`` (on the simplex) is estimated as ``x' (Omega + b b') x``: ``Omega``
+    the covariance of the returns' means, ``b_j`` the distance from ``g^(j)`` to WDR's 90%
+    interval (bootstrap over episodes, each resample's weights normalised again, or the CLT's
+    with ``n_bootstrap = 0``). The returns used are ``j = -1, 0, 1, 3, 7, ...`` and the last.
+    """
+    from scipy.optimize import minimize
+
+    n, L = r.shape
+    G = partial_returns(disc, W, W_prev, r, q_sa, v_s)
+    cols = sorted({0, L, *(k for k in (2**i for i in range(L.bit_length() + 1)) if k <= L)})
+    Z = n * G[:, cols]  # per-episode terms: g^(j) is their mean
+    g = Z.mean(axis=0)
+    wdr = g[-1]
+    if c.n_bootstrap > 0 and n > 1:
+        rng = make_rng(c.seed)
+        values = np.empty(c.n_bootstrap)
+        for b in range(c.n_bootstrap):
+            p = rng.integers(0, n, n)
+            Wb, Wb_prev = _normalise(log_w[p]), _normalise(log_prev[p])
+            values[b] = partial_returns(disc, Wb, Wb_prev, r[p], q_sa[p], v_s[p])[:, -1].sum()
+        lo, hi = np.quantile(values, [0.05, 0.95])
+    else:
+        half = float(mean_interval(Z[:, -1], confidence=0.90, method="normal")[1]) if n > 1 else 0.0
+        lo, hi = wdr - half, wdr + half
+    bias = np.maximum(0.0, np.maximum(lo - g, g - hi))
+    omega = np.cov(Z, rowvar=False) / n if n > 1 else np.zeros((g.size, g.size))
+    M = np.atleast_2d(omega) + np.outer(bias, bias)
+    k = g.size
+    res = minimize(
+        lambda x: float(x @ M @ x),
+        np.full(k, 1.0 / k),
+        jac=lambda x: 2.0 * M @ x,
+        bounds=[(0.0, 1.0)] * k,
+        constraints=({"type": "eq", "fun": lambda x: float(x.sum() - 1.0)},),
+        method="SLSQP",
+    )
+    x = np.clip(res.x, 0.0, None)
+    x = x / x.sum()
+    return _weighted(Z @ x, key)
+
+
+def _normalise(log_w: FloatArray) -> FloatArray:
+    """``w_{0:t} / sum_j w_{0:t}`` over episodes, step by step, from the logs ``log w_{0:t}``.
+
+    Computed as ``exp(log w - max)`` so that weights past ``1e308`` normalise exactly; 0 at a step
+    where every weight is 0 (``log w = -inf``).
+    """
+    top = log_w.max(axis=0, keepdims=True)
+    with np.errstate(invalid="ignore"):
+        e = np.where(np.isfinite(top), np.exp(log_w - np.where(np.isfinite(top), top, 0.0)), 0.0)
+    total = e.sum(axis=0, keepdims=True)
+    return np.asarray(np.divide(e, total, out=np.zeros_like(e), where=total > 0))
 
 
 def _cut(data: Transitions, horizon: int) -> Transitions:
@@ -560,25 +660,20 @@ def _cut(data: Transitions, horizon: int) -> Transitions:
     return data[pos < horizon]
 
 
-def _mean(terms: FloatArray, method: str) -> MDPEstimate:
-    value = float(terms.mean())
-    half = (
-        1.959963984540054 * float(terms.std(ddof=1)) / np.sqrt(terms.size) if terms.size > 1 else float("nan")
-    )
-    return MDPEstimate(value, value - half, value + half, method)
+def _mean(terms: FloatArray, method: str) -> Estimate:
+    """The mean of per-episode terms with its normal 95% interval."""
+    return _weighted(terms, method)
 
 
-def _ratio(numer: FloatArray, denom: FloatArray, method: str) -> MDPEstimate:
+def _ratio(numer: FloatArray, denom: FloatArray, method: str) -> Estimate:
     if denom.sum() <= 0:  # no episode the evaluation policy could have produced: 0/0 read as 0
-        return MDPEstimate(0.0, 0.0, 0.0, method)
+        return Estimate(0.0, 0.0, 0.0, method)
     value = float(numer.sum() / denom.sum())
     return _weighted(numer / denom.mean() - value * denom / denom.mean() + value, method, value)
 
 
-def _weighted(terms: FloatArray, method: str, value: float | None = None) -> MDPEstimate:
-    """An estimate whose per-episode terms average to it (an approximate interval for weighted ones)."""
+def _weighted(terms: FloatArray, method: str, value: float | None = None) -> Estimate:
+    """An estimate whose per-episode terms average to it (the delta method's for weighted ones)."""
     v = float(terms.mean()) if value is None else value
-    half = (
-        1.959963984540054 * float(terms.std(ddof=1)) / np.sqrt(terms.size) if terms.size > 1 else float("nan")
-    )
-    return MDPEstimate(v, v - half, v + half, method)
+    half = float(mean_interval(terms, method="normal")[1])
+    return Estimate(v, v - half, v + half, method)
