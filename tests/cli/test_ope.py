@@ -171,3 +171,18 @@ def test_true_model_gives_each_error(cli, tmp_path, monkeypatch):
     assert code == 0 and "exact value" in out and "error" in out
     code, _, err = cli("ope", "fl.npz", "--policy", "sol.npz", "--true", "robot-line")
     assert code == 2 and "--true robot-line has 7 states" in err
+
+
+def test_collect_to_minari_keeps_the_env_options_and_checks_the_id_first(cli, tmp_path, monkeypatch):
+    minari = pytest.importorskip("minari", reason="Minari (the offline extra) is not installed")
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    args = ["--gym-kwargs", "is_slippery=false", "--steps", "200", "--to", "minari:bk/fl-det-v0"]
+    code, _, _ = cli("collect", "FrozenLake-v1", *args)
+    assert code == 0
+    assert minari.load_dataset("bk/fl-det-v0").spec.env_spec.kwargs["is_slippery"] is False
+    code, _, _ = cli("collect", "robot-line", "--steps", "100", "--to", "minari:bk/robot-v0")
+    assert code == 0 and len(bk.Transitions.from_minari("bk/robot-v0")) == 100
+    # a taken or malformed id is refused before a billion steps are collected
+    for bad in ("minari:bk/fl-det-v0", "minari:../out-v0"):
+        code, _, err = cli("collect", "FrozenLake-v1", "--steps", str(10**9), "--to", bad)
+        assert code == 2 and ("exists already" in err or "NAME-vVERSION" in err)

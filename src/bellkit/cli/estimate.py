@@ -125,6 +125,10 @@ def run_collect(args: argparse.Namespace) -> int:
         raise ValueError("give one of --out DATA.(npz|parquet) and --to minari:ID")
     if args.to is not None and not args.to.startswith("minari:"):
         raise ValueError(f"--to {args.to!r}: write minari:ID, e.g. minari:bellkit/frozenlake-random-v0")
+    if args.to is not None:  # before any work: the extra is there and the id is free
+        from bellkit.estimation.offline import check_dataset_id
+
+        check_dataset_id(args.to.removeprefix("minari:"))
     check_output(args.out, "--out")
     check_number("--steps", args.steps, low=1, integer=True)
     check_number("--epsilon", args.epsilon, low=0.0, high=1.0)
@@ -143,9 +147,13 @@ def run_collect(args: argparse.Namespace) -> int:
         from bellkit.estimation.offline import to_minari
 
         dataset_id = args.to.removeprefix("minari:")
-        spec = args.env if args.env in gym.registry else None
-        n_states = int(env.observation_space.n) if spec is not None else int(env.n_states)  # type: ignore[union-attr]
-        n_actions = int(env.action_space.n) if spec is not None else int(env.n_actions)  # type: ignore[union-attr]
+        from bellkit.mdp.model import FiniteMDP
+
+        # a Gymnasium env's spec, with its options; a bellkit model has none: its spaces are recorded
+        if isinstance(env, FiniteMDP):
+            spec, n_states, n_actions = None, env.n_states, env.n_actions
+        else:
+            spec, n_states, n_actions = env.spec, int(env.observation_space.n), int(env.action_space.n)
         to_minari(
             data,
             dataset_id,

@@ -24,7 +24,7 @@ import numpy as np
 from bellkit._types import FloatArray, Seed
 from bellkit.estimation.transitions import Transitions
 
-__all__ = ["collect_to_minari", "from_minari", "to_minari"]
+__all__ = ["check_dataset_id", "collect_to_minari", "from_minari", "to_minari"]
 
 _ID = re.compile(r"^(?:[A-Za-z0-9][\w.-]*/)*[A-Za-z0-9][\w.-]*-v\d+$")
 """``[NAMESPACE/]NAME-vVERSION``; no segment starts with a dot, so no id reaches outside Minari's folder."""
@@ -45,6 +45,16 @@ def _minari() -> Any:
     except ImportError as exc:
         raise ImportError("Minari datasets need the offline extra: pip install 'bellkit[offline]'") from exc
     return minari
+
+
+def check_dataset_id(dataset_id: str) -> str:
+    """``dataset_id`` when it is a valid new local id (and Minari is installed).
+
+    Raises:
+        ValueError: For an id not of the form ``[NAMESPACE/]NAME-vVERSION`` or one that exists.
+        ImportError: Without the ``offline`` extra.
+    """
+    return _check_id(dataset_id)
 
 
 def _check_id(dataset_id: str) -> str:
