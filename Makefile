@@ -114,9 +114,19 @@ $(DEEP_BENCH)/.obp: $(DEEP_BENCH)/.installed
 	$(DEEP_BENCH)/bin/python -m pip install --quiet scikit-learn pandas seaborn pyyaml tqdm
 	@touch $@
 
-bench-ope: $(DEEP_BENCH)/.obp
+# OBP 0.5.2 (January 2022) made the README's synthetic table; it goes in a folder of its own, put
+# first on the path for its one run, so that its own script and bellkit on its arrays sit side by side.
+OBP_052 := .bench-obp-0.5.2
+$(OBP_052)/.installed: $(DEEP_BENCH)/.obp
+	$(DEEP_BENCH)/bin/python -m pip install --quiet --no-deps --ignore-requires-python --target $(OBP_052) obp==0.5.2
+	@touch $@
+
+bench-ope: $(DEEP_BENCH)/.obp $(OBP_052)/.installed
+	rm -f benchmarks/results/ope.jsonl benchmarks/results/ope-obp-0.5.2.jsonl
 	$(DEEP_BENCH)/bin/python -W ignore benchmarks/ope.py --json benchmarks/results/ope.jsonl \
 		--plot docs/img/ope-rmse.png | tee benchmarks/results/ope.txt
+	PYTHONPATH=$(OBP_052) $(DEEP_BENCH)/bin/python -W ignore benchmarks/ope.py --parts obp \
+		--json benchmarks/results/ope-obp-0.5.2.jsonl | tee benchmarks/results/ope-obp-0.5.2.txt
 
 bench-sweep: $(STAMP)
 	$(BIN)/python benchmarks/sweep.py --json benchmarks/results/sweep.json
@@ -134,4 +144,4 @@ bench-exploration: $(STAMP) $(EXPLORE_BENCH)/.installed
 		--json benchmarks/results/exploration.json | tee benchmarks/results/exploration.txt
 
 clean:
-	rm -rf $(VENV) .numba-generic .bench-venv .bench-deep-venv .bench-explore-venv .mypy_cache .ruff_cache .pytest_cache .hypothesis
+	rm -rf $(VENV) .numba-generic .bench-venv .bench-deep-venv .bench-explore-venv .bench-obp-0.5.2 .mypy_cache .ruff_cache .pytest_cache .hypothesis

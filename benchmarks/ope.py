@@ -144,13 +144,16 @@ def _obp_run(i: int, n: int, A: int, d: int, beta: float) -> dict[str, Any]:
         "test": test,
         "action_dist": action_dist[:, :, 0],
         "q_hat": q_hat[:, :, 0],
+        "delta": float(estimators[-1].delta),  # SLOPE's delta: 0.05 in OBP 0.5.2, 0.1 in 0.5.7
     }
 
 
 def part_obp(args: argparse.Namespace) -> None:
-    rows: dict[str, dict[str, list[float]]] = {"obp": {}, "bellkit on OBP's arrays": {}, "bellkit": {}}
-    agreement: dict[str, float] = {}
     peer = _have_obp()
+    version = __import__("obp").__version__ if peer else "-"
+    own_row, peer_row, same_row = "bellkit", f"OBP {version}", f"bellkit on OBP {version}'s arrays"
+    rows: dict[str, dict[str, list[float]]] = {peer_row: {}, same_row: {}, own_row: {}}
+    agreement: dict[str, float] = {}
     if not peer:
         print("obp does not import here: its row and the same-arrays row are left out (see --help)")
     A, d, beta, n = 30, 5, args.beta, args.rounds
@@ -164,12 +167,11 @@ def part_obp(args: argparse.Namespace) -> None:
                 run["action_dist"],
                 OBP_SET,
                 reward_model=run["q_hat"],
+                slope_delta=run["delta"],
             )
             for k in OBP_SET:
-                rows["obp"].setdefault(k, []).append(ope.relative_error(run["obp"][k], run["truth"]))
-                rows["bellkit on OBP's arrays"].setdefault(k, []).append(
-                    ope.relative_error(same[k], run["truth"])
-                )
+                rows[peer_row].setdefault(k, []).append(ope.relative_error(run["obp"][k], run["truth"]))
+                rows[same_row].setdefault(k, []).append(ope.relative_error(same[k], run["truth"]))
                 agreement[k] = max(agreement.get(k, 0.0), abs(same[k].value - run["obp"][k]))
         problem = b.SyntheticBanditProblem(A, d, beta, seed=i)
         train, test_b = (
@@ -180,7 +182,7 @@ def part_obp(args: argparse.Namespace) -> None:
         truth = test_b.truth(pi)
         own = ope.evaluate(test_b, pi, OBP_SET + EXTRA, seed=i, folds=3)
         for k, e in own.items():
-            rows["bellkit"].setdefault(k, []).append(ope.relative_error(e, truth))
+            rows[own_row].setdefault(k, []).append(ope.relative_error(e, truth))
         print(f"run {i}: {time.perf_counter() - t0:.1f} s", flush=True)
     cols = OBP_SET + EXTRA
     print(
