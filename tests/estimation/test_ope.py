@@ -314,3 +314,12 @@ def test_weights_past_the_largest_float_normalise_and_the_rest_is_refused():
             ValueError, match=rf"estimator '{k}' overflowed: the importance weights reach about 1e400"
         ):
             ope.evaluate(data, pi, mu, 0.9, [k], horizon=200, model=mdp)
+
+
+def test_fqe_at_gamma_one_needs_episodes_that_end():
+    river = bk.examples.riverswim()
+    data = ope.sample_episodes(river, np.full((6, 2), 0.5), 20, 30, seed=0)
+    with pytest.raises(ValueError, match=r"at gamma = 1 the data's chain from state \d never ends"):
+        ope.evaluate(data, np.full((6, 2), 0.5), None, 1.0, ["fqe"])
+    # with a horizon the same data are fine; so are episodes that terminate (the 4x4 gridworld)
+    assert np.isfinite(ope.evaluate(data, np.full((6, 2), 0.5), None, 1.0, ["fqe"], horizon=30)["fqe"].value)

@@ -321,12 +321,46 @@ def _fqe(
     P = sp.csr_array((inv[rows[go]], (rows[go], data.s_next[go])), shape=(S * A, S))
     Pi = sp.csr_array((pi.reshape(-1), (np.repeat(np.arange(S), A), np.arange(S * A))), shape=(S, S * A))
     if H is None:
-        M = sp.identity(S * A, format="csc") - gamma * sp.csc_array(P @ Pi)
         from scipy.sparse.linalg import spsolve
 
-        return np.asarray(spsolve(M, r_hat)).reshape(S, A)
+        M = sp.csr_array(P @ Pi)
+        if gamma == 1.0:
+            _refuse_endless(M, A)
+        return np.asarray(spsolve(sp.identity(S * A, format="csc") - gamma * sp.csc_array(M), r_hat)).reshape(
+            S, A
+        )
     no_terminal = np.zeros(S, dtype=bool)
     return _finite_horizon(lambda V: (r_hat + gamma * (P @ V)).reshape(S, A), no_terminal, pi, H, keep)
+
+
+def _refuse_endless(M: Any, A: int) -> None:
+    """At ``gamma = 1``, refuse a chain in which some pair never reaches an end (a singular system).
+
+    A pair ends where its row of ``P_hat pi`` sums below 1 (some of its transitions terminated, or
+    it leads to a pair never seen, worth 0); every pair must reach one.
+
+    Raises:
+        ValueError: Naming a state whose episodes, in the data, never end.
+    """
+    from scipy.sparse.csgraph import breadth_first_order
+
+    n = M.shape[0]
+    leaks = np.flatnonzero(M.sum(axis=1) < 1.0 - 1e-12)
+    reversed_graph = sp.csr_array(M.T)
+    reach = np.zeros(n, dtype=bool)
+    reach[leaks] = True
+    if leaks.size:
+        # a virtual node joined to every leaking pair, searched back along the edges
+        hub = sp.csr_array((np.ones(leaks.size), (np.full(leaks.size, n), leaks)), shape=(n + 1, n + 1))
+        graph = sp.block_array([[reversed_graph, None], [None, sp.csr_array((1, 1))]], format="csr") + hub
+        order = breadth_first_order(graph, n, directed=True, return_predecessors=False)
+        reach[order[order < n]] = True
+    stuck = np.flatnonzero(~reach & (np.asarray(M.sum(axis=1)).ravel() > 0))
+    if stuck.size:
+        raise ValueError(
+            f"at gamma = 1 the data's chain from state {int(stuck[0]) // A} never ends (no episode there "
+            "terminates), so FQE's value is not finite; give a horizon or gamma < 1"
+        )
 
 
 def _model_q(
