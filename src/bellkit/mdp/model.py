@@ -250,6 +250,12 @@ class FiniteMDP:
             f"{kind}, terminal={int(self.terminal.sum())})"
         )
 
+    def _repr_html_(self) -> str:
+        """The notebook view: sizes, discount, storage, labels, and ``T``/``R`` for small models."""
+        from bellkit.mdp.display import mdp_html
+
+        return mdp_html(self)
+
     # ------------------------------------------------------------------ labels
     def state_label(self, s: int) -> str:
         """A readable name for state index ``s`` (its label when labels exist)."""
