@@ -221,6 +221,7 @@ def test_multiclass_reduction():
         (lambda d, pi: ope.evaluate(d, pi, ["dm"], folds=0), r"folds"),
         (lambda d, pi: ope.evaluate(d, pi, ["dm"], folds=51), r"folds = 51 is more than the 50"),
         (lambda d, pi: ope.evaluate(d, pi, interval="exact"), r"interval must be 'clt' or 'bootstrap'"),
+        (lambda d, pi: ope.evaluate(d, pi, slope_delta=0.5), r"slope_delta must be"),
         (lambda d, pi: ope.evaluate([1, 2], pi), r"must be a BanditLog"),
         (lambda d, pi: ope.evaluate({"action": [0]}, pi), r"missing \['reward', 'pscore'\]"),
         (

@@ -496,8 +496,8 @@ def evaluate(
             (percentile, rounds resampled).
         confidence: Coverage of the intervals.
         n_bootstrap: Bootstrap resamples.
-        slope_delta: SLOPE's confidence parameter: its widths are one-sided Student t bounds at
-            ``1 - slope_delta`` (OBP's default, 0.1).
+        slope_delta: SLOPE's confidence parameter in ``(0, 0.5)``: its widths are one-sided
+            Student t bounds at ``1 - slope_delta`` (0.1, OBP 0.5.7's default; 0.5.2 used 0.05).
 
     Returns:
         ``{spec: Estimate}`` in the order given.
@@ -525,7 +525,7 @@ def evaluate(
     if not parsed:
         raise ValueError(f"no estimator given; use some of {ESTIMATORS.allowed()}")
     check_number("confidence", confidence, low=0.0, high=1.0, low_open=True, high_open=True)
-    check_number("slope_delta", slope_delta, low=0.0, high=1.0, low_open=True, high_open=True)
+    check_number("slope_delta", slope_delta, low=0.0, high=0.5, low_open=True, high_open=True)
     if interval not in ("clt", "bootstrap"):
         raise ValueError(f"interval must be 'clt' or 'bootstrap', got {interval!r}")
     n_bootstrap = check_count("n_bootstrap", n_bootstrap)
