@@ -30,6 +30,7 @@ __all__ = [
     "near_best",
     "random_among",
     "row_max",
+    "sample_rows",
 ]
 
 #: Two action values closer than this (relative to their size) count as tied.
@@ -107,6 +108,12 @@ def random_among(mask: np.ndarray, rng: np.random.Generator) -> IntArray:
     if tied.size:
         choice[tied] = np.argmax(rng.random((tied.size, mask.shape[1])) * mask[tied], axis=1)
     return np.asarray(choice)
+
+
+def sample_rows(P: FloatArray, rng: np.random.Generator) -> IntArray:
+    """One column per row of the probabilities ``P`` ``(n, k)``, by inverse CDF (one uniform per row)."""
+    u = rng.random((P.shape[0], 1))
+    return np.asarray(np.minimum((np.cumsum(P, axis=1) < u).sum(axis=1), P.shape[1] - 1), dtype=np.int64)
 
 
 def argmax_random(values: FloatArray, rng: np.random.Generator) -> IntArray:

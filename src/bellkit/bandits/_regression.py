@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray, Seed
+from bellkit.choice import sample_rows
 from bellkit.seeding import make_rng
 from bellkit.specs import check_count, check_number
 
@@ -204,8 +205,7 @@ def balancing_weights(
 
     n, A = action_dist.shape
     rng = make_rng(seed)
-    cdf = np.cumsum(action_dist, axis=1)
-    drawn = np.minimum((rng.random((n, 1)) > cdf).sum(axis=1), A - 1)
+    drawn = sample_rows(action_dist, rng)
     ctx = None if context is None else np.vstack([context, context])
     Phi = _features(ctx, np.concatenate([action, drawn]), A)
     y = np.concatenate([np.zeros(n), np.ones(n)])

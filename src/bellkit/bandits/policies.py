@@ -17,7 +17,7 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray
-from bellkit.choice import argmax_random
+from bellkit.choice import argmax_random, sample_rows
 from bellkit.specs import Form, Param, Registry, check_number
 
 __all__ = [
@@ -75,12 +75,6 @@ def _sample_average(
     N[rows, arms] += 1
     alpha = 1.0 / N[rows, arms] if step is None else step
     Q[rows, arms] += alpha * (rewards - Q[rows, arms])
-
-
-def _softmax_choice(P: FloatArray, rng: np.random.Generator) -> IntArray:
-    """One arm per row of the probabilities ``P`` (one uniform draw per run)."""
-    u = rng.random((P.shape[0], 1))
-    return np.asarray(np.minimum((np.cumsum(P, axis=1) < u).sum(axis=1), P.shape[1] - 1), dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -299,7 +293,7 @@ class EXP3:
 
     def select(self, state: Weights, t: int, rng: np.random.Generator) -> IntArray:
         """One arm per run."""
-        return _softmax_choice(self.probabilities(state), rng)
+        return sample_rows(self.probabilities(state), rng)
 
     def update(self, state: Weights, arms: IntArray, rewards: FloatArray, t: int) -> Weights:
         """Exponential-weights update with the importance-weighted reward."""
@@ -344,7 +338,7 @@ class GradientBandit:
 
     def select(self, state: Preferences, t: int, rng: np.random.Generator) -> IntArray:
         """One arm per run."""
-        return _softmax_choice(self.probabilities(state), rng)
+        return sample_rows(self.probabilities(state), rng)
 
     def update(self, state: Preferences, arms: IntArray, rewards: FloatArray, t: int) -> Preferences:
         """Preference update."""

@@ -27,6 +27,7 @@ import numpy as np
 
 from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.bandits.ope import BanditLog
+from bellkit.choice import sample_rows
 from bellkit.seeding import children, make_rng
 from bellkit.specs import check_count, check_number
 
@@ -44,13 +45,6 @@ def softmax(logits: FloatArray, axis: int = -1) -> FloatArray:
     z = logits - logits.max(axis=axis, keepdims=True)
     e = np.exp(z)
     return np.asarray(e / e.sum(axis=axis, keepdims=True))
-
-
-def _sample_actions(probs: FloatArray, rng: np.random.Generator) -> IntArray:
-    """One action per row of ``probs`` by inverse CDF."""
-    cdf = np.cumsum(probs, axis=1)
-    u = rng.random((probs.shape[0], 1)) * cdf[:, -1:]
-    return np.asarray(np.minimum((u >= cdf).sum(axis=1), probs.shape[1] - 1), dtype=np.int64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,7 +94,7 @@ class SyntheticBanditProblem:
         context = rng.standard_normal((n, self.dim_context))
         q = self.expected_reward(context)
         pi_b = softmax(self.beta * q)
-        action = _sample_actions(pi_b, rng)
+        action = sample_rows(pi_b, rng)
         reward = (rng.random(n) < q[np.arange(n), action]).astype(np.float64)
         return BanditLog(action, reward, pi_b[np.arange(n), action], context, self.n_actions, pi_b, q)
 
@@ -198,7 +192,7 @@ def multiclass_logged_data(
 
     pi_b = mix(weak.predict(X[ev, :half]), alpha_b)
     pi_e = mix(strong.predict(X[ev]), alpha_e)
-    action = _sample_actions(pi_b, rng)
+    action = sample_rows(pi_b, rng)
     truth_q = np.eye(A)[labels[ev]]
     n = ev.size
     reward = truth_q[np.arange(n), action]

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from bellkit._types import FloatArray, Seed
-from bellkit.estimation.transitions import Transitions
+from bellkit.estimation.transitions import Transitions, episode_runs
 
 __all__ = ["check_dataset_id", "collect_to_minari", "from_minari", "to_minari"]
 
@@ -73,8 +73,7 @@ def _episode_bounds(data: Transitions) -> list[tuple[int, int]]:
     """``[start, stop)`` of each episode: by episode id, else cut after each terminal or truncation."""
     n = len(data)
     if data.episode is not None:
-        ep = data.episode
-        starts = np.flatnonzero(np.r_[True, ep[1:] != ep[:-1]])
+        starts = episode_runs(data.episode)[0]
     else:
         ends = np.flatnonzero(data.terminated | data.truncated)
         starts = np.unique(np.r_[0, ends + 1])

@@ -43,7 +43,8 @@ import scipy.sparse as sp
 
 from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.bandits.ope import Estimate
-from bellkit.estimation.transitions import Transitions
+from bellkit.choice import sample_rows
+from bellkit.estimation.transitions import Transitions, episode_runs
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import make_rng
 from bellkit.specs import Form, Param, Registry, check_count, check_number
@@ -138,8 +139,7 @@ def sample_episodes(
     entry_r = mdp.entry_rewards() if mdp.transition_rewards is not None else None
     R = mdp.R.reshape(-1)
     terminal = mdp.terminal
-    pi_cdf = np.cumsum(pi, axis=1)
-    s = np.minimum((rng.random((n, 1)) > np.cumsum(mdp.initial)[None, :]).sum(axis=1), S - 1)
+    s = sample_rows(np.broadcast_to(mdp.initial, (n, S)), rng)
     cols: dict[str, list[IntArray | FloatArray]] = {
         k: [] for k in ("s", "a", "r", "s2", "ep", "p", "term", "t")
     }
@@ -149,7 +149,7 @@ def sample_episodes(
         if idx.size == 0:
             break
         st = s[idx]
-        a = np.minimum((rng.random((idx.size, 1)) > pi_cdf[st]).sum(axis=1), A - 1)
+        a = sample_rows(pi[st], rng)
         row = st * A + a
         lo, hi = T.indptr[row], T.indptr[row + 1]
         base = np.where(lo > 0, cum[np.maximum(lo - 1, 0)], 0.0)
@@ -256,8 +256,7 @@ class Episodes:
         ep = data.episode
         if np.any(np.diff(ep) < 0) and not _grouped(ep):
             raise ValueError("the rows of each episode must be contiguous")
-        starts = np.flatnonzero(np.r_[True, ep[1:] != ep[:-1]])
-        lengths = np.diff(np.r_[starts, ep.size])
+        starts, lengths = episode_runs(ep)
         n = starts.size
         # padded to the longest episode kept (never to a horizon longer than every episode)
         H = int(lengths.max()) if horizon is None else min(horizon, int(lengths.max()))
@@ -493,8 +492,8 @@ def evaluate(
     n = ep.s.shape[0]
     if boot and n > 1 and n_bootstrap > 0:
         rng = make_rng(seed)
-        starts = np.flatnonzero(np.r_[True, data.episode[1:] != data.episode[:-1]])  # type: ignore[index]
-        lengths = np.diff(np.r_[starts, len(data)])
+        assert data.episode is not None
+        starts, lengths = episode_runs(data.episode)
         values: dict[str, list[float]] = {k: [] for k in boot}
         for _ in range(n_bootstrap):
             pick = np.asarray(rng.integers(0, n, n), dtype=np.int64)
@@ -687,10 +686,8 @@ def _normalise(log_w: FloatArray) -> FloatArray:
 def _cut(data: Transitions, horizon: int) -> Transitions:
     """The first ``horizon`` transitions of each episode."""
     assert data.episode is not None
-    ep = data.episode
-    starts = np.flatnonzero(np.r_[True, ep[1:] != ep[:-1]])
-    lengths = np.diff(np.r_[starts, ep.size])
-    pos = np.arange(ep.size) - np.repeat(starts, lengths)
+    starts, lengths = episode_runs(data.episode)
+    pos = np.arange(len(data)) - np.repeat(starts, lengths)
     return data[pos < horizon]
 
 

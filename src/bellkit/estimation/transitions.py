@@ -12,7 +12,7 @@ import numpy as np
 from bellkit._files import atomic_output
 from bellkit._types import BoolArray, FloatArray, IntArray
 
-__all__ = ["Transitions"]
+__all__ = ["Transitions", "episode_runs"]
 
 _FORMAT, _VERSION = "bellkit.Transitions", 1
 _INT_COLUMNS = ("s", "a", "s_next")
@@ -229,6 +229,14 @@ class Transitions:
         if self.propensity is not None:
             cols["propensity"] = self.propensity
         return cols
+
+
+def episode_runs(episode: IntArray) -> tuple[IntArray, IntArray]:
+    """``(starts, lengths)`` of the runs of equal episode ids, in the order the rows hold them."""
+    starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]]) if episode.size else np.zeros(0, int)
+    return np.asarray(starts, dtype=np.int64), np.asarray(
+        np.diff(np.r_[starts, episode.size]), dtype=np.int64
+    )
 
 
 def _as_index(arr: np.ndarray, name: str) -> IntArray:
