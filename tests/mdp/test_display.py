@@ -1,42 +1,9 @@
 """The notebook view of a FiniteMDP: HTML that parses, the small model whole, a large one summarised."""
 
-from html.parser import HTMLParser
-
 import numpy as np
 
 import bellkit as bk
-
-VOID = {"br", "meta", "img", "hr", "input", "col"}
-
-
-class _Balanced(HTMLParser):
-    """Fails on a tag closed out of order, and records the text."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.stack: list[str] = []
-        self.text: list[str] = []
-        self.tags: set[str] = set()
-
-    def handle_starttag(self, tag, attrs):
-        self.tags.add(tag)
-        if tag not in VOID:
-            self.stack.append(tag)
-
-    def handle_endtag(self, tag):
-        assert self.stack and self.stack[-1] == tag, (tag, self.stack)
-        self.stack.pop()
-
-    def handle_data(self, data):
-        self.text.append(data)
-
-
-def _parse(html: str) -> _Balanced:
-    p = _Balanced()
-    p.feed(html)
-    p.close()
-    assert p.stack == [], p.stack
-    return p
+from tests.htmlcheck import parse as _parse
 
 
 def test_the_robot_line_shows_whole():

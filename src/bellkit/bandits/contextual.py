@@ -350,6 +350,24 @@ class ContextualResult:
     best: FloatArray
     seconds: float
 
+    def __repr__(self) -> str:
+        from bellkit._display import short_repr
+
+        return short_repr(self)
+
+    def _repr_html_(self) -> str:
+        """The notebook view: rounds, the mean reward against the best arm's, and the regret."""
+        from bellkit._display import card, num
+
+        facts = [
+            ("rounds", num(self.rewards.size)),
+            ("mean reward", num(self.rewards.mean()) if self.rewards.size else "none"),
+            ("best arm's mean reward (hindsight)", num(self.best.mean()) if self.best.size else "none"),
+            ("regret", num(float((self.best - self.rewards).sum()))),
+            ("seconds", num(self.seconds)),
+        ]
+        return card("ContextualResult", facts)
+
     @property
     def cumulative_accuracy(self) -> float:
         """Mean reward over the pass (for SupervisedBandit: the fraction predicted right)."""

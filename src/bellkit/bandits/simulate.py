@@ -37,6 +37,25 @@ class BanditResult:
     optimal: BoolArray
     regret: FloatArray
 
+    def __repr__(self) -> str:
+        from bellkit._display import short_repr
+
+        return short_repr(self)
+
+    def _repr_html_(self) -> str:
+        """The notebook view: runs and steps, and at the end the reward, optimal pulls and regret."""
+        from bellkit._display import card, mean_pm, num
+
+        runs, steps = self.rewards.shape
+        tail = max(1, steps // 10)
+        facts = [
+            ("runs x steps", f"{num(runs)} x {num(steps)}"),
+            (f"mean reward, last {tail:,} steps", mean_pm(self.rewards[:, -tail:].mean(axis=1), "normal")),
+            (f"optimal pulls, last {tail:,} steps", mean_pm(self.optimal[:, -tail:].mean(axis=1), "normal")),
+            ("cumulative regret at the end", mean_pm(self.regret.sum(axis=1), "normal")),
+        ]
+        return card("BanditResult", facts)
+
     @property
     def cumulative_regret(self) -> FloatArray:
         """Running sum of the pseudo-regret ``(runs, steps)``."""

@@ -53,6 +53,25 @@ class ModelBasedResult:
     replans: int
     estimator: ModelEstimator
 
+    def __repr__(self) -> str:
+        from bellkit._display import short_repr
+
+        return short_repr(self, ("method", "Q", "steps_to_optimal", "replans"))
+
+    def _repr_html_(self) -> str:
+        """The notebook view: the method, when its greedy policy became optimal, and how often it planned."""
+        from bellkit._display import card, num
+
+        reached = "never" if self.steps_to_optimal is None else f"after {num(self.steps_to_optimal)} steps"
+        facts = [
+            ("method", self.method),
+            ("states x actions", f"{num(self.Q.shape[0])} x {num(self.Q.shape[1])}"),
+            ("greedy policy optimal", reached),
+            ("optimal at checkpoints", f"{num(int(self.optimal.sum()))} of {num(self.optimal.size)}"),
+            ("replans", num(self.replans)),
+        ]
+        return card("ModelBasedResult", facts)
+
 
 def certainty_equivalence(
     mdp: FiniteMDP,

@@ -187,6 +187,10 @@ def _execute(fn: Any, job: Job, retries: int) -> list[dict[str, Any]]:
             ]
 
 
+_HTML_METRICS = 6
+"""The most metrics a SweepResult's notebook view has columns for."""
+
+
 @dataclass(frozen=True)
 class SweepResult:
     """The runs of a sweep as stored (including runs committed by earlier, resumed invocations).
@@ -211,6 +215,47 @@ class SweepResult:
     def failed(self) -> list[RunRecord]:
         """Runs whose every attempt failed."""
         return [r for r in self.records if r.status != "ok"]
+
+    def __repr__(self) -> str:
+        from bellkit._display import short_repr
+
+        return short_repr(self, ("name", "store", "records", "ran", "seconds"))
+
+    def _repr_html_(self) -> str:
+        """The notebook view: the runs, and per configuration each metric's mean and 95% half-width."""
+        from html import escape
+
+        from bellkit._display import MAX_ROWS, card, mean_pm, num, table
+
+        metrics = sorted({m for r in self.records if r.status == "ok" for m in r.metrics})
+        shown = metrics[:_HTML_METRICS]
+        facts = [
+            ("name", escape(self.name)),
+            ("store", escape(str(self.store))),
+            (
+                "runs",
+                f"{num(len(self.records))} ({num(self.ran)} run by this call, "
+                f"{num(len(self.failed))} failed)",
+            ),
+            ("seconds", num(self.seconds)),
+        ]
+        if len(metrics) > len(shown):
+            facts.append(("metrics", f"{len(shown)} shown of {len(metrics)}: {escape(', '.join(metrics))}"))
+        scores = {m: self.scores(m) for m in shown}
+        labels = list(scores[shown[0]]) if shown else [config_label(c) for c in self.configs]
+        rows = [
+            [
+                escape(label),
+                *(
+                    mean_pm(scores[m].get(label, []))
+                    + f" <small>(n={scores[m].get(label, np.zeros(0)).size})</small>"
+                    for m in shown
+                ),
+            ]
+            for label in labels[:MAX_ROWS]
+        ]
+        caption = "Per configuration: mean ± 95% half-width over seeds (Student t)"
+        return card("SweepResult", facts, table(["configuration", *shown], rows, caption, total=len(labels)))
 
     def scores(self, metric: str) -> dict[str, np.ndarray]:
         """``{config label: metric over that config's successful seeds}``, in grid order."""

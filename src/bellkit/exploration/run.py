@@ -75,6 +75,29 @@ class ExplorationResult:
     seeds: tuple[int, ...]
     seconds: float
 
+    def __repr__(self) -> str:
+        from bellkit._display import short_repr
+
+        return short_repr(self, ("agent", "steps", "horizon", "seeds", "regret", "ceiling", "seconds"))
+
+    def _repr_html_(self) -> str:
+        """The notebook view: :meth:`summary` as a card (means with their 95% half-widths)."""
+        from html import escape
+
+        from bellkit._display import card, mean_pm, num
+
+        facts = [
+            ("agent", escape(self.agent)),
+            ("seeds x steps", f"{num(len(self.seeds))} x {num(self.steps)}"),
+            ("horizon", "continuing" if self.horizon is None else num(self.horizon)),
+            ("total reward", mean_pm(self.total_reward)),
+            ("expected total of an optimal policy", num(self.ceiling)),
+            ("regret at the end (exact)", mean_pm(self.regret[:, -1])),
+            ("realized regret at the end", mean_pm(self.realized_regret[:, -1])),
+            ("seconds", num(self.seconds)),
+        ]
+        return card("ExplorationResult", facts)
+
     def summary(self) -> dict[str, Any]:
         """Total reward (mean, 95% interval), its fraction of the ceiling and the final regret."""
         mean, half = (float(x) for x in mean_interval(self.total_reward))

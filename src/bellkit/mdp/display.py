@@ -3,19 +3,27 @@
 Small models (at most :data:`SMALL_PAIRS` state-action pairs) show ``R`` and each pair's
 successors with their probabilities; larger ones show their sizes and the first labels only, so
 the HTML stays under a few kilobytes whatever the model's size.
+
+:class:`Layout` is what a view of values on the model needs (labels, terminal states, and where
+the states sit: a grid, a line, or neither); the planners keep one in each ``Solution``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Hashable
+from dataclasses import dataclass
 from html import escape
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from bellkit._display import STYLE
+from bellkit._display import num as _num
+
 if TYPE_CHECKING:
     from bellkit.mdp.model import FiniteMDP
 
-__all__ = ["SMALL_PAIRS", "mdp_html"]
+__all__ = ["LINE_STATES", "SMALL_PAIRS", "SMALL_STATES", "Layout", "check_grid", "layout_of", "mdp_html"]
 
 SMALL_PAIRS = 64
 """Models with at most this many pairs ``S x A`` show ``T`` and ``R`` whole."""
@@ -24,15 +32,80 @@ _LABELS = 8
 _SUCCESSORS = 4
 """How many successors of a pair are listed (the most likely first)."""
 
-_STYLE = (
-    "<style>.bk-mdp table{border-collapse:collapse;font-size:12px}"
-    ".bk-mdp th,.bk-mdp td{border:1px solid #ccc;padding:2px 6px;text-align:right}"
-    ".bk-mdp th{background:#f3f3f3}.bk-mdp caption{text-align:left;font-weight:bold}</style>"
-)
+SMALL_STATES = 400
+"""Models with at most this many states keep their labels in a :class:`Layout` (and draw as a grid)."""
+LINE_STATES = 40
+"""A model with no grid and at most this many states draws as a line of cells."""
 
 
-def _num(x: float) -> str:
-    return escape(np.format_float_positional(float(x), precision=4, unique=True, trim="-"))
+@dataclass(frozen=True)
+class Layout:
+    """How to draw values on a model's states: labels, terminal states, and a grid or a line.
+
+    Attributes:
+        states: The state labels as text (empty for a model over :data:`SMALL_STATES` states).
+        actions: The action labels as text.
+        terminal: The terminal states' indices.
+        grid: ``(rows, cols)`` when the states are a grid's cells in row-major order; ``(1, S)``
+            for a small model drawn as a line; ``None`` for a table only.
+    """
+
+    states: tuple[str, ...]
+    actions: tuple[str, ...]
+    terminal: tuple[int, ...]
+    grid: tuple[int, int] | None
+
+
+def _grid_from_labels(labels: tuple[Hashable, ...]) -> tuple[int, int] | None:
+    """``(rows, cols)`` when the labels are exactly the cells ``(r, c)`` of a grid in row-major order."""
+    cells: list[tuple[int, int]] = []
+    for x in labels:
+        if not (isinstance(x, tuple) and len(x) == 2 and all(isinstance(i, (int, np.integer)) for i in x)):
+            return None
+        cells.append((int(x[0]), int(x[1])))
+    rows, cols = 1 + max(r for r, _ in cells), 1 + max(c for _, c in cells)
+    return (rows, cols) if cells == [(r, c) for r in range(rows) for c in range(cols)] else None
+
+
+def check_grid(grid: tuple[int, int], n_states: int) -> tuple[int, int]:
+    """``grid`` as ``(rows, cols)`` of ints, checked to have one cell per state.
+
+    Raises:
+        ValueError: Naming the grid, if it is not two positive integers whose product is ``n_states``.
+    """
+    try:
+        rows, cols = (int(g) for g in grid)
+    except (TypeError, ValueError):
+        raise ValueError(f"grid must be (rows, cols), two integers; got {grid!r}") from None
+    if rows < 1 or cols < 1 or rows * cols != n_states:
+        raise ValueError(f"grid {(rows, cols)} must have one cell per state ({n_states:,}), as (rows, cols)")
+    return rows, cols
+
+
+def layout_of(mdp: FiniteMDP, grid: tuple[int, int] | None = None) -> Layout:
+    """The :class:`Layout` of ``mdp``: ``grid`` when given, else one its labels say, else a line.
+
+    Args:
+        mdp: The model.
+        grid: ``(rows, cols)`` of a grid whose cells are the states in row-major order (FrozenLake
+            is ``(4, 4)``); ``None`` infers it from ``(row, col)`` state labels.
+
+    Raises:
+        ValueError: If ``grid`` does not have exactly one cell per state.
+    """
+    S = mdp.n_states
+    if grid is not None:
+        grid = check_grid(grid, S)
+    small = S <= SMALL_STATES
+    if grid is None and small and mdp.has_labels:
+        grid = _grid_from_labels(mdp.states)
+    if grid is None and S <= LINE_STATES:
+        grid = (1, S)
+    terminal = tuple(int(s) for s in np.flatnonzero(mdp.terminal)[:SMALL_STATES])
+    states = tuple(mdp.state_label(s) for s in range(S)) if small else ()
+    return Layout(
+        states, tuple(mdp.action_label(a) for a in range(mdp.n_actions)), terminal, grid if small else None
+    )
 
 
 def mdp_html(mdp: FiniteMDP) -> str:
@@ -53,7 +126,7 @@ def mdp_html(mdp: FiniteMDP) -> str:
     facts.append(("state labels", escape(", ".join(states)) + more))
     facts.append(("action labels", escape(", ".join(mdp.action_label(a) for a in range(min(A, _LABELS))))))
     rows = "".join(f"<tr><th>{k}</th><td style='text-align:left'>{v}</td></tr>" for k, v in facts)
-    parts = [_STYLE, "<div class='bk-mdp'>", f"<table><caption>FiniteMDP</caption>{rows}</table>"]
+    parts = [STYLE, "<div class='bk'>", f"<table><caption>FiniteMDP</caption>{rows}</table>"]
     if S * A <= SMALL_PAIRS:
         parts.append(_small_tables(mdp))
     else:

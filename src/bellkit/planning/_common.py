@@ -14,6 +14,7 @@ import numpy as np
 
 from bellkit._types import FloatArray
 from bellkit.choice import greedy
+from bellkit.mdp.display import Layout, layout_of
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning.bellman import q_backup, state_values
 from bellkit.planning.checks import DIVERGENCE_CHECKS
@@ -144,7 +145,7 @@ def finish(
     """One last backup of certified values ``V_cert`` (``||V_cert - V*|| <= bound``) into a Solution."""
     Q = q_backup(mdp, V_cert)
     args = (V_cert, bound, iterations, converged, residuals, rule, method, history)
-    return certified_solution(mdp.gamma, mdp.terminal, Q, *args)
+    return certified_solution(mdp.gamma, mdp.terminal, Q, *args, layout=layout_of(mdp))
 
 
 def finish_iterates(
@@ -167,6 +168,7 @@ def certified_solution(
     rule: str,
     method: str,
     history: list[FloatArray] | None,
+    layout: Layout | None = None,
 ) -> Solution:
     """The Solution from ``Q = R + gamma T V_cert`` (computed wherever the rows live)."""
     V = state_values(Q)
@@ -190,6 +192,7 @@ def certified_solution(
         error_bound=error_bound,
         policy_gap_bound=policy_gap,
         history=np.stack(history) if history is not None else None,
+        layout=layout,
     )
 
 

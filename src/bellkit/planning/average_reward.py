@@ -21,6 +21,7 @@ from scipy.sparse.linalg import splu
 
 from bellkit._types import FloatArray, IntArray
 from bellkit.choice import greedy, row_max
+from bellkit.mdp.display import layout_of
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import check_args, finite_mdp_only, uniform_or_empty
 from bellkit.planning.bellman import check_policy, masked_rewards
@@ -106,7 +107,9 @@ def relative_value_iteration(
     # Odoni's bounds were computed on the untransformed d = L h - h: they bound g* directly.
     gain = (hi + lo) / 2
     Q = backup(h) - gain
-    sol = _solution(h, Q, greedy(Q), gain, (hi - lo) / 2, k, converged, spans, "relative_value_iteration")
+    sol = _solution(
+        mdp, h, Q, greedy(Q), gain, (hi - lo) / 2, k, converged, spans, "relative_value_iteration"
+    )
     return sol
 
 
@@ -167,7 +170,7 @@ def policy_iteration_average(
     Q = backup(h)
     d = row_max(Q) - h
     bound = max(float(d.max()) - gain, gain - float(d.min()), 0.0)
-    return _solution(h, Q - gain, policy, gain, bound, k, converged, changes, "policy_iteration")
+    return _solution(mdp, h, Q - gain, policy, gain, bound, k, converged, changes, "policy_iteration")
 
 
 @finite_mdp_only
@@ -341,6 +344,7 @@ def _check_reference(mdp: FiniteMDP, reference_state: int) -> int:
 
 
 def _solution(
+    mdp: FiniteMDP,
     h: FloatArray,
     Q: FloatArray,
     policy: IntArray,
@@ -365,4 +369,5 @@ def _solution(
         criterion="average",
         gain=gain,
         gain_bound=bound,
+        layout=layout_of(mdp),
     )

@@ -6,6 +6,7 @@ import numpy as np
 
 from bellkit._types import FloatArray
 from bellkit.choice import greedy, row_max
+from bellkit.mdp.display import layout_of
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import finite_mdp_only, rounding_floor
 from bellkit.planning.bellman import q_backup
@@ -58,6 +59,7 @@ def backward_induction(mdp: FiniteMDP, horizon: int, terminal_reward: FloatArray
         error_bound=floor,  # exact up to rounding: a few ulps per stage, never a bound of exactly 0
         policy_gap_bound=floor,
         history=np.stack(history),
+        layout=layout_of(mdp),
     )
 
 

@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bellkit._types import BoolArray, FloatArray, IntArray
+
+if TYPE_CHECKING:
+    from bellkit._display import HTMLView
+    from bellkit.mdp.display import Layout
+    from bellkit.mdp.model import FiniteMDP
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,6 +39,8 @@ class Solution:
         history: With ``record=True``, the iterates ``Q^1, Q^2, ...`` stacked ``(K, S, A)``
             (``history[0]`` is the lecture's ``Q^1 = 0``); for backward induction, ``history[k]``
             is the optimal ``Q`` with ``k`` steps to go.
+        layout: The model's state and action labels and where its states sit (a grid or a line),
+            for the notebook view; the planners fill it in, ``None`` shows indices.
     """
 
     V: FloatArray
@@ -49,6 +57,43 @@ class Solution:
     criterion: str = "discounted"
     gain: float = float("nan")
     gain_bound: float = float("nan")
+    layout: Layout | None = field(default=None, repr=False)
+
+    def __repr__(self) -> str:
+        from bellkit._display import short_repr
+
+        return short_repr(
+            self, ("method", "iterations", "converged", "stopping_rule", "error_bound", "V", "policy")
+        )
+
+    def _repr_html_(self) -> str:
+        """The notebook view: how the planner stopped, ``V`` and the policy (a heat map on a layout)."""
+        from bellkit.planning.display import solution_html
+
+        return solution_html(self, self.layout)
+
+    def show(self, mdp: FiniteMDP | None = None, grid: tuple[int, int] | None = None) -> HTMLView:
+        """The notebook view with another model's labels or an explicit grid.
+
+        Args:
+            mdp: The model whose labels to show (default: the ones the planner kept).
+            grid: ``(rows, cols)`` when the states are a grid's cells in row-major order, for a
+                model whose labels do not say so (FrozenLake: ``(4, 4)``).
+
+        Raises:
+            ValueError: If ``grid`` does not have one cell per state, or ``mdp`` has another size.
+        """
+        from bellkit._display import HTMLView
+        from bellkit.mdp.display import Layout, check_grid, layout_of
+        from bellkit.planning.display import solution_html
+
+        if mdp is not None and mdp.n_states != self.V.shape[0]:
+            raise ValueError(f"mdp has {mdp.n_states} states but this solution has {self.V.shape[0]}")
+        layout: Layout | None = layout_of(mdp, grid) if mdp is not None else self.layout
+        if mdp is None and grid is not None:
+            base = self.layout or Layout((), tuple(str(a) for a in range(self.Q.shape[1])), (), None)
+            layout = replace(base, grid=check_grid(grid, self.V.shape[0]))
+        return HTMLView(solution_html(self, layout), "Solution")
 
     @property
     def bias(self) -> FloatArray:

@@ -115,6 +115,44 @@ class TabularResult:
         """Environment steps per second over all seeds."""
         return self.config.steps * self.n_seeds / self.seconds if self.seconds > 0 else float("inf")
 
+    def __repr__(self) -> str:
+        from bellkit._display import short_repr
+
+        return short_repr(self, ("backend", "seeds", "Q_seeds", "checkpoints", "optimal_value", "seconds"))
+
+    def _repr_html_(self) -> str:
+        """The notebook view: what ran, the last returns, the error to ``Q*``, and the greedy policy."""
+        from bellkit._display import MAX_ROWS, card, mean_pm, num, table
+
+        last = [r[-100:].mean() if r.size else np.nan for r in self.episode_returns]
+        facts = [
+            ("algorithm", self.config.algorithm),
+            ("steps per seed", num(self.config.steps)),
+            ("seeds", num(self.n_seeds)),
+            ("backend", self.backend),
+            ("seconds", f"{num(self.seconds)} ({num(self.steps_per_second)} steps/s)"),
+            ("episodes per seed", mean_pm([r.size for r in self.episode_returns])),
+            ("mean return, last 100 episodes", mean_pm(last)),
+        ]
+        if self.q_error is not None:
+            facts.append(("||Q - Q*|| at the end", mean_pm(self.q_error[:, -1])))
+        if self.greedy_value is not None and self.optimal_value is not None:
+            facts.append(
+                (
+                    "greedy policy's value",
+                    f"{mean_pm(self.greedy_value[:, -1])} (optimal {num(self.optimal_value)})",
+                )
+            )
+        Q = self.Q_seeds[0]
+        policy = greedy(Q)
+        rows = [
+            [num(s), *(num(q) for q in Q[s]), num(int(policy[s]))] for s in range(min(Q.shape[0], MAX_ROWS))
+        ]
+        header = ["state", *(f"Q(s, {a})" for a in range(Q.shape[1])), "greedy"]
+        caption = "Q and the greedy policy" + (" (the first seed)" if self.n_seeds > 1 else "")
+        parts = [table(header, rows, caption, total=Q.shape[0])] if Q.shape[1] <= 8 else []
+        return card("TabularResult", facts, *parts)
+
 
 # ---------------------------------------------------------------------- public entry points
 def learn(
