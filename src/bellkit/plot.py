@@ -1,67 +1,76 @@
-"""matplotlib figures used by the command line and the docs."""
+"""matplotlib figures used by the command line, the docs and notebooks.
+
+Every ``plot_*`` function returns its ``Figure``: in a notebook ``fig`` as a cell's last line shows
+it inline (once), and ``fig.savefig(...)`` writes it. Given ``path``, the figure is also written
+there. The figures are closed in pyplot as they are made, so none piles up in a long session and
+Jupyter's inline backend does not show each a second time.
+"""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from bellkit._display import arrow
+
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from bellkit.bandits.simulate import BanditResult
     from bellkit.mdp.model import FiniteMDP
     from bellkit.planning.solution import Solution
 
-#: Arrow glyphs for action labels that name a direction.
-_ARROWS = {
-    "north": "↑",
-    "up": "↑",
-    "south": "↓",
-    "down": "↓",
-    "east": "→",
-    "right": "→",
-    "west": "←",
-    "left": "←",
-}
-
 
 def _pyplot() -> Any:
+    """pyplot, drawing off-screen (Agg) except in a Jupyter kernel, whose inline backend is kept."""
     import matplotlib
 
-    matplotlib.use("Agg")
+    if "ipykernel" not in sys.modules:
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
 
 
+def finish(fig: Figure, path: str | Path | None, dpi: int = 120) -> Figure:
+    """Lay ``fig`` out, write it to ``path`` when one is given, close it in pyplot, and return it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(Path(path), dpi=dpi)
+    plt.close(fig)
+    return fig
+
+
 def plot_solution(
     mdp: FiniteMDP,
     solution: Solution,
-    path: str | Path,
+    path: str | Path | None = None,
     grid: tuple[int, int] | None = None,
     title: str | None = None,
-) -> Path:
+) -> Figure:
     """Draw ``V*`` and ``pi*``: a heat map with arrows for grids, bars with action labels otherwise.
 
     Args:
         mdp: The model (for labels and terminal states).
         solution: What a planner returned.
-        path: Image file to write (format from the suffix: ``.png``, ``.svg``, ``.pdf``).
+        path: Image file to write (format from the suffix: ``.png``, ``.svg``, ``.pdf``), if any.
         grid: ``(rows, cols)`` when states are the cells of a grid in row-major order; inferred
             when the state labels are ``(row, col)`` pairs.
         title: Figure title.
 
     Returns:
-        The path written.
+        The figure (also written to ``path`` when one is given).
     """
+    from bellkit.mdp.display import check_grid, grid_from_labels
+
     plt = _pyplot()
     labels = mdp.states
-    if grid is None and all(isinstance(x, tuple) and len(x) == 2 for x in labels):
-        rows = 1 + max(int(x[0]) for x in labels)  # type: ignore[index]
-        cols = 1 + max(int(x[1]) for x in labels)  # type: ignore[index]
-        if rows * cols == mdp.n_states:
-            grid = (rows, cols)
-    if grid is not None and grid[0] * grid[1] != mdp.n_states:
-        raise ValueError(f"grid {grid} has {grid[0] * grid[1]} cells but the model has {mdp.n_states} states")
+    grid = check_grid(grid, mdp.n_states) if grid is not None else grid_from_labels(labels)
     actions = [str(a) for a in mdp.actions]
     if grid is not None:
         fig, ax = plt.subplots(figsize=(1.0 + 0.9 * grid[1], 0.6 + 0.9 * grid[0]))
@@ -70,11 +79,7 @@ def plot_solution(
         fig.colorbar(image, ax=ax, label="V*")
         for s in range(mdp.n_states):
             r, c = divmod(s, grid[1])
-            mark = (
-                "■"
-                if mdp.terminal[s]
-                else _ARROWS.get(actions[solution.policy[s]].lower(), actions[solution.policy[s]])
-            )
+            mark = "■" if mdp.terminal[s] else arrow(actions[solution.policy[s]])
             ax.text(
                 c,
                 r,
@@ -97,18 +102,10 @@ def plot_solution(
         if mdp.n_states <= 40:
             ax.set_xticks(x, [str(s) for s in labels])
             for s in range(mdp.n_states):
-                mark = (
-                    "end"
-                    if mdp.terminal[s]
-                    else _ARROWS.get(actions[solution.policy[s]].lower(), actions[solution.policy[s]])
-                )
+                mark = "end" if mdp.terminal[s] else arrow(actions[solution.policy[s]])
                 ax.annotate(mark, (s, solution.V[s]), ha="center", va="bottom", fontsize=10)
     ax.set_title(title or "V* and pi*")
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return finish(fig, path)
 
 
 def _mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -125,15 +122,15 @@ def _mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def plot_learning_curve(
     steps: np.ndarray,
     values: np.ndarray,
-    path: str | Path,
+    path: str | Path | None,
     title: str,
     ylabel: str,
     reference: float | None = None,
-) -> Path:
+) -> Figure:
     """Mean across seeds with a 95% Student-t band; ``values`` is ``(n_seeds, n_points)``.
 
     Returns:
-        The path written.
+        The figure (also written to ``path`` when one is given).
     """
     plt = _pyplot()
     values = np.asarray(values, dtype=np.float64)
@@ -147,11 +144,7 @@ def plot_learning_curve(
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.legend(loc="lower right")
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return finish(fig, path)
 
 
 def draw_curves(
@@ -191,34 +184,30 @@ def draw_curves(
 def plot_curves(
     steps: np.ndarray,
     curves: dict[str, np.ndarray],
-    path: str | Path,
+    path: str | Path | None,
     title: str,
     ylabel: str,
     xlabel: str = "environment steps",
     log: bool = False,
-) -> Path:
+) -> Figure:
     """Several learning curves, each the mean across seeds with a 95% Student-t band (:func:`draw_curves`).
 
     Args:
         steps: x values, shape ``(points,)``.
         curves: Label -> ``(n_seeds, points)`` values (NaN where a seed has none yet).
-        path: Output file (PNG or SVG by extension).
+        path: Output file (PNG or SVG by extension), or ``None``.
         title: Figure title.
         ylabel: y-axis label.
         xlabel: x-axis label.
         log: Both axes logarithmic.
 
     Returns:
-        The path written.
+        The figure (also written to ``path`` when one is given).
     """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
     draw_curves(ax, steps, curves, title, ylabel, xlabel, log)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return finish(fig, path)
 
 
 def plot_interval_bars(
@@ -226,14 +215,14 @@ def plot_interval_bars(
     values: list[float],
     lows: list[float],
     highs: list[float],
-    path: str | Path,
+    path: str | Path | None,
     title: str,
     xlabel: str,
-) -> Path:
+) -> Figure:
     """Horizontal bars (e.g. IQM per configuration) with their confidence intervals as error bars.
 
     Returns:
-        The path written.
+        The figure (also written to ``path`` when one is given).
     """
     plt = _pyplot()
     n = len(labels)
@@ -245,8 +234,43 @@ def plot_interval_bars(
     ax.invert_yaxis()
     ax.set_xlabel(xlabel)
     ax.set_title(title)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return finish(fig, path)
+
+
+def plot_bandits(
+    results: dict[str, BanditResult],
+    path: str | Path | None = None,
+    lai_robbins: float | None = None,
+    title: str = "",
+) -> Figure:
+    """Sutton and Barto's Figure 2.2, per policy: average reward, % optimal action, cumulative regret.
+
+    Each curve is the mean over runs with its normal-theory 95% band.
+
+    Args:
+        results: Policy name -> its :class:`~bellkit.bandits.BanditResult` (what ``simulate`` returns
+            for a dict of policies).
+        path: Image file to write, if any.
+        lai_robbins: The Lai-Robbins constant; draws ``c log t`` on the regret panel.
+        title: Title of the first panel.
+
+    Returns:
+        The figure (also written to ``path`` when one is given).
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
+    for name, r in results.items():
+        steps = np.arange(1, r.rewards.shape[1] + 1)
+        for ax, data in zip(axes, (r.rewards, 100.0 * r.optimal, r.cumulative_regret), strict=True):
+            mean, half = r.mean_and_halfwidth(np.asarray(data, dtype=np.float64))
+            ax.plot(steps, mean, label=name, linewidth=1)
+            ax.fill_between(steps, mean - half, mean + half, alpha=0.2)
+    if lai_robbins is not None:
+        steps = np.arange(1, next(iter(results.values())).rewards.shape[1] + 1)
+        axes[2].plot(steps, lai_robbins * np.log(steps), "k--", linewidth=1, label="Lai-Robbins bound")
+    for ax, label in zip(axes, ("average reward", "% optimal action", "cumulative regret"), strict=True):
+        ax.set_xlabel("steps")
+        ax.set_ylabel(label)
+    axes[0].set_title(title)
+    axes[2].legend(loc="upper left", fontsize=8)
+    return finish(fig, path, dpi=110)

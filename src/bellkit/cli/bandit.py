@@ -8,8 +8,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from bellkit.cli.output import atomic_output, check_output, console, emit_json, status
 from bellkit.specs import check_number
 
@@ -178,24 +176,6 @@ def _digits(args: argparse.Namespace) -> int:
 
 
 def _plot(results: dict[str, Any], path: str | Path, lai: float | None, title: str) -> None:
-    from bellkit.plot import _pyplot
+    from bellkit.plot import plot_bandits
 
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
-    for name, r in results.items():
-        steps = np.arange(1, r.rewards.shape[1] + 1)
-        for ax, data in zip(axes, (r.rewards, 100.0 * r.optimal, r.cumulative_regret), strict=True):
-            mean, half = r.mean_and_halfwidth(data)
-            ax.plot(steps, mean, label=name, linewidth=1)
-            ax.fill_between(steps, mean - half, mean + half, alpha=0.2)
-    if lai is not None:
-        steps = np.arange(1, next(iter(results.values())).rewards.shape[1] + 1)
-        axes[2].plot(steps, lai * np.log(steps), "k--", linewidth=1, label="Lai-Robbins bound")
-    for ax, label in zip(axes, ("average reward", "% optimal action", "cumulative regret"), strict=True):
-        ax.set_xlabel("steps")
-        ax.set_ylabel(label)
-    axes[0].set_title(title)
-    axes[2].legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    plot_bandits(results, path, lai, title)

@@ -401,7 +401,7 @@ def _run_agents(args: argparse.Namespace) -> int:
 
 
 def _plot_regret(results: dict[str, dict[str, Any]], path: str | Path) -> None:
-    from bellkit.plot import _pyplot, draw_curves
+    from bellkit.plot import _pyplot, draw_curves, finish
 
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(results), figsize=(5.5 * len(results), 3.8), squeeze=False)
@@ -410,9 +410,7 @@ def _plot_regret(results: dict[str, dict[str, Any]], path: str | Path) -> None:
         steps = np.arange(1, next(iter(runs.values())).steps + 1)
         curves = {spec: res.regret for spec, res in runs.items()}
         draw_curves(ax, steps, curves, f"{name} (mean, 95% interval)", "cumulative regret (exact)", "step")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    finish(fig, path)
 
 
 def _steps(x: float) -> str:
@@ -422,7 +420,7 @@ def _steps(x: float) -> str:
 def _plot(results: dict[str, Any], path: str | Path) -> None:
     from matplotlib.ticker import NullFormatter
 
-    from bellkit.plot import _pyplot
+    from bellkit.plot import _pyplot, finish
 
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(results), figsize=(5 * len(results), 3.6), squeeze=False)
@@ -439,6 +437,4 @@ def _plot(results: dict[str, Any], path: str | Path) -> None:
         ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("steps until the greedy policy is optimal (right of dashed: never)")
         ax.set_title(f"{name} ({r.seeds} seeds; dashed: budget)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    finish(fig, path)

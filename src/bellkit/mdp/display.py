@@ -23,7 +23,16 @@ from bellkit._display import num as _num
 if TYPE_CHECKING:
     from bellkit.mdp.model import FiniteMDP
 
-__all__ = ["LINE_STATES", "SMALL_PAIRS", "SMALL_STATES", "Layout", "check_grid", "layout_of", "mdp_html"]
+__all__ = [
+    "LINE_STATES",
+    "SMALL_PAIRS",
+    "SMALL_STATES",
+    "Layout",
+    "check_grid",
+    "grid_from_labels",
+    "layout_of",
+    "mdp_html",
+]
 
 SMALL_PAIRS = 64
 """Models with at most this many pairs ``S x A`` show ``T`` and ``R`` whole."""
@@ -56,7 +65,7 @@ class Layout:
     grid: tuple[int, int] | None
 
 
-def _grid_from_labels(labels: tuple[Hashable, ...]) -> tuple[int, int] | None:
+def grid_from_labels(labels: tuple[Hashable, ...]) -> tuple[int, int] | None:
     """``(rows, cols)`` when the labels are exactly the cells ``(r, c)`` of a grid in row-major order."""
     cells: list[tuple[int, int]] = []
     for x in labels:
@@ -98,7 +107,7 @@ def layout_of(mdp: FiniteMDP, grid: tuple[int, int] | None = None) -> Layout:
         grid = check_grid(grid, S)
     small = S <= SMALL_STATES
     if grid is None and small and mdp.has_labels:
-        grid = _grid_from_labels(mdp.states)
+        grid = grid_from_labels(mdp.states)
     if grid is None and S <= LINE_STATES:
         grid = (1, S)
     terminal = tuple(int(s) for s in np.flatnonzero(mdp.terminal)[:SMALL_STATES])
