@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-portable lint typecheck docs serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-dqn-tricks bench-ope bench-sweep bench-exploration clean
+.PHONY: demo test test-portable lint typecheck docs notebooks serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-dqn-tricks bench-ope bench-sweep bench-exploration clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -57,7 +57,14 @@ test-portable: $(STAMP)
 	NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR=$(CURDIR)/.numba-generic \
 		$(BIN)/pytest -q -n 2 -p no:cacheprovider $(PORTABLE_NUMBA)
 
+# The notebooks (examples/notebooks) run with their small budgets in the docs build and the tests;
+# each runs once per make test (see examples/notebooks/execute.py).
+test: export BELLKIT_QUICK := 1
 test: lint typecheck docs browser-deps pytest test-portable
+
+# The lecture's notebooks at their full budgets, into docs/notebooks/ (what `make docs` then renders).
+notebooks: $(STAMP)
+	BELLKIT_QUICK=0 $(BIN)/python examples/notebooks/execute.py
 
 # Benchmarks install their peers (pymdptoolbox, ...) into their own environment, .bench-venv.
 BENCH := .bench-venv

@@ -15,6 +15,13 @@ hooks:
   - docs/hooks.py
 plugins:
   - search
+  # The lecture's notebooks: docs/hooks.py runs examples/notebooks/*.py into docs/notebooks/*.ipynb
+  # (outputs kept, only when a notebook or bellkit changed); mkdocs-jupyter renders them as they are.
+  - mkdocs-jupyter:
+      include: ["notebooks/*.ipynb"]
+      execute: false
+      include_source: true
+      ignore_h1_titles: true
   - mkdocstrings:
       handlers:
         python:
@@ -43,6 +50,16 @@ nav:
       - Off-policy evaluation: ope.md
       - DQN: dqn.md
       - Sweeps and statistics: sweeps.md
+  - Notebooks (the lecture, run):
+      - About the notebooks: notebooks.md
+      - 1. Bandits: notebooks/01-bandits.ipynb
+      - 2. The robot on a line: notebooks/02-robot-line.ipynb
+      - 3. Estimating T and R: notebooks/03-estimation.ipynb
+      - 4. Q-learning: notebooks/04-q-learning.ipynb
+      - 5. DQN on CartPole: notebooks/05-dqn-cartpole.ipynb
+      - 6. Sweeps and statistics: notebooks/06-sweeps.ipynb
+      - 7. Exploration in MDPs: notebooks/07-exploration.ipynb
+      - 8. Off-policy evaluation: notebooks/08-ope.ipynb
   - bellkit view (the lecture in the browser): view.md
   - Errors and output: errors-and-output.md
   - File formats: file-formats.md

@@ -34,6 +34,7 @@ FLOORS: list[set[str]] = [
         "_gym_registration",
     },
     {"stats"},
+    {"_display"},
     {"mdp"},
     {"planning", "bandits", "deep"},
     {"tabular"},

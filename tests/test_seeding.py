@@ -67,3 +67,22 @@ def test_compare_exploration_int_seed_numbers_are_unchanged():
     ok = ql.greedy_value >= ql.optimal_value - 1e-6 * max(1.0, abs(ql.optimal_value))
     expected = [ql.checkpoints[np.flatnonzero(row)[0]] if row.any() else np.inf for row in ok]
     np.testing.assert_array_equal(res.steps_to_optimal["q_learning"], expected)
+
+
+def test_an_absurd_number_of_seeds_is_refused_before_any_is_spawned():
+    import time
+
+    from bellkit.experiments import sweep
+    from bellkit.exploration import run as explore
+    from bellkit.seeding import MAX_SEEDS, spawn_seeds
+
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"at most 1,000,000 in one call, got 10,000,000"):
+        spawn_seeds(0, 10 * MAX_SEEDS)
+    with pytest.raises(ValueError, match="at most 1,000,000"):
+        bk.q_learning(bk.examples.robot_line(), steps=10, n_seeds=10 * MAX_SEEDS)
+    with pytest.raises(ValueError, match="at most 1,000,000"):
+        sweep(dict, {"x": [1]}, seeds=10 * MAX_SEEDS, store=":memory:")
+    with pytest.raises(ValueError, match="needs about"):  # the memory check comes before the seeds
+        explore(bk.examples.riverswim(), "psrl", 10**8, seeds=10**7)
+    assert time.perf_counter() - start < 10

@@ -57,7 +57,7 @@ def children(seed: Seed, n: int) -> list[np.random.SeedSequence]:
     """The first ``n`` children of ``seed_sequence(seed)``: child ``i`` does not depend on ``n``.
 
     Raises:
-        ValueError: For ``n < 1`` or a negative integer seed.
+        ValueError: For ``n < 1``, ``n`` over :data:`MAX_SEEDS`, or a negative integer seed.
         TypeError: For a seed of another type.
     """
     return seed_sequence(seed).spawn(_count(n))
@@ -88,7 +88,7 @@ def spawn_seeds(seed: Seed, n: int, bits: int = 64) -> list[int]:
         bits: 64, 63 where the seeds go into SQLite (signed 64-bit integers), or 32 for JAX keys.
 
     Raises:
-        ValueError: For ``n < 1`` or ``bits`` not 32, 63 or 64.
+        ValueError: For ``n < 1``, ``n`` over :data:`MAX_SEEDS`, or ``bits`` not 32, 63 or 64.
     """
     if bits not in (32, 63, 64):
         raise ValueError(f"bits must be 32, 63 or 64, got {bits!r}")
@@ -96,7 +96,14 @@ def spawn_seeds(seed: Seed, n: int, bits: int = 64) -> list[int]:
     return [int(c.generate_state(1, np.uint64)[0] >> shift) for c in children(seed, n)]
 
 
+MAX_SEEDS = 1_000_000
+"""The most runs one call spawns seeds for (spawning takes about 17 microseconds a child, so ten
+million would take minutes before any check of what the runs need could refuse them)."""
+
+
 def _count(n: int) -> int:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"the number of seeds must be a positive integer, got {n!r}")
+    if n > MAX_SEEDS:
+        raise ValueError(f"the number of seeds must be at most {MAX_SEEDS:,} in one call, got {int(n):,}")
     return int(n)

@@ -13,7 +13,9 @@ import pytest
 
 from tests.browser import ARTIFACTS, ROOT, chrome, console_errors, needs_chromium
 
-pytestmark = needs_chromium
+# The site's build runs the notebooks (docs/hooks.py), as tests/docs/test_notebooks.py does: one group,
+# so the two never run them at once.
+pytestmark = [needs_chromium, pytest.mark.xdist_group("notebooks")]
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +30,7 @@ def served(tmp_path_factory):
         cwd=ROOT,
         capture_output=True,
         text=True,
-        env={"NO_MKDOCS_2_WARNING": "1", "PATH": "/usr/bin:/bin"},
+        env={"NO_MKDOCS_2_WARNING": "1", "PATH": "/usr/bin:/bin", "BELLKIT_QUICK": "1"},
     )
     assert build.returncode == 0, build.stderr
     run_tour(root / "tour", sections=[1, 3, 4], quick=True, progress=False)
@@ -91,4 +93,15 @@ def test_tour_report_figures_load(served, browser):
         link.get_attribute("href") == "http://127.0.0.1:8765/"
         and "bellkit view" in link.find_element("xpath", "..").text
     )
+    assert errors == [], errors
+
+
+def test_a_notebook_page_shows_its_outputs_and_figures(served, browser):
+    url = f"{served}/site/notebooks/02-robot-line/"
+    images, errors = open_and_check(browser, url, "notebook-robot-line.png")
+    assert "robot on a line" in browser.title
+    assert len(images) >= 1 and all(ok for _, ok in images), images  # plot_solution's figure
+    assert all(src.startswith("data:image/png;base64,") for src, _ in images)
+    cells = browser.find_elements("css selector", "td.bk-cell")  # the Solution's heat map, rendered
+    assert [c.text.split()[0] for c in cells] == ["→", "→", "→", "→", "→", "→", "←"]
     assert errors == [], errors

@@ -353,14 +353,15 @@ def run(
     spec, rule, steps, H = _setup(mdp, agent, steps, horizon, r_max, tol, max_iter)
     if driver not in ("compiled", "python"):
         raise ValueError(f"driver must be 'compiled' or 'python', got {driver!r}")
-    run_seeds = _seeds(seeds, seed)
+    n_seeds = _seed_count(seeds)
     n_check = check_count("checkpoints", checkpoints)
-    model = _true_model(mdp)
     S, A = mdp.n_states, mdp.n_actions
-    require_memory(
-        len(run_seeds) * steps * 40 + min(len(run_seeds), 64) * (S * A * S * 16 + (H + 1) * S * (A + 1) * 8),
-        f"{len(run_seeds)} seeds x {steps:,} steps of {spec.spec} on {S} states",
+    require_memory(  # before anything is spawned or built: ten million seeds are refused at once
+        n_seeds * steps * 40 + min(n_seeds, 64) * (S * A * S * 16 + (H + 1) * S * (A + 1) * 8),
+        f"{n_seeds} seeds x {steps:,} steps of {spec.spec} on {S} states",
     )
+    run_seeds = _seeds(seeds, seed)
+    model = _true_model(mdp)
     start = time.perf_counter()
     n_ep = steps // H + 1 if H else 0
     terminal = mdp.terminal if H else np.zeros(S, dtype=bool)
@@ -414,13 +415,21 @@ def _first_actions(ev_t: IntArray, ev_sets: IntArray, checkpoints: IntArray) -> 
     return np.asarray(np.log2(low_bit), dtype=np.int64)
 
 
-def _seeds(seeds: int | Sequence[int], seed: Seed) -> list[int]:
+def _seed_count(seeds: int | Sequence[int]) -> int:
+    """How many runs ``seeds`` asks for (a count, or a non-empty list of seeds), checked."""
     if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
-        return spawn_seeds(seed, check_count("seeds", seeds), bits=63)
+        return check_count("seeds", seeds)
     if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence) or not seeds:
         raise ValueError(
             f"seeds must be a positive integer or a non-empty list of integer seeds, got {seeds!r}"
         )
+    return len(seeds)
+
+
+def _seeds(seeds: int | Sequence[int], seed: Seed) -> list[int]:
+    n = _seed_count(seeds)
+    if isinstance(seeds, (int, np.integer)):
+        return spawn_seeds(seed, n, bits=63)
     return [check_count("seed", s, low=0) for s in seeds]
 
 
