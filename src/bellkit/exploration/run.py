@@ -418,7 +418,7 @@ def _first_actions(ev_t: IntArray, ev_sets: IntArray, checkpoints: IntArray) -> 
 def _seed_count(seeds: int | Sequence[int]) -> int:
     """How many runs ``seeds`` asks for (a count, or a non-empty list of seeds), checked."""
     if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
-        return check_count("seeds", seeds)
+        return int(check_count("seeds", seeds))
     if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence) or not seeds:
         raise ValueError(
             f"seeds must be a positive integer or a non-empty list of integer seeds, got {seeds!r}"
