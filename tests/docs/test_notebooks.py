@@ -94,6 +94,11 @@ def test_progress_bars_draw_in_one_widget_and_do_not_spam_the_cell():
             "import bellkit as bk\n"
             "data = bk.collect(bk.examples.robot_line(), 'random', steps=200_000, seed=0, progress=True)\n"
         ),
+        nbformat.v4.new_code_cell(
+            "from bellkit.deep import DQN, DQNConfig\n"
+            "config = DQNConfig(hidden_sizes=(16,), learning_starts=100, buffer_size=1000)\n"
+            "agent = DQN('CartPole-v1', config, seed=0).learn(800, progress=True)\n"
+        ),
     ]
     start = time.perf_counter()
     NotebookClient(nb, kernel_name="python3", timeout=300).execute()
@@ -106,3 +111,4 @@ def test_progress_bars_draw_in_one_widget_and_do_not_spam_the_cell():
     assert any("application/vnd.jupyter.widget-view+json" in o.get("data", {}) for o in sweep_outputs)
     state = str(nb.metadata.get("widgets", {}))
     assert "6/6" in state or any("6/6" in str(o.get("data", {})) for o in sweep_outputs)  # the bar finished
+    assert "800/800" in state or any("800/800" in str(o.get("data", {})) for o in nb.cells[2].outputs)
