@@ -151,3 +151,44 @@ def test_tables_are_capped_and_numbers_read_well():
     assert _display.num(float("nan")) == "nan" and _display.num(2.5e-9) == "2.5e-09"
     assert _display.array_summary(np.array([1.0, np.inf, 3.0])) == "float64 (3,): 1 .. 3, mean 2"
     assert _display.mean_pm([np.nan]) == "none" and "±" in _display.mean_pm([1.0, 2.0, 3.0])
+
+
+def test_comparison_and_dqn_results_show_themselves():
+    from bellkit.deep import DQNConfig
+    from bellkit.deep.compiled import ManyResult
+    from bellkit.estimation.compare import ExplorationComparison
+
+    comp = ExplorationComparison(
+        {"rmax": np.array([100.0, 300.0, np.inf]), "<ce>": np.array([50.0] * 3)}, 1000, 10, 3
+    )
+    text = " ".join(parse(comp._repr_html_()).text)
+    assert "never (within the budget)" in text and "2 of 3" in text and "&lt;ce&gt;" in comp._repr_html_()
+    many = ManyResult(
+        DQNConfig(),
+        (1, 2),
+        500,
+        None,
+        (np.array([10, 30]), np.array([20])),
+        (np.array([10.0, 20.0]), np.array([20.0])),
+        np.array([[100.0, 120.0], [80.0, 90.0]]),
+        np.zeros((2, 3)),
+    )
+    text = " ".join(parse(many._repr_html_()).text)
+    assert "2 x 500" in text and "97.5" in text and len(repr(many)) < 200
+
+
+def test_a_sweep_of_many_configurations_is_capped(tmp_path):
+    res = bk.experiments.sweep(
+        runfns.quadratic,
+        {"x": [float(i) for i in range(300)]},
+        seeds=2,
+        store=tmp_path / "r.sqlite",
+        workers=1,
+    )
+    import time
+
+    start = time.perf_counter()
+    html = res._repr_html_()
+    assert time.perf_counter() - start < 1.0
+    text = " ".join(parse(html).text)
+    assert "280 more of 300" in text and len(html) < 12_000

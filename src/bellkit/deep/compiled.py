@@ -49,6 +49,24 @@ class ManyResult:
     eval_returns: np.ndarray
     losses: np.ndarray
 
+    def __repr__(self) -> str:
+        from bellkit._display import short_repr
+
+        return short_repr(self, ("seeds", "total_steps", "eval_returns"))
+
+    def _repr_html_(self) -> str:
+        """The notebook view: seeds and steps, the episodes finished, and the final greedy returns."""
+        from bellkit._display import card, mean_pm, num
+
+        last = [r[-10:].mean() if r.size else np.nan for r in self.episode_return]
+        facts = [
+            ("seeds x steps", f"{num(len(self.seeds))} x {num(self.total_steps)}"),
+            ("episodes per seed", mean_pm([r.size for r in self.episode_return])),
+            ("mean return, last 10 training episodes", mean_pm(last)),
+            ("final greedy return", mean_pm(self.eval_returns.mean(axis=1))),
+        ]
+        return card("ManyResult", facts)
+
     def learning_curve(self, points: int = 50, window: int = 10) -> tuple[np.ndarray, np.ndarray]:
         """Mean return of the last ``window`` finished episodes at ``points`` evenly spaced steps.
 

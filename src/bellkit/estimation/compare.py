@@ -34,6 +34,34 @@ class ExplorationComparison:
     check_every: int
     seeds: int
 
+    def __repr__(self) -> str:
+        from bellkit._display import short_repr
+
+        return short_repr(self, ("steps", "check_every", "seeds"))
+
+    def _repr_html_(self) -> str:
+        """The notebook view: per method, the median steps to an optimal policy and its 95% interval."""
+        from html import escape
+
+        from bellkit._display import card, num, table
+
+        def steps(x: float) -> str:
+            return "never (within the budget)" if not np.isfinite(x) else num(x)
+
+        rows = [
+            [escape(name), steps(med), f"[{steps(lo)}, {steps(hi)}]", f"{num(reached)} of {num(self.seeds)}"]
+            for name, (med, lo, hi, reached) in self.summary().items()
+        ]
+        facts = [
+            ("steps per run", num(self.steps)),
+            ("checked every", num(self.check_every)),
+            ("seeds", num(self.seeds)),
+        ]
+        header = ["method", "median steps to optimal", "95% interval", "runs that got there"]
+        return card(
+            "ExplorationComparison", facts, table(header, rows, "Steps until the greedy policy is optimal")
+        )
+
     def summary(self) -> dict[str, tuple[float, float, float, int]]:
         """Method -> ``(median, lower, upper, runs that got there)``.
 

@@ -227,7 +227,8 @@ class SweepResult:
 
         from bellkit._display import MAX_ROWS, card, mean_pm, num, table
 
-        metrics = sorted({m for r in self.records if r.status == "ok" for m in r.metrics})
+        ok = [r for r in self.records if r.status == "ok"]
+        metrics = sorted({m for r in ok for m in r.metrics})
         shown = metrics[:_HTML_METRICS]
         facts = [
             ("name", escape(self.name)),
@@ -240,22 +241,22 @@ class SweepResult:
             ("seconds", num(self.seconds)),
         ]
         if len(metrics) > len(shown):
-            facts.append(("metrics", f"{len(shown)} shown of {len(metrics)}: {escape(', '.join(metrics))}"))
-        scores = {m: self.scores(m) for m in shown}
-        labels = list(scores[shown[0]]) if shown else [config_label(c) for c in self.configs]
-        rows = [
-            [
-                escape(label),
-                *(
-                    mean_pm(scores[m].get(label, []))
-                    + f" <small>(n={scores[m].get(label, np.zeros(0)).size})</small>"
-                    for m in shown
-                ),
-            ]
-            for label in labels[:MAX_ROWS]
-        ]
+            listed = ", ".join(metrics[:MAX_ROWS]) + (", ..." if len(metrics) > MAX_ROWS else "")
+            facts.append(("metrics", f"{len(shown)} shown of {len(metrics):,}: {escape(listed)}"))
+        runs: dict[str, list[RunRecord]] = {}  # one pass over the records, however many configs
+        for r in ok:
+            runs.setdefault(canonical_config(r.config), []).append(r)
+        configs = self.configs or tuple({canonical_config(r.config): r.config for r in self.records}.values())
+        rows = []
+        for cfg in configs[:MAX_ROWS]:
+            mine = runs.get(canonical_config(cfg), [])
+            cells = []
+            for m in shown:
+                values = [r.metrics[m] for r in mine if m in r.metrics]
+                cells.append(f"{mean_pm(values)} <small>(n={len(values)})</small>")
+            rows.append([escape(config_label(cfg)), *cells])
         caption = "Per configuration: mean ± 95% half-width over seeds (Student t)"
-        return card("SweepResult", facts, table(["configuration", *shown], rows, caption, total=len(labels)))
+        return card("SweepResult", facts, table(["configuration", *shown], rows, caption, total=len(configs)))
 
     def scores(self, metric: str) -> dict[str, np.ndarray]:
         """``{config label: metric over that config's successful seeds}``, in grid order."""

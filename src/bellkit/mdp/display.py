@@ -82,11 +82,12 @@ def check_grid(grid: tuple[int, int], n_states: int) -> tuple[int, int]:
     Raises:
         ValueError: Naming the grid, if it is not two positive integers whose product is ``n_states``.
     """
-    try:
-        rows, cols = (int(g) for g in grid)
-    except (TypeError, ValueError):
-        raise ValueError(f"grid must be (rows, cols), two integers; got {grid!r}") from None
-    if rows < 1 or cols < 1 or rows * cols != n_states:
+    from bellkit.specs import check_count
+
+    if isinstance(grid, (str, bytes)) or not hasattr(grid, "__len__") or len(grid) != 2:
+        raise ValueError(f"grid must be (rows, cols), two positive integers; got {grid!r}")
+    rows, cols = (check_count(f"grid {name}", g) for name, g in zip(("rows", "cols"), grid, strict=True))
+    if rows * cols != n_states:
         raise ValueError(f"grid {(rows, cols)} must have one cell per state ({n_states:,}), as (rows, cols)")
     return rows, cols
 
