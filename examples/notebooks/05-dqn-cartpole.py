@@ -4,28 +4,19 @@
 # When the states are too many for a table, approximate `Q` with a network. DQN (Mnih et al.
 # 2015) adds the two tricks the lecture alludes to: a replay buffer (learn from old transitions,
 # uncorrelated) and a target network (a frozen copy for the bootstrap target). bellkit's DQN runs
-# Gymnasium's CartPole through JAX on the CPU.
+# Gymnasium's CartPole through JAX on the CPU, with RL-Baselines3-Zoo's tuned hyperparameters.
 
 # %%
 import os
 
 import numpy as np
 
-from bellkit.deep import DQN, DQNConfig
+from bellkit.deep import DQN
+from bellkit.deep.config import RL_ZOO
 
 QUICK = os.environ.get("BELLKIT_QUICK") == "1"
-STEPS = 3_000 if QUICK else 50_000
-
-config = DQNConfig(
-    hidden_sizes=(64, 64),
-    learning_rate=1e-3,
-    buffer_size=10_000,
-    learning_starts=500,
-    train_freq=4,
-    gradient_steps=1,
-    target_update_interval=500,
-    exploration_fraction=0.2,
-)
+config, budget = RL_ZOO["CartPole-v1"]  # RL-Baselines3-Zoo's tuned hyperparameters and budget
+STEPS = 3_000 if QUICK else budget
 config
 
 # %%
