@@ -45,12 +45,15 @@ ARROWS = {
 """Arrow glyphs for action labels that name a direction (case-insensitive)."""
 
 STYLE = (
-    "<style>.bk table{border-collapse:collapse;font-size:12px;margin:2px 0 6px 0}"
-    ".bk th,.bk td{border:1px solid #ccc;padding:2px 6px;text-align:right}"
-    ".bk th{background:#f3f3f3}.bk caption{text-align:left;font-weight:bold}"
-    ".bk td.bk-cell{text-align:center;min-width:3.2em}</style>"
+    "<style>.bk table.bk-t{border-collapse:collapse;font-size:12px;margin:2px 0 6px 0;width:auto}"
+    ".bk table.bk-t th,.bk table.bk-t td{border:1px solid #ccc;padding:2px 6px;text-align:right;"
+    "line-height:1.3}"
+    ".bk table.bk-t th{background:#f3f3f3}.bk table.bk-t caption{text-align:left;font-weight:bold}"
+    ".bk table.bk-t td.bk-cell{text-align:center;min-width:3.2em}</style>"
 )
-"""One small stylesheet, scoped to ``.bk`` so it never restyles the rest of the notebook."""
+"""One small stylesheet, scoped to ``.bk`` so it never restyles the rest of the notebook; the tables
+carry a class, so themes that style bare tables (mkdocs-material's ``table:not([class])``) leave
+them alone."""
 
 
 def arrow(label: Hashable) -> str:
@@ -68,8 +71,10 @@ def num(x: Any) -> str:
     value = float(x)
     if not np.isfinite(value):
         return escape(str(value))
-    if value != 0 and (abs(value) >= 1e7 or abs(value) < 1e-4):
+    if value != 0 and (abs(value) >= 1e15 or abs(value) < 1e-4):
         return escape(f"{value:.4g}")
+    if abs(value) >= 1000:  # large values: thousands separated, one decimal at most
+        return f"{value:,.1f}".removesuffix(".0")
     return escape(np.format_float_positional(value, precision=4, unique=True, trim="-"))
 
 
@@ -139,13 +144,13 @@ def table(
             f"<tr><td colspan='{span}' style='text-align:left'>... {n - len(shown):,} more of {n:,}</td></tr>"
         )
     cap = f"<caption>{escape(caption)}</caption>" if caption else ""
-    return f"<table>{cap}<tr>{head}</tr>{body}{note}</table>"
+    return f"<table class='bk-t'>{cap}<tr>{head}</tr>{body}{note}</table>"
 
 
 def card(title: str, facts: Sequence[tuple[str, str]], *parts: str) -> str:
     """A titled card: a two-column table of facts (values are HTML), then the given parts."""
     rows = "".join(f"<tr><th>{escape(k)}</th><td style='text-align:left'>{v}</td></tr>" for k, v in facts)
-    head = f"<table><caption>{escape(title)}</caption>{rows}</table>"
+    head = f"<table class='bk-t'><caption>{escape(title)}</caption>{rows}</table>"
     return f"{STYLE}<div class='bk'>{head}{''.join(parts)}</div>"
 
 

@@ -136,7 +136,7 @@ def mdp_html(mdp: FiniteMDP) -> str:
     facts.append(("state labels", escape(", ".join(states)) + more))
     facts.append(("action labels", escape(", ".join(mdp.action_label(a) for a in range(min(A, _LABELS))))))
     rows = "".join(f"<tr><th>{k}</th><td style='text-align:left'>{v}</td></tr>" for k, v in facts)
-    parts = [STYLE, "<div class='bk'>", f"<table><caption>FiniteMDP</caption>{rows}</table>"]
+    parts = [STYLE, "<div class='bk'>", f"<table class='bk-t'><caption>FiniteMDP</caption>{rows}</table>"]
     if S * A <= SMALL_PAIRS:
         parts.append(_small_tables(mdp))
     else:
@@ -164,4 +164,5 @@ def _small_tables(mdp: FiniteMDP) -> str:
             cells.append(f"<td>R = {_num(mdp.R[s, a])}<br><small>{succ}</small></td>")
         label = escape(mdp.state_label(s)) + (" (terminal)" if mdp.terminal[s] else "")
         body.append(f"<tr><th>{label}</th>{''.join(cells)}</tr>")
-    return f"<table><caption>R(s, a) and T(s, a, .)</caption><tr><th>s</th>{head}</tr>{''.join(body)}</table>"
+    caption = "<caption>R(s, a) and T(s, a, .)</caption>"
+    return f"<table class='bk-t'>{caption}<tr><th>s</th>{head}</tr>{''.join(body)}</table>"

@@ -57,8 +57,8 @@ def _heat_map(solution: Solution, layout: Layout) -> str:
     what = "V (colour) and the policy (arrows; ■ terminal)"
     if rows == 1 and layout.states:
         head = "".join(f"<th>{escape(x)}</th>" for x in layout.states)
-        return f"<table><caption>{what}</caption><tr>{head}</tr>{''.join(body)}</table>"
-    return f"<table><caption>{what}</caption>{''.join(body)}</table>"
+        return f"<table class='bk-t'><caption>{what}</caption><tr>{head}</tr>{''.join(body)}</table>"
+    return f"<table class='bk-t'><caption>{what}</caption>{''.join(body)}</table>"
 
 
 def solution_html(solution: Solution, layout: Layout | None = None) -> str:
