@@ -19,7 +19,8 @@ MARKER = "<!-- benchmarks/README.md is inserted here at build time -->"
 
 
 def _notebook_runner() -> Any:
-    spec = importlib.util.spec_from_file_location("bellkit_notebooks", ROOT / "examples" / "notebooks" / "execute.py")
+    path = ROOT / "examples" / "notebooks" / "execute.py"
+    spec = importlib.util.spec_from_file_location("bellkit_notebooks", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
