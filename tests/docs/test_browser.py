@@ -104,4 +104,6 @@ def test_a_notebook_page_shows_its_outputs_and_figures(served, browser):
     assert all(src.startswith("data:image/png;base64,") for src, _ in images)
     cells = browser.find_elements("css selector", "td.bk-cell")  # the Solution's heat map, rendered
     assert [c.text.split()[0] for c in cells] == ["→", "→", "→", "→", "→", "→", "←"]
+    browser.execute_script("arguments[0].scrollIntoView({block: 'center'})", cells[0])
+    browser.save_screenshot(str(ARTIFACTS / "notebook-robot-line-solution.png"))
     assert errors == [], errors
