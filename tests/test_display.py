@@ -150,7 +150,6 @@ def test_tables_are_capped_and_numbers_read_well():
     assert _display.num(0.1 + 0.2) == "0.3" and _display.num(12345) == "12,345"
     assert _display.num(float("nan")) == "nan" and _display.num(2.5e-9) == "2.5e-09"
     assert _display.num(3219737.5) == "3,219,737.5" and _display.num(1234.0) == "1,234"
-    assert _display.array_summary(np.array([1.0, np.inf, 3.0])) == "float64 (3,): 1 .. 3, mean 2"
     assert _display.mean_pm([np.nan]) == "none" and "±" in _display.mean_pm([1.0, 2.0, 3.0])
 
 

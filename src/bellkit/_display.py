@@ -3,7 +3,7 @@
 bellkit's objects show themselves in Jupyter as pandas' and scikit-learn's do: a small HTML card
 with no JavaScript (``_repr_html_``) and a one-line ``__repr__``. Every view is capped: a table
 shows at most :data:`MAX_ROWS` rows and says how many it left out, and an array is summarised by
-its dtype, shape and range, never printed whole.
+its dtype and shape in a repr, and by its mean and interval in a card, never printed whole.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ __all__ = [
     "ARROWS",
     "MAX_ROWS",
     "HTMLView",
-    "array_summary",
     "arrow",
     "card",
     "colour",
@@ -76,22 +75,6 @@ def num(x: Any) -> str:
     if abs(value) >= 1000:  # large values: thousands separated, one decimal at most
         return f"{value:,.1f}".removesuffix(".0")
     return escape(np.format_float_positional(value, precision=4, unique=True, trim="-"))
-
-
-def array_summary(a: Any) -> str:
-    """``float64 (2000, 1000): 0 .. 1, mean 0.53``; never the array itself."""
-    arr = np.asarray(a)
-    head = f"{arr.dtype} {tuple(arr.shape)}"
-    if (
-        arr.size == 0
-        or not np.issubdtype(arr.dtype, np.number)
-        or np.issubdtype(arr.dtype, np.complexfloating)
-    ):
-        return head
-    finite = arr[np.isfinite(arr)] if np.issubdtype(arr.dtype, np.floating) else arr
-    if finite.size == 0:
-        return f"{head}: no finite value"
-    return f"{head}: {num(finite.min())} .. {num(finite.max())}, mean {num(finite.mean())}"
 
 
 def _field_repr(value: Any) -> str:
