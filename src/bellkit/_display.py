@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Hashable, Iterable, Sequence
 from html import escape
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -163,12 +163,12 @@ class HTMLView:
         return f"<{self.title}: an HTML view, {len(self.html):,} characters; display it in a notebook>"
 
 
-def mean_pm(values: Any, method: str = "t") -> str:
+def mean_pm(values: Any, method: Literal["t", "normal"] = "t") -> str:
     """``0.53 ± 0.012`` over the finite values: the mean and its 95% half-width (``stats.mean_interval``)."""
     from bellkit.stats import mean_interval
 
     arr = np.asarray(values, dtype=np.float64).ravel()
     if not np.isfinite(arr).any():
         return "none"
-    mean, half = (float(x) for x in mean_interval(arr, method="normal" if method == "normal" else "t"))
+    mean, half = (float(x) for x in mean_interval(arr, method=method))
     return num(mean) if not np.isfinite(half) else f"{num(mean)} ± {num(half)}"

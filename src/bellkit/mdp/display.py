@@ -19,6 +19,7 @@ import numpy as np
 
 from bellkit._display import STYLE
 from bellkit._display import num as _num
+from bellkit.specs import check_count
 
 if TYPE_CHECKING:
     from bellkit.mdp.model import FiniteMDP
@@ -82,8 +83,6 @@ def check_grid(grid: tuple[int, int], n_states: int) -> tuple[int, int]:
     Raises:
         ValueError: Naming the grid, if it is not two positive integers whose product is ``n_states``.
     """
-    from bellkit.specs import check_count
-
     if isinstance(grid, (str, bytes)) or not hasattr(grid, "__len__") or len(grid) != 2:
         raise ValueError(f"grid must be (rows, cols), two positive integers; got {grid!r}")
     rows, cols = (check_count(f"grid {name}", g) for name, g in zip(("rows", "cols"), grid, strict=True))
