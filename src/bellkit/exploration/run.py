@@ -224,9 +224,9 @@ def optimal_total_reward(mdp: FiniteMDP, steps: int, horizon: int | None = None)
     """
     from bellkit.planning import backward_induction
 
-    steps = check_count("steps", steps)
+    steps = int(check_count("steps", steps))
     if horizon is not None:
-        horizon = check_count("horizon", horizon)
+        horizon = int(check_count("horizon", horizon))
         model = mdp.replace(gamma=1.0)
         full, part = divmod(steps, horizon)
         value = full * float(model.initial @ backward_induction(model, horizon).V)

@@ -53,7 +53,7 @@ def robot_line(gamma: float = 0.9, slip: float = 0.01) -> FiniteMDP:
     Raises:
         ValueError: If ``slip`` is not in ``[0, 1]``.
     """
-    slip = check_number("slip", slip, low=0.0, high=1.0)
+    slip = float(check_number("slip", slip, low=0.0, high=1.0))
     lo, hi = -1, 5
     obey = 1.0 - slip
 
