@@ -6,12 +6,20 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-portable lint typecheck docs notebooks serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-dqn-tricks bench-ope bench-sweep bench-exploration clean
+.PHONY: demo test lock smoke-latest test-portable lint typecheck docs notebooks serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-dqn-tricks bench-ope bench-sweep bench-exploration clean
 
-$(STAMP): pyproject.toml
+# The environment is installed from the lock (requirements/*.lock: exact versions with hashes), never
+# resolved at install time: pip installs uv from bootstrap.lock, uv installs dev.lock, then bellkit
+# itself, editable and without build isolation (setuptools and wheel are in the lock too).
+# `make lock` refreshes the locks on purpose (docs/development.md).
+LOCKS  := requirements/bootstrap.lock requirements/dev.lock requirements/core.lock
+UV     := $(BIN)/uv
+$(STAMP): pyproject.toml $(LOCKS)
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev,view]"
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --only-binary :all: \
+		--require-hashes -r requirements/bootstrap.lock
+	$(UV) pip sync --quiet --python $(BIN)/python --require-hashes requirements/dev.lock
+	$(UV) pip install --quiet --python $(BIN)/python --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
 
 demo: $(STAMP)
@@ -65,6 +73,28 @@ test: lint typecheck docs browser-deps pytest test-portable
 # The lecture's notebooks at their full budgets, into docs/notebooks/ (what `make docs` then renders).
 notebooks: $(STAMP)
 	BELLKIT_QUICK=0 $(BIN)/python examples/notebooks/execute.py
+
+# Refresh the locks to today's releases, on purpose: the change lands in its own commit with
+# `make test` passing on it. dev.lock is what make demo and make test install; core.lock (the core
+# dependencies alone, at dev.lock's versions) is what the plain-install tests install; bootstrap.lock
+# is uv itself. --universal: one lock for Linux, macOS and Windows, every Python bellkit supports.
+LOCK_FLAGS := --universal --python-version 3.11 --generate-hashes --quiet --custom-compile-command "make lock"
+lock: $(STAMP)
+	$(UV) pip compile pyproject.toml requirements/tools.in --extra dev --extra view --upgrade $(LOCK_FLAGS) \
+		-o requirements/dev.lock
+	$(UV) pip compile pyproject.toml -c requirements/dev.lock $(LOCK_FLAGS) -o requirements/core.lock
+	$(UV) pip compile requirements/bootstrap.in -c requirements/dev.lock $(LOCK_FLAGS) \
+		-o requirements/bootstrap.lock
+
+# Outside the lock: a plain `pip install .` into a new venv, resolved today, within pyproject.toml's
+# ranges (what a user who installs bellkit into their own environment gets). It imports bellkit and
+# solves the lecture's robot on a line; not part of make test, which must not resolve anything.
+smoke-latest: $(STAMP)
+	rm -rf .smoke-venv
+	$(UV) venv --quiet --python $(PYTHON) .smoke-venv
+	$(UV) pip install --quiet --python .smoke-venv/bin/python .
+	cd /tmp && $(CURDIR)/.smoke-venv/bin/python $(CURDIR)/tests/install/smoke.py
+	rm -rf .smoke-venv
 
 # Benchmarks install their peers (pymdptoolbox, ...) into their own environment, .bench-venv.
 BENCH := .bench-venv
@@ -151,4 +181,4 @@ bench-exploration: $(STAMP) $(EXPLORE_BENCH)/.installed
 		--json benchmarks/results/exploration.json | tee benchmarks/results/exploration.txt
 
 clean:
-	rm -rf $(VENV) .numba-generic .bench-venv .bench-deep-venv .bench-explore-venv .bench-obp-0.5.2 .mypy_cache .ruff_cache .pytest_cache .hypothesis
+	rm -rf $(VENV) .smoke-venv .numba-generic .bench-venv .bench-deep-venv .bench-explore-venv .bench-obp-0.5.2 .mypy_cache .ruff_cache .pytest_cache .hypothesis
