@@ -6,6 +6,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from bellkit._extras import import_extra
+
 
 @contextmanager
 def ray_session(address: str | None, workers: int | None) -> Iterator[Any]:
@@ -17,10 +19,7 @@ def ray_session(address: str | None, workers: int | None) -> Iterator[Any]:
     Raises:
         ImportError: Without Ray installed (naming the extra that brings it).
     """
-    try:
-        import ray
-    except ImportError as exc:
-        raise ImportError("backend='ray' needs Ray: pip install 'bellkit[ray]'") from exc
+    ray = import_extra("ray", "backend='ray'")
     started_here = not ray.is_initialized()
     if started_here:
         kwargs: dict[str, Any] = {"address": address, "include_dashboard": False, "log_to_driver": False}

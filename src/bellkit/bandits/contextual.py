@@ -19,6 +19,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from bellkit._extras import import_extra
 from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.bandits.protocols import ContextualBanditLearner, ContextualProblem, FullInformationLearner
 from bellkit.choice import argmax_random
@@ -144,11 +145,7 @@ def digits_bandit() -> SupervisedBandit:
     Raises:
         ImportError: If scikit-learn is not installed (``pip install bellkit[datasets]``).
     """
-    try:
-        from sklearn.datasets import load_digits
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("the digits example needs scikit-learn: pip install 'bellkit[datasets]'") from exc
-    data = load_digits()
+    data = import_extra("sklearn.datasets", "the digits example").load_digits()
     return SupervisedBandit(np.asarray(data.data) / 16.0, np.asarray(data.target))
 
 

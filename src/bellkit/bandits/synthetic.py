@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from bellkit._extras import import_extra
 from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.bandits.ope import BanditLog
 from bellkit.choice import sample_rows
@@ -126,10 +127,7 @@ def ipw_learner(train: BanditLog, context: FloatArray, tau: float = 1.0, C: floa
         tau: Softmax temperature ``> 0``.
         C: Inverse L2 strength of the logistic regression (OBP's example: 100).
     """
-    try:
-        from sklearn.linear_model import LogisticRegression
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("ipw_learner needs scikit-learn: pip install 'bellkit[datasets]'") from exc
+    LogisticRegression = import_extra("sklearn.linear_model", "ipw_learner").LogisticRegression
     check_number("tau", tau, low=0.0, low_open=True)
     if train.context is None:
         raise ValueError("ipw_learner needs contexts")
@@ -164,12 +162,7 @@ def multiclass_logged_data(
         ``(log, action_dist, truth)``: the log (``expected_reward`` = the label's one-hot), the
         evaluation policy on its rows, and its exact value on them.
     """
-    try:
-        from sklearn.linear_model import LogisticRegression
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "multiclass_logged_data needs scikit-learn: pip install 'bellkit[datasets]'"
-        ) from exc
+    LogisticRegression = import_extra("sklearn.linear_model", "multiclass_logged_data").LogisticRegression
     X = np.asarray(X, dtype=np.float64)
     y = np.asarray(y)
     if X.ndim != 2 or y.shape != (X.shape[0],):

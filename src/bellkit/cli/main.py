@@ -16,6 +16,7 @@ import zipfile
 from collections.abc import Iterator, Sequence
 from typing import Any
 
+from bellkit._extras import missing_extra
 from bellkit._version import __version__
 
 #: Exit status of a user error (as argparse's own).
@@ -103,20 +104,9 @@ def _command(args: argparse.Namespace) -> str:
 
 def user_error_message(exc: BaseException) -> str | None:
     """The one-line message for a user error, or ``None`` when ``exc`` is a bug."""
-    if isinstance(exc, ModuleNotFoundError):
-        extra = {
-            "jax": "deep",
-            "optax": "deep",
-            "equinox": "deep",
-            "safetensors": "deep",
-            "ray": "ray",
-            "starlette": "view",
-            "uvicorn": "view",
-        }
-        name = (exc.name or "").split(".")[0]
-        if name in extra:
-            return f"this needs the '{extra[name]}' extra: pip install 'bellkit[{extra[name]}]' ({exc})"
-        return None
+    missing = missing_extra(exc)
+    if missing is not None:
+        return str(missing)
     if isinstance(exc, OSError) and not isinstance(exc, zipfile.BadZipFile):
         if exc.filename is not None and exc.strerror:
             return f"{exc.filename}: {exc.strerror}"
@@ -137,6 +127,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 file=sys.stderr,
             )
         return EXIT_USAGE
+    from bellkit.cli.output import safe_streams
+
+    safe_streams()  # an ASCII terminal gets "+/-" for "±": a result is never lost to its encoding
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -54,9 +54,12 @@ def run(args: argparse.Namespace) -> int:
             }
         )
         return 0
+    from rich.markup import escape
+
     out = console()
     for s in res.sections:
-        out.print(f"[bold]{s.number}. {s.title}[/bold] ({s.seconds:.1f} s): {s.summary}")
-    out.print(f"report: {res.html} (self-contained) and {res.markdown}; {res.seconds:.1f} s in all")
+        out.print(f"[bold]{s.number}. {escape(s.title)}[/bold] ({s.seconds:.1f} s): {escape(s.summary)}")
+    html, markdown = escape(str(res.html)), escape(str(res.markdown))
+    out.print(f"report: {html} (self-contained) and {markdown}; {res.seconds:.1f} s in all")
     out.print("explore it interactively: bellkit view (the page opens in your browser)")
     return 0

@@ -6,16 +6,11 @@ seeds, steps)`` trains many seeds in one compiled call on an environment written
 
 from __future__ import annotations
 
-try:
-    import equinox  # noqa: F401
-    import jax  # noqa: F401
-    import optax  # noqa: F401
-except ImportError as exc:  # pragma: no cover - exercised only without the extra
-    raise ImportError(
-        f"bellkit.deep needs JAX, optax and equinox ({exc.name} is missing): pip install 'bellkit[deep]'"
-    ) from exc
+from bellkit._extras import require
 
-from bellkit.deep import xla_cache
+require("DQN (bellkit.deep)", "jax", "optax", "equinox")
+
+from bellkit.deep import xla_cache  # noqa: E402
 
 xla_cache.enable()
 

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from bellkit._extras import import_extra
 from bellkit._files import atomic_output
 from bellkit._types import BoolArray, FloatArray, IntArray
 
@@ -110,9 +111,16 @@ class Transitions:
         return int(self.s.shape[0])
 
     def __getitem__(self, index: slice | IntArray | BoolArray) -> Transitions:
-        """Rows selected by a slice, an index array or a boolean mask."""
-        if isinstance(index, (int, np.integer)):
-            i = int(index) % max(1, len(self))
+        """Rows selected by a slice, an index array or a boolean mask; an integer gives one row.
+
+        Raises:
+            IndexError: For an integer outside ``[-len, len)``, as a sequence does.
+        """
+        if isinstance(index, (int, np.integer)) and not isinstance(index, bool):
+            n = len(self)
+            if not -n <= int(index) < n:
+                raise IndexError(f"transition {int(index)} is out of range for {n} transitions")
+            i = int(index) % n
             index = slice(i, i + 1)
         return Transitions(
             self.s[index],
@@ -157,9 +165,8 @@ class Transitions:
             with atomic_output(p) as tmp, open(tmp, "wb") as fh:
                 np.savez_compressed(fh, format=np.array(_FORMAT), version=np.array(_VERSION), **cols)
         elif p.suffix == ".parquet":
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-
+            pa = import_extra("pyarrow", "Parquet files")
+            pq = import_extra("pyarrow.parquet", "Parquet files")
             with atomic_output(p) as tmp:
                 pq.write_table(pa.table(cols), tmp)
         else:
@@ -180,8 +187,7 @@ class Transitions:
 
             data: dict[str, Any] = read_npz(p, _FORMAT, _VERSION)
         elif p.suffix == ".parquet":
-            import pyarrow.parquet as pq
-
+            pq = import_extra("pyarrow.parquet", "Parquet files")
             if not p.exists():
                 raise FileNotFoundError(f"no such file: {p}")
             try:

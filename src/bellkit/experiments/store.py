@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from bellkit._extras import import_extra
 from bellkit._files import atomic_output
 
 SCHEMA_VERSION = 1
@@ -379,10 +380,7 @@ class ResultStore:
 
     def to_pandas(self, sweep: str | None = None) -> Any:
         """The runs as a pandas DataFrame (needs pandas: ``pip install 'bellkit[parquet]'``)."""
-        try:
-            import pandas as pd
-        except ImportError as exc:  # pragma: no cover - pandas is in the dev and parquet extras
-            raise ImportError("to_pandas needs pandas: pip install 'bellkit[parquet]'") from exc
+        pd = import_extra("pandas", "to_pandas")
         return pd.DataFrame(self.flat_rows(sweep))
 
     def export(self, path: str | Path, sweep: str | None = None) -> Path:
@@ -398,11 +396,8 @@ class ResultStore:
                 writer.writeheader()
                 writer.writerows(rows)
         elif out.suffix == ".parquet":
-            try:
-                import pyarrow as pa
-                import pyarrow.parquet as pq
-            except ImportError as exc:  # pragma: no cover
-                raise ImportError("Parquet export needs pyarrow: pip install 'bellkit[parquet]'") from exc
+            pa = import_extra("pyarrow", "Parquet export")
+            pq = import_extra("pyarrow.parquet", "Parquet export")
             table = pa.table({c: [row.get(c) for row in rows] for c in columns})
             with atomic_output(out) as tmp:
                 pq.write_table(table, tmp)
