@@ -9,9 +9,10 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from bellkit import _gym_registration
+from bellkit import _cache, _gym_registration
 from bellkit._version import __version__
 
+_cache.configure_matplotlib()  # a writable config folder when the home folder is not writable
 _gym_registration.install()  # gym.make("bellkit/DeepSea-v0") works once bellkit is imported
 
 _EXPORTS = {

@@ -6,8 +6,13 @@ import math
 
 from numba import njit, prange
 
+from bellkit._cache import numba_cache
 
-@njit(cache=True, inline="always")
+#: numba's on-disk cache, where a writable folder exists (bellkit._cache).
+CACHE = numba_cache()
+
+
+@njit(cache=CACHE, inline="always")
 def _kl(p, q):  # type: ignore[no-untyped-def]
     eps = 1e-15
     p = min(max(p, eps), 1 - eps)
@@ -15,7 +20,7 @@ def _kl(p, q):  # type: ignore[no-untyped-def]
     return p * math.log(p / q) + (1 - p) * math.log((1 - p) / (1 - q))
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=CACHE)
 def klucb_indices(p, n, budget, out):  # type: ignore[no-untyped-def]
     """``out = max {q in [p, 1] : n KL(p, q) <= budget}`` elementwise (``inf`` where ``n == 0``).
 

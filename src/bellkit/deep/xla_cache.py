@@ -3,9 +3,11 @@
 XLA takes about a second per program on a small CPU; a DQN run compiles a handful. JAX can keep
 compiled programs on disk (``jax_compilation_cache_dir``); bellkit turns that on for its deep
 learners unless the user has configured it already, the way its tabular learner keeps numba's
-cache. The directory is ``$BELLKIT_XLA_CACHE`` if set, else ``$XDG_CACHE_HOME/bellkit/xla``
-(``~/.cache/bellkit/xla``); ``BELLKIT_XLA_CACHE=off`` disables it. A cached program is only reused
-for the same program, JAX version and machine, so results are unchanged.
+cache. The directory is ``$BELLKIT_XLA_CACHE`` if set, else ``xla`` in bellkit's cache folder
+(``~/.cache/bellkit/xla``; :func:`bellkit._cache.cache_root` says where it goes without a writable
+home); ``BELLKIT_XLA_CACHE=off`` disables it, and so does having no writable folder at all. A
+cached program is only reused for the same program, JAX version and machine, so results are
+unchanged.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from pathlib import Path
 
 import jax
 
+from bellkit._cache import cache_root
+
 
 def cache_dir() -> Path | None:
     """Where bellkit keeps compiled programs, or None when ``BELLKIT_XLA_CACHE=off``."""
@@ -23,8 +27,8 @@ def cache_dir() -> Path | None:
         return None
     if setting:
         return Path(setting).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "bellkit" / "xla"
+    root = cache_root()
+    return None if root is None else root / "xla"
 
 
 def enable() -> None:

@@ -33,12 +33,16 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from bellkit._cache import numba_cache
 from bellkit.tabular.step import epsilon_greedy, q_learning_target, td_update, uniform
+
+#: numba's on-disk cache, where a writable folder exists (bellkit._cache).
+CACHE = numba_cache()
 
 CE, RMAX, MBIE, MBIE_EB, UCBVI, PSRL, UCRL2, Q_LEARNING, OPTIMISTIC_Q = range(9)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def is_model_based(kind: int) -> bool:
     """Whether the agent plans on a model (CE .. UCRL2), not a model-free learner."""
     return kind <= UCRL2
@@ -86,13 +90,13 @@ class TrueModel(NamedTuple):
 
 
 # ---------------------------------------------------------------------- random draws
-@njit(cache=True)
+@njit(cache=CACHE)
 def draw(st: Any) -> float:
     """The stream's next uniform number in [0, 1) (what ``uniform`` gives compiled)."""
     return float(uniform(st))
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def normal(st: Any) -> float:
     """A standard normal (Box-Muller, two draws)."""
     u1 = 1.0 - uniform(st)  # (0, 1]
@@ -100,7 +104,7 @@ def normal(st: Any) -> float:
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def gamma_draw(shape: float, st: Any) -> float:
     """A Gamma(shape, 1) draw (Marsaglia and Tsang 2000; ``shape < 1`` by the boost ``U^(1/shape)``).
 
@@ -126,7 +130,7 @@ def gamma_draw(shape: float, st: Any) -> float:
 
 
 # ---------------------------------------------------------------------- the planners
-@njit(cache=True)
+@njit(cache=CACHE)
 def optimistic_expectation(p_hat: Any, eps: float, V: Any, order: Any) -> float:
     """``max p . V`` over distributions ``p`` with ``||p - p_hat||_1 <= eps`` (Jaksch et al., Figure 2).
 
@@ -156,7 +160,7 @@ def optimistic_expectation(p_hat: Any, eps: float, V: Any, order: Any) -> float:
     return float(value)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def extended_value_iteration(
     P_hat: Any,
     r: Any,
@@ -217,7 +221,7 @@ def extended_value_iteration(
     return it
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def extended_backward_induction(P_hat: Any, r: Any, eps: Any, terminal: Any, cap: float, Q: Any) -> None:
     """Finite-horizon extended value iteration: ``Q[h] = min(cap_h, r + max_p p . V_{h+1})``, h = H-1..0.
 
@@ -236,7 +240,7 @@ def extended_backward_induction(P_hat: Any, r: Any, eps: Any, terminal: Any, cap
             V[s] = 0.0 if terminal[s] else Q[h, s].max()
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def ucbvi_bonus(n: float, var: float, H: int, L: float, bernstein: bool, scale: float) -> float:
     """UCBVI's bonus for a pair tried ``n`` times (Azar et al. 2017, Algorithms 3 and 4).
 
@@ -249,7 +253,7 @@ def ucbvi_bonus(n: float, var: float, H: int, L: float, bernstein: bool, scale: 
     return scale * H * math.sqrt(L / n)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def ucbvi_plan(
     P_hat: Any, r: Any, N: Any, terminal: Any, r_max: float, L: float, bernstein: bool, scale: float, Q: Any
 ) -> None:
@@ -279,7 +283,7 @@ def ucbvi_plan(
             V[s] = 0.0 if terminal[s] else Q[h, s].max()
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def mbie_widths(N: Any, delta: float, scale: float, r_max: float, eps: Any, r_width: Any) -> None:
     """MBIE's confidence widths (Strehl and Littman 2008, Section 3): on ``T`` (L1) and on ``R``.
 
@@ -295,7 +299,7 @@ def mbie_widths(N: Any, delta: float, scale: float, r_max: float, eps: Any, r_wi
             r_width[s, a] = scale * r_max * math.sqrt(math.log(2.0 / delta) / (2.0 * n))
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def ucrl2_widths(N: Any, t: float, delta: float, r_max: float, eps: Any, r_width: Any) -> None:
     """UCRL2's confidence widths at the start of an episode at time ``t`` (Jaksch et al. 2010, Figure 1).
 
@@ -311,7 +315,7 @@ def ucrl2_widths(N: Any, t: float, delta: float, r_max: float, eps: Any, r_width
             r_width[s, a] = r_max * math.sqrt(7.0 * math.log(2.0 * S * A * t / delta) / (2.0 * n))
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def unknown_pairs(N: Any, m: float, out: Any) -> None:
     """R-MAX's unknown pairs, tried fewer than ``m`` times (Brafman and Tennenholtz 2002).
 
@@ -323,7 +327,7 @@ def unknown_pairs(N: Any, m: float, out: Any) -> None:
             out[s, a] = N[s, a] < m
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def mbie_eb_bonus(n: float, beta: float) -> float:
     """MBIE-EB's exploration bonus ``beta / sqrt(n)`` (Strehl and Littman 2008, Section 4).
 
@@ -332,7 +336,7 @@ def mbie_eb_bonus(n: float, beta: float) -> float:
     return beta / math.sqrt(n)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def empirical_model(N: Any, Nsas: Any, Rsum: Any, laplace: float, P_hat: Any, r_hat: Any) -> None:
     """``P_hat = (#(s,a,s') + L) / (#(s,a) + L S)`` and ``r_hat`` the mean reward (0 for an untried pair).
 
@@ -352,7 +356,7 @@ def empirical_model(N: Any, Nsas: Any, Rsum: Any, laplace: float, P_hat: Any, r_
                     P_hat[s, a, j] = 1.0 / S
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def normal_gamma_posterior(
     n: float, total: float, squares: float, prior: Any
 ) -> tuple[float, float, float, float]:
@@ -374,7 +378,7 @@ def normal_gamma_posterior(
     return mu, kappa, alpha, beta
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def sample_posterior(
     N: Any, Nsas: Any, Rsum: Any, R2sum: Any, dirichlet: float, prior: Any, st: Any, P: Any, r: Any
 ) -> None:
@@ -398,7 +402,7 @@ def sample_posterior(
 
 
 # ---------------------------------------------------------------------- acting, learning, the policy in force
-@njit(cache=True)
+@njit(cache=CACHE)
 def greedy_sets(Q: Any, out: Any) -> bool:
     """The set of maximal actions of each row of ``Q`` as a bit mask; returns whether any row changed."""
     S = Q.shape[0]
@@ -415,13 +419,13 @@ def greedy_sets(Q: Any, out: Any) -> bool:
     return changed
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def act(q_row: Any, epsilon: float, st: Any) -> int:
     """The tabular learners' epsilon-greedy rule (ties uniformly at random): one implementation."""
     return int(epsilon_greedy(q_row, epsilon, st))
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def record(N: Any, Nsas: Any, Rsum: Any, R2sum: Any, s: int, a: int, r: float, s2: int) -> None:
     """Count the transition ``(s, a, r, s2)``."""
     N[s, a] += 1.0
@@ -430,14 +434,14 @@ def record(N: Any, Nsas: Any, Rsum: Any, R2sum: Any, s: int, a: int, r: float, s
     R2sum[s, a] += r * r
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def q_update(Q: Any, N: Any, s: int, a: int, r: float, s2: int, terminated: bool, rule: Any) -> None:
     """One Q-learning update with step size ``alpha`` (the tabular learners' target and TD step)."""
     target = q_learning_target(r, Q[s2], rule.gamma, terminated)
     Q[s, a] = td_update(Q[s, a], target, rule.p1)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def sample_step(model: Any, s: int, a: int, A: int, st: Any) -> tuple[int, float]:
     """A next state from ``T[s, a]`` and what the step pays (one draw)."""
     row = s * A + a
@@ -451,7 +455,7 @@ def sample_step(model: Any, s: int, a: int, A: int, st: Any) -> tuple[int, float
     return model.indices[k], model.reward[k]
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def start_state(model: Any, st: Any) -> int:
     """A first state drawn from the initial distribution (one draw)."""
     S = model.init_cdf.shape[0]
@@ -462,7 +466,7 @@ def start_state(model: Any, st: Any) -> int:
     return int(S - 1)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def episode_value(model: Any, sets: Any, epsilon: float, A: int) -> float:
     """The exact expected return of one episode under the policy in force, from the initial distribution.
 
@@ -546,7 +550,7 @@ def new_counts(S: int, A: int, H: int, rule: Rule, terminal: Any) -> Counts:
     )
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def plan(c: Any, rule: Any, t: int, total_steps: int, st: Any) -> None:
     """The agent's plan from its counts at time ``t``: fills ``c.Q`` (and ``c.V``)."""
     S, A = c.N.shape
@@ -606,7 +610,7 @@ def plan(c: Any, rule: Any, t: int, total_steps: int, st: Any) -> None:
     extended_value_iteration(c.P_hat, r, c.eps, c.pinned, vmax, gamma, c.V, c.Q[0], tol, rule.max_iter)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def replans(c: Any, rule: Any, t: int, s: int, a: int, t_epoch: int, last_epoch: int) -> bool:
     """Whether a continuing agent plans again after the step ``t`` from ``(s, a)``.
 
@@ -628,7 +632,7 @@ def replans(c: Any, rule: Any, t: int, s: int, a: int, t_epoch: int, last_epoch:
     return False
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def policy_sets(c: Any, rule: Any) -> bool:
     """Refresh the policy in force (``c.sets``) from ``c.Q``; returns whether it changed."""
     H = c.sets.shape[0]
@@ -643,7 +647,7 @@ def policy_sets(c: Any, rule: Any) -> bool:
     return changed
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def run_seed(
     model: Any,
     rule: Any,
@@ -725,7 +729,7 @@ def run_seed(
     return n_ev
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=CACHE, parallel=True)
 def run_many(
     model: Any,
     rule: Any,

@@ -1,7 +1,8 @@
 """Compiled Bellman sweeps (numba) for large sparse models.
 
 Each kernel has a plain-numpy reference in :mod:`bellkit.planning.bellman`; the tests compare them.
-Compiled code is cached on disk (``cache=True``), so only the first use on a machine compiles.
+Compiled code is cached on disk (``cache=CACHE``, see :mod:`bellkit._cache`), so only the first use
+on a machine compiles.
 
 Each row's sum runs in index order, as scalar code. Letting LLVM reassociate it
 (``fastmath={"reassoc"}``) vectorises the loop with gather instructions, which measured 20%
@@ -19,8 +20,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from bellkit._cache import numba_cache
 
-@njit(cache=True, nogil=True, inline="always")
+#: numba's on-disk cache, where a writable folder exists (bellkit._cache).
+CACHE = numba_cache()
+
+
+@njit(cache=CACHE, nogil=True, inline="always")
 def row_backup(indptr, indices, data, R_flat, gamma, V, row, uniform, mass, count):  # type: ignore[no-untyped-def]
     """``R[row] + gamma * (sum_k T[row, k] V[k] + uniform[row] * mass / count)``: one row's backup.
 
@@ -36,7 +42,7 @@ def row_backup(indptr, indices, data, R_flat, gamma, V, row, uniform, mass, coun
     return R_flat[row] + gamma * acc
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=CACHE, nogil=True, inline="always")
 def state_backup(indptr, indices, data, R_flat, gamma, V, s, n_actions, uniform, mass, count):  # type: ignore[no-untyped-def]
     """``max_a`` of :func:`row_backup` over the rows ``s*A .. s*A + A - 1`` of state ``s``."""
     best = -np.inf
@@ -47,7 +53,7 @@ def state_backup(indptr, indices, data, R_flat, gamma, V, s, n_actions, uniform,
     return best
 
 
-@njit(parallel=True, cache=True, nogil=True)
+@njit(parallel=True, cache=CACHE, nogil=True)
 def bellman_max_csr(indptr, indices, data, R_flat, gamma, V, terminal, n_actions, out, uniform, mean_v):  # type: ignore[no-untyped-def]
     """``out[s] = max_a R[s, a] + gamma * (sum_k T[s*A + a, k] V[k] + uniform[s*A + a] * mean_v)``.
 
@@ -61,7 +67,7 @@ def bellman_max_csr(indptr, indices, data, R_flat, gamma, V, terminal, n_actions
             out[s] = state_backup(indptr, indices, data, R_flat, gamma, V, s, n_actions, uniform, mean_v, 1.0)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=CACHE, nogil=True)
 def gauss_seidel_sweep_csr(indptr, indices, data, R_flat, gamma, V, terminal, n_actions, uniform):  # type: ignore[no-untyped-def]
     """One in-place Gauss-Seidel sweep over states in index order; returns ``max |change|``."""
     n_states = V.shape[0]
@@ -82,7 +88,7 @@ def gauss_seidel_sweep_csr(indptr, indices, data, R_flat, gamma, V, terminal, n_
     return largest
 
 
-@njit(parallel=True, cache=True, nogil=True)
+@njit(parallel=True, cache=CACHE, nogil=True)
 def policy_sweep_csr(  # type: ignore[no-untyped-def]
     indptr, indices, data, R_flat, gamma, V, terminal, n_actions, policy, out, uniform, mean_v
 ):
@@ -95,7 +101,7 @@ def policy_sweep_csr(  # type: ignore[no-untyped-def]
             out[s] = row_backup(indptr, indices, data, R_flat, gamma, V, row, uniform, mean_v, 1.0)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=CACHE, nogil=True)
 def acyclic_policy_solve(indptr, indices, data, rows, b, gamma, fixed, out):  # type: ignore[no-untyped-def]
     """Solve ``(I - gamma T) x = b`` by substitution when ``T``'s graph has no cycle but self-loops.
 

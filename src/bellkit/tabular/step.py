@@ -29,6 +29,11 @@ import numpy as np
 from numba import njit, prange
 from numba.extending import overload, register_jitable
 
+from bellkit._cache import numba_cache
+
+#: numba's on-disk cache, where a writable folder exists (bellkit._cache).
+CACHE = numba_cache()
+
 __all__ = [
     "Learner",
     "Model",
@@ -142,7 +147,7 @@ def _uniform_compiled(st: Any) -> Any:
     return impl
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def fill(st: Any, out: Any) -> None:
     """The next ``len(out)`` numbers of the stream with state ``st`` (advanced in place)."""
     for i in range(out.shape[0]):
@@ -488,7 +493,7 @@ def update(
 
 
 # ---------------------------------------------------------------------- the compiled driver
-@njit(cache=True)
+@njit(cache=CACHE)
 def _snapshot(Q: Table, Q2: Table, double: bool, out: Table) -> None:
     S, A = Q.shape
     for x in range(S):
@@ -496,7 +501,7 @@ def _snapshot(Q: Table, Q2: Table, double: bool, out: Table) -> None:
             out[x, y] = (Q[x, y] + Q2[x, y]) / 2 if double else Q[x, y]
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def run_seed(
     model: Model,
     learner: Learner,
@@ -570,7 +575,7 @@ def run_seed(
     return n_eps
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=CACHE)
 def run_many(
     model: Model,
     learner: Learner,
