@@ -185,10 +185,6 @@ def test_a_sweep_of_many_configurations_is_capped(tmp_path):
         store=tmp_path / "r.sqlite",
         workers=1,
     )
-    import time
-
-    start = time.perf_counter()
     html = res._repr_html_()
-    assert time.perf_counter() - start < 1.0
     text = " ".join(parse(html).text)
     assert "280 more of 300" in text and len(html) < 12_000

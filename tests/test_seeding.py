@@ -69,14 +69,25 @@ def test_compare_exploration_int_seed_numbers_are_unchanged():
     np.testing.assert_array_equal(res.steps_to_optimal["q_learning"], expected)
 
 
-def test_an_absurd_number_of_seeds_is_refused_before_any_is_spawned():
-    import time
-
+def test_an_absurd_number_of_seeds_is_refused_before_any_is_spawned(monkeypatch):
     from bellkit.experiments import sweep
     from bellkit.exploration import run as explore
     from bellkit.seeding import MAX_SEEDS, spawn_seeds
 
-    start = time.perf_counter()
+    from bellkit import seeding
+
+    spawned: list[int] = []
+    real = seeding.seed_sequence
+
+    class Counting:  # every run's seeds are spawned by seeding.children from seed_sequence(...)
+        def __init__(self, seed):
+            self.inner = real(seed)
+
+        def spawn(self, n_children):
+            spawned.append(n_children)
+            return self.inner.spawn(n_children)
+
+    monkeypatch.setattr(seeding, "seed_sequence", Counting)
     with pytest.raises(ValueError, match=r"at most 1,000,000 in one call, got 10,000,000"):
         spawn_seeds(0, 10 * MAX_SEEDS)
     with pytest.raises(ValueError, match="at most 1,000,000"):
@@ -85,4 +96,4 @@ def test_an_absurd_number_of_seeds_is_refused_before_any_is_spawned():
         sweep(dict, {"x": [1]}, seeds=10 * MAX_SEEDS, store=":memory:")
     with pytest.raises(ValueError, match="needs about"):  # the memory check comes before the seeds
         explore(bk.examples.riverswim(), "psrl", 10**8, seeds=10**7)
-    assert time.perf_counter() - start < 10
+    assert all(n <= MAX_SEEDS for n in spawned), spawned  # refused before any child was spawned

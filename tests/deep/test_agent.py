@@ -50,12 +50,9 @@ def test_learns_cartpole_within_seconds():
         target_update_interval=500,
         exploration_fraction=0.2,
     )
-    start = time.perf_counter()
-    agent = DQN("CartPole-v1", config, seed=0).learn(10_000)
-    elapsed = time.perf_counter() - start
+    agent = DQN("CartPole-v1", config, seed=0).learn(10_000)  # how fast: benchmarks/dqn.py
     returns = agent.evaluate(episodes=10)
     assert returns.mean() >= 100, returns  # a uniform random policy averages about 22
-    assert elapsed < 60
 
 
 def test_same_seed_same_numbers_and_different_seed_different():

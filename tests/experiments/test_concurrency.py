@@ -74,10 +74,10 @@ def test_a_second_sweep_without_resume_refuses_at_once(tmp_path):
     db, log = tmp_path / "busy.sqlite", tmp_path / "executions.log"
     first = _start(tmp_path, db, log, "busy")
     _wait_for_commits(db, 1)
-    started = time.time()
     with pytest.raises(ValueError, match="is being run by .* pass resume=True"):
         sweep(runfns.logged_sleep, {"x": [0], "log": [str(log)]}, seeds=1, store=db, name="busy")
-    assert time.time() - started < 5
+    # At once: the refusal came while the first sweep was still working, not after it finished.
+    assert first.poll() is None and _count(db) < 24
     assert first.wait(timeout=240) == 0
     with ResultStore(db) as store:
         assert len(store.records("busy")) == 24

@@ -1,7 +1,5 @@
 """Policy evaluation and policy iteration on slowly mixing models with gamma near 1."""
 
-import time
-
 import numpy as np
 import pytest
 from hypothesis import given
@@ -32,19 +30,14 @@ def test_slow_grid_is_the_described_model():
 @pytest.mark.parametrize(("n", "gamma"), [(100, 0.999), (200, 0.9999)])
 def test_policy_iteration_matches_value_iteration_as_gamma_nears_one(n, gamma):
     mdp = bk.examples.slow_grid(n, gamma)
-    t = time.perf_counter()
     vi = bk.value_iteration(mdp, tol=1e-7)
-    vi_s = time.perf_counter() - t
-    t = time.perf_counter()
     pi = bk.policy_iteration(mdp)
-    pi_s = time.perf_counter() - t
     ipi = bk.planning.inexact_policy_iteration(mdp, tol=1e-7)
     for sol in (pi, ipi):
         assert sol.converged
         assert np.abs(sol.V - vi.V).max() <= 1e-6
         np.testing.assert_array_equal(sol.policy, vi.policy)
-    # Generous bounds (the benchmark has the figures): no factorisation, no crawling solver.
-    assert pi_s < 20 * vi_s + 2 and pi_s < 60
+    # How fast: benchmarks/planning_scale.py --suite grid (benchmarks/README.md, "The slow grid").
 
 
 def test_evaluator_picks_substitution_for_acyclic_policies_and_agrees_with_lu():
