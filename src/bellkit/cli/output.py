@@ -6,6 +6,9 @@
   nothing is cut (no ``…``).
 - :func:`show_progress` decides whether bars and spinners appear (on stderr, only when it is a
   terminal, unless ``--progress`` asks), and :func:`status` is a spinner that obeys it.
+- :func:`safe_streams` makes stdout and stderr write what their encoding cannot hold (a terminal or
+  ``PYTHONIOENCODING=ascii``): ``±`` becomes ``+/-``, an arrow ``->``, anything else a
+  backslash escape, so a result is never lost to a ``UnicodeEncodeError``.
 - :func:`check_output` checks a file argument before any long work starts; :func:`atomic_output`
   writes it without destroying what was there (both from :mod:`bellkit._files`: regular files are
   replaced atomically, symlinks followed, devices and FIFOs written through).
@@ -13,6 +16,7 @@
 
 from __future__ import annotations
 
+import codecs
 import contextlib
 import sys
 from collections.abc import Iterator
@@ -25,6 +29,7 @@ from bellkit._json import dumps, jsonable
 from bellkit.specs import parse_kwargs
 
 __all__ = [
+    "ASCII_FALLBACK",
     "atomic_output",
     "check_output",
     "console",
@@ -32,9 +37,59 @@ __all__ = [
     "fmt_number",
     "jsonable",
     "parse_kwargs",
+    "safe_streams",
     "show_progress",
     "status",
 ]
+
+#: What a character bellkit prints becomes where the stream's encoding cannot hold it.
+ASCII_FALLBACK = {
+    "±": "+/-",
+    "×": "x",
+    "…": "...",
+    "—": "-",
+    "–": "-",
+    "≤": "<=",
+    "≥": ">=",
+    "≈": "~",
+    "→": "->",
+    "←": "<-",
+    "↑": "^",
+    "↓": "v",
+    "■": "#",
+    "·": ".",
+    "µ": "u",
+    "π": "pi",
+    "γ": "gamma",
+    "ε": "epsilon",
+    "α": "alpha",
+}
+_ERRORS = "bellkit-ascii"
+
+
+def _fallback(err: UnicodeError) -> tuple[str, int]:
+    if not isinstance(err, UnicodeEncodeError):
+        raise err
+    bad = err.object[err.start : err.end]
+    text = "".join(ASCII_FALLBACK.get(ch, ch.encode("ascii", "backslashreplace").decode()) for ch in bad)
+    return text, err.end
+
+
+codecs.register_error(_ERRORS, _fallback)
+
+
+def safe_streams() -> None:
+    """Make stdout and stderr replace what their encoding cannot hold (see :data:`ASCII_FALLBACK`).
+
+    The one rule for every command: called once by ``bellkit``'s ``main`` before anything prints.
+    A stream that cannot be reconfigured (a test's capture buffer) is left as it is.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None and getattr(stream, "errors", None) in ("strict", None):
+            with contextlib.suppress(ValueError, OSError):
+                reconfigure(errors=_ERRORS)
+
 
 #: The width of a console that is not a terminal: wide enough that no table or line is truncated.
 _PIPE_WIDTH = 100_000
