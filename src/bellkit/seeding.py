@@ -17,7 +17,15 @@ import numpy as np
 
 from bellkit._types import Seed
 
-__all__ = ["children", "int_seed", "make_rng", "seed_sequence", "spawn_seeds"]
+__all__ = ["SeedError", "children", "int_seed", "make_rng", "seed_sequence", "spawn_seeds"]
+
+
+class SeedError(TypeError, ValueError):
+    """A seed of the wrong type: a ``TypeError``, and a ``ValueError`` as well.
+
+    So every surface (the CLI's one-line errors, sweep files, the explorer) reports it as bad input,
+    not as a bug.
+    """
 
 
 def seed_sequence(seed: Seed) -> np.random.SeedSequence:
@@ -38,7 +46,7 @@ def seed_sequence(seed: Seed) -> np.random.SeedSequence:
         if seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed}")
         return np.random.SeedSequence(int(seed))
-    raise TypeError(f"seed must be a non-negative int, a Generator, a SeedSequence or None, got {seed!r}")
+    raise SeedError(f"seed must be a non-negative int, a Generator, a SeedSequence or None, got {seed!r}")
 
 
 def make_rng(seed: Seed) -> np.random.Generator:

@@ -195,6 +195,8 @@ class Param:
         high_open: Whether ``high`` is excluded.
         choices: The allowed values (for strings).
         rest: Takes the rest of the spec, colons included (for nested specs such as ``softmax:linear:..``).
+        finite: Whether infinities are refused (the default: a parameter is a finite number unless
+            it says otherwise; a converter handles ``inf`` itself).
     """
 
     name: str
@@ -206,6 +208,7 @@ class Param:
     high_open: bool = False
     choices: tuple[Any, ...] | None = None
     rest: bool = False
+    finite: bool = True
 
     @property
     def required(self) -> bool:
@@ -236,6 +239,7 @@ class Param:
                 low_open=self.low_open,
                 high_open=self.high_open,
                 integer=kind == "int",
+                finite=self.finite,
             )
         elif kind == "bool" and not isinstance(value, bool):
             raise ValueError(f"{self.name} must be a boolean (true, false, 1 or 0), got {value!r}")

@@ -452,17 +452,17 @@ def _tune(est: Estimator, x: _Inputs, delta: float) -> float:
     return est.grid[slope(values, widths)]
 
 
-def _policy(action_dist: Any, n: int, A: int) -> FloatArray:
+def _policy(action_dist: Any, n: int, A: int, name: str = "action_dist") -> FloatArray:
     pi = np.asarray(action_dist, dtype=np.float64)
     if pi.ndim == 3 and pi.shape[2] == 1:  # OBP's (n, A, 1)
         pi = pi[:, :, 0]
     if pi.shape != (n, A):
-        raise ValueError(f"action_dist must have shape ({n}, {A}) (rounds, actions), got {pi.shape}")
+        raise ValueError(f"{name} must have shape ({n}, {A}) (rounds, actions), got {pi.shape}")
     # Row sums by a matrix-vector product (one fast pass; a NaN or an infinity makes its sum fail too).
     bad = ~(np.abs(pi @ np.ones(A) - 1.0) <= 1e-6)
     if bad.any() or pi.min() < 0:
         row = int(np.argmax(bad | (pi.min(axis=1) < 0)))
-        raise ValueError(f"action_dist row {row} is not a probability distribution over the {A} actions")
+        raise ValueError(f"{name} row {row} is not a probability distribution over the {A} actions")
     return pi
 
 
@@ -625,12 +625,17 @@ def _target(log: LoggedBandit, target: Any) -> tuple[FloatArray, FloatArray | No
     t = np.asarray(target, dtype=np.float64)
     n = log.actions.size
     if t.shape == (n,):
+        bad = ~((t >= 0.0) & (t <= 1.0))  # NaN fails both
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ValueError(f"target probability {i} must lie in [0, 1], got {t[i]!r}")
         return t, None
     if t.ndim == 2 and t.shape[0] == n:
         if log.actions.max() >= t.shape[1]:
             raise ValueError(
                 f"a logged action is {int(log.actions.max())} but the target has {t.shape[1]} actions"
             )
+        t = _policy(t, n, t.shape[1], "target")  # rows are distributions, as evaluate checks
         return t[np.arange(n), log.actions], t
     raise ValueError(f"target probabilities must have shape ({n},) or ({n}, k), got {t.shape}")
 

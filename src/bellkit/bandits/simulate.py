@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from bellkit._memory import require_memory
 from bellkit._types import BoolArray, FloatArray, IntArray, Seed
 from bellkit.bandits.protocols import BanditProblem, ContextualProblem
 from bellkit.seeding import seed_sequence
@@ -103,8 +104,13 @@ def simulate(
         )
     if not isinstance(problem, BanditProblem):
         raise TypeError(f"simulate needs a k-armed bandit problem, got {type(problem).__name__}")
+    n_policies = len(policy) if isinstance(policy, dict) else 1
+    # Each result keeps rewards, actions, regret (8 bytes) and optimal (1) per run and step; the
+    # policy that runs also fills four step-major buffers (8 bytes each) and transposes them.
+    cells = runs * steps
+    require_memory(cells * (25 * n_policies + 57), f"{n_policies} policies x {runs:,} runs x {steps:,} steps")
     root = seed_sequence(seed)
-    problem_seed, *policy_seeds = root.spawn(1 + (len(policy) if isinstance(policy, dict) else 1))
+    problem_seed, *policy_seeds = root.spawn(1 + n_policies)
     if isinstance(policy, dict):
         out = {}
         for (name, pol), pseed in zip(policy.items(), policy_seeds, strict=True):

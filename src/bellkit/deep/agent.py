@@ -188,6 +188,7 @@ class DQN:
         self.obs_shape, self.num_actions = _spaces(self.env)
         masked = _has_masks(self.env, self.seed)
         self.core = DQNCore(self.config, self.obs_shape, jnp.float32, self.num_actions, masked)
+        self.core.require_memory()  # before any weight or buffer is made
         self.total_steps: int | None = None
         self.counts = RunCounts(self.config.num_envs)
         self._obs: np.ndarray | None = None

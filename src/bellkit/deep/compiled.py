@@ -225,6 +225,7 @@ def train_many(
     )
     eval_episodes = check_number("eval_episodes", eval_episodes, low=1, integer=True)
     core = DQNCore(config, jax_env.obs_shape, jax_env.obs_dtype, jax_env.num_actions)
+    core.require_memory(len(seed_list))  # before anything is traced or allocated
     run = _run_fn(core, jax_env, total_steps, eval_episodes)
     keys = jnp.stack([jax.random.key_data(jax.random.key(s)) for s in seed_list])
     params, done, ret, loss, evals = jax.jit(jax.vmap(lambda k: run(jax.random.wrap_key_data(k))))(keys)

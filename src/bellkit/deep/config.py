@@ -140,7 +140,8 @@ class DQNConfig:
         steps = check_number("DQNConfig.gradient_steps", self.gradient_steps, integer=True)
         object.__setattr__(self, "gradient_steps", steps)
         for name in _REALS:  # numbers first (never True, a string or NaN), then each field's range
-            object.__setattr__(self, name, check_number(f"DQNConfig.{name}", getattr(self, name)))
+            value = check_number(f"DQNConfig.{name}", getattr(self, name), finite=True)
+            object.__setattr__(self, name, value)
         if self.gradient_steps != -1 and self.gradient_steps < 1:
             raise ValueError(f"DQNConfig.gradient_steps must be >= 1 or -1, got {self.gradient_steps!r}")
         if not self.learning_rate > 0:
@@ -179,6 +180,8 @@ class DQNConfig:
                 f"C51 needs n_atoms >= 2 and v_min < v_max, got n_atoms={self.n_atoms}, "
                 f"v_min={self.v_min!r}, v_max={self.v_max!r}"
             )
+        if self.distributional == "qr" and self.n_atoms < 2:
+            raise ValueError(f"QR-DQN needs n_atoms >= 2 quantiles, got n_atoms={self.n_atoms}")
         if not self.priority_alpha >= 0:
             raise ValueError(f"DQNConfig.priority_alpha must be >= 0, got {self.priority_alpha!r}")
         if not 0.0 <= self.priority_beta <= 1.0:

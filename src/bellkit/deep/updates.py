@@ -7,6 +7,7 @@ them. ``DQNCore`` binds them to one configuration and one network shape.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, NamedTuple
@@ -244,6 +245,45 @@ class DQNCore:
         for d in self.obs_shape:
             obs_dim *= d
         return QNetwork(obs_dim, self.num_actions, self.config, key=key)
+
+    def state_bytes(self, runs: int = 1) -> int:
+        """Bytes that ``runs`` training states need, estimated before any array is made.
+
+        Per head: the online weights, the target's, Adam's two moments, a gradient and (an ensemble)
+        the prior, in float32; the replay buffer's observations (twice), actions, rewards, flags,
+        masks and sum tree; and the widest layer's activations for a batch (forward and backward).
+        Python ints, so nothing overflows.
+        """
+        cfg = self.config
+        obs = 1
+        for d in self.obs_shape:
+            obs *= int(d)
+        outputs = self.num_actions * cfg.atoms
+        widths = [obs, *cfg.hidden_sizes]
+        weights = sum(a * b + b for a, b in itertools.pairwise(widths))
+        weights += widths[-1] * outputs + outputs + ((widths[-1] + 1) * cfg.atoms if cfg.dueling else 0)
+        copies = 6 if cfg.ensemble > 1 else 5
+        network = copies * weights * 4 * cfg.ensemble
+        slots = cfg.capacity_per_env * cfg.num_envs
+        item = int(np.dtype(self.obs_dtype).itemsize)
+        per_slot = 2 * obs * item + 4 + 4 + 2 + (self.num_actions if self.masked else 0)
+        per_slot += cfg.ensemble if cfg.ensemble > 1 else 0
+        replay = slots * per_slot + (
+            rb.tree_leaves(cfg.capacity_per_env, cfg.num_envs) * 8 if cfg.prioritized else 0
+        )
+        activations = 4 * cfg.batch_size * max(widths) * 4 * cfg.ensemble
+        return int(runs) * int(network + replay + activations)
+
+    def require_memory(self, runs: int = 1) -> None:
+        """Refuse, in one line naming the size and the limit, states that would not fit in memory.
+
+        Raises:
+            ValueError: When :meth:`state_bytes` exceeds what this process can allocate now.
+        """
+        from bellkit._memory import require_memory
+
+        what = f"DQN (hidden_sizes={self.config.hidden_sizes}, buffer_size={self.config.buffer_size}"
+        require_memory(self.state_bytes(runs), what + (f", {runs} seeds)" if runs > 1 else ")"))
 
     @cached_property
     def _structure(self) -> tuple[Any, Any]:

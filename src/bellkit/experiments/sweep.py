@@ -358,6 +358,8 @@ def sweep(
                 validate(dict(cfg))
             except ValueError as exc:
                 raise ValueError(f"configuration {config_label(cfg)}: {exc}") from None
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, (int, np.integer, Sequence)):
+        raise ValueError(f"seeds must be a positive integer or a list of seeds, got {seeds!r}")
     seed_list = (
         spawn_seeds(seeds, root_seed)
         if isinstance(seeds, (int, np.integer))

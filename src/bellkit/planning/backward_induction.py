@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from bellkit._memory import require_memory
 from bellkit._types import FloatArray
 from bellkit.choice import greedy, row_max
 from bellkit.mdp.display import layout_of
@@ -39,6 +40,9 @@ def backward_induction(mdp: FiniteMDP, horizon: int, terminal_reward: FloatArray
             shape, a non-finite entry or a non-zero entry at a terminal state.
     """
     horizon = check_count("horizon", horizon)
+    # Every stage's Q is kept (the history), then stacked: twice (H + 1) S A floats at the peak.
+    stages = (int(horizon) + 1) * mdp.n_states * mdp.n_actions
+    require_memory(16 * stages, f"backward_induction with horizon {horizon:,} (every stage's Q is kept)")
     V = np.zeros(mdp.n_states) if terminal_reward is None else _check_terminal_reward(mdp, terminal_reward)
     Q = np.repeat(V[:, None], mdp.n_actions, axis=1)  # with no step to go, every action is worth h
     history = [Q]
