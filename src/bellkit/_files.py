@@ -28,7 +28,7 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_output", "check_output", "describe"]
+__all__ = ["atomic_output", "check_output", "describe", "staged_folder"]
 
 
 def describe(mode: int) -> str:
@@ -184,3 +184,21 @@ def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
                 os.replace(tmp, real)
         finally:
             tmp.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def staged_folder(beside: str | os.PathLike[str]) -> Iterator[Path]:
+    """A new private folder next to ``beside``, for an output of several files; always removed after.
+
+    The block writes the whole output there and moves it into place (``os.rename``, atomic on one
+    file system) as its last step, so a reader never sees half of it. On an error, or SIGTERM, the
+    folder and everything in it are removed and nothing is moved.
+    """
+    target = Path(beside)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with _sigterm_exits():
+        stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
+        try:
+            yield stage
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from safetensors import safe_open
-from safetensors.numpy import save_file
+from safetensors.numpy import save
 
 from bellkit._files import atomic_output
 from bellkit.deep.bookkeeping import RunCounts
@@ -238,8 +238,11 @@ def _write(path: Path, arrays: dict[str, np.ndarray], fmt: str, meta: dict[str, 
     path.parent.mkdir(parents=True, exist_ok=True)
     meta_text = json.dumps({"version": FORMAT_VERSION, **meta})
     metadata = {"format": fmt, "meta": meta_text, "sha256": file_digest(fmt, meta_text, arrays)}
-    with atomic_output(path) as tmp:
-        save_file(arrays, str(tmp), metadata=metadata)
+    # safetensors' save_file writes its own temporary file (mode 0600) and renames it over ours:
+    # serialise to bytes instead, and let the one writer set the mode and move the file into place.
+    blob = save(arrays, metadata=metadata)
+    with atomic_output(path) as tmp, open(tmp, "wb") as fh:
+        fh.write(blob)
 
 
 def _meta(agent: DQN) -> dict[str, Any]:

@@ -13,14 +13,18 @@ back. Datasets live where Minari keeps them (``MINARI_DATASETS_PATH``, else ``~/
 
 from __future__ import annotations
 
+import os
 import re
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from bellkit._extras import import_extra
+from bellkit._files import staged_folder
 from bellkit._types import FloatArray, Seed
 from bellkit.estimation.transitions import Transitions, episode_runs
 
@@ -40,11 +44,42 @@ def _quiet() -> Iterator[None]:
 
 
 def _minari() -> Any:
-    try:
-        import minari
-    except ImportError as exc:
-        raise ImportError("Minari datasets need the offline extra: pip install 'bellkit[offline]'") from exc
-    return minari
+    return import_extra("minari", "Minari datasets")
+
+
+@contextmanager
+def _staged(dataset_id: str) -> Iterator[None]:
+    """While the block writes ``dataset_id``, Minari writes under a temporary root beside the real one.
+
+    A Minari dataset is several files (the data, ``metadata.json``, the namespace's metadata). The
+    block's writes go to a private folder next to Minari's datasets folder (``MINARI_DATASETS_PATH``
+    points there meanwhile); when the block succeeds the dataset (or its new namespace) is renamed
+    into the real folder in one step. On an error, SIGTERM or a full disk nothing is moved and the
+    temporary folder is removed, so the id never half-exists.
+    """
+    from minari.storage.datasets_root_dir import get_dataset_path
+
+    root = Path(get_dataset_path())  # the real root (Minari creates it)
+    previous = os.environ.get("MINARI_DATASETS_PATH")
+    with staged_folder(root) as stage:
+        os.environ["MINARI_DATASETS_PATH"] = str(stage)
+        try:
+            yield
+        finally:
+            if previous is None:
+                os.environ.pop("MINARI_DATASETS_PATH", None)
+            else:
+                os.environ["MINARI_DATASETS_PATH"] = previous
+        namespace = dataset_id.rsplit("/", 1)[0] if "/" in dataset_id else None
+        if namespace is not None and not (root / namespace).exists():
+            (root / namespace).parent.mkdir(parents=True, exist_ok=True)
+            os.rename(stage / namespace, root / namespace)  # a new namespace, with its metadata
+        else:
+            if (root / dataset_id).exists():
+                raise ValueError(
+                    f"the Minari dataset {dataset_id!r} exists already; delete it or pick another id"
+                )
+            os.rename(stage / dataset_id, root / dataset_id)
 
 
 def check_dataset_id(dataset_id: str) -> str:
@@ -143,8 +178,8 @@ def to_minari(
     spaces: dict[str, Any] = {}
     if env is None:
         spaces = {"observation_space": gym.spaces.Discrete(S), "action_space": gym.spaces.Discrete(A)}
-    with _quiet():
-        return minari.create_dataset_from_buffers(
+    with _quiet(), _staged(dataset_id):
+        minari.create_dataset_from_buffers(
             dataset_id,
             buffers,
             env=env,
@@ -153,6 +188,7 @@ def to_minari(
             data_format="arrow",
             **spaces,
         )
+    return minari.load_dataset(dataset_id)
 
 
 def from_minari(dataset: Any) -> Transitions:
@@ -253,5 +289,6 @@ def collect_to_minari(
 
     recorder = Recorder(env, step_data_callback=Propensity, record_infos=True, data_format="arrow")
     collect(recorder, policy, steps, seed=seed)
-    with _quiet():
-        return recorder.create_dataset(dataset_id, algorithm_name=algorithm_name)
+    with _quiet(), _staged(dataset_id):
+        recorder.create_dataset(dataset_id, algorithm_name=algorithm_name)
+    return _minari().load_dataset(dataset_id)
