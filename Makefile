@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lock smoke-latest test-portable lint typecheck docs notebooks serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-dqn-tricks bench-ope bench-sweep bench-exploration clean
+.PHONY: demo test lock smoke-latest test-portable lint typecheck docs notebooks serve-docs browser-deps pytest bench bench-planning-scale bench-tabular bench-interop bench-bandits bench-dqn bench-dqn-tricks bench-ope bench-sweep bench-exploration bench-responsiveness bench-notebooks clean
 
 # The environment is installed from the lock (requirements/*.lock: exact versions with hashes), never
 # resolved at install time: pip installs uv from bootstrap.lock, uv installs dev.lock, then bellkit
@@ -164,6 +164,18 @@ bench-ope: $(DEEP_BENCH)/.obp $(OBP_052)/.installed
 		--plot docs/img/ope-rmse.png | tee benchmarks/results/ope.txt
 	PYTHONPATH=$(OBP_052) $(DEEP_BENCH)/bin/python -W ignore benchmarks/ope.py --parts obp \
 		--json benchmarks/results/ope-obp-0.5.2.jsonl | tee benchmarks/results/ope-obp-0.5.2.txt
+
+# Where a user waits (the figures the test suite does not time): refusals, the explorer under load,
+# Ctrl-C; and each notebook's run time, cold (an empty numba cache) and warm.
+bench-responsiveness: $(STAMP)
+	$(BIN)/python benchmarks/responsiveness.py --json benchmarks/results/responsiveness.json \
+		| tee benchmarks/results/responsiveness.txt
+
+bench-notebooks: $(STAMP)
+	$(BIN)/python benchmarks/notebooks.py --cold --json benchmarks/results/notebooks-cold.json \
+		| tee benchmarks/results/notebooks-cold.txt
+	$(BIN)/python benchmarks/notebooks.py --json benchmarks/results/notebooks.json \
+		| tee benchmarks/results/notebooks.txt
 
 bench-sweep: $(STAMP)
 	$(BIN)/python benchmarks/sweep.py --json benchmarks/results/sweep.json

@@ -65,6 +65,7 @@ nav:
   - File formats: file-formats.md
   - How bellkit compares: compare.md
   - Architecture: architecture.md
+  - Development (the lock, the suite): development.md
   - Errata of the lecture notes: lecture-errata.md
   - API reference:
       - bellkit.mdp: reference/mdp.md
