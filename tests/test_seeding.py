@@ -70,11 +70,10 @@ def test_compare_exploration_int_seed_numbers_are_unchanged():
 
 
 def test_an_absurd_number_of_seeds_is_refused_before_any_is_spawned(monkeypatch):
+    from bellkit import seeding
     from bellkit.experiments import sweep
     from bellkit.exploration import run as explore
     from bellkit.seeding import MAX_SEEDS, spawn_seeds
-
-    from bellkit import seeding
 
     spawned: list[int] = []
     real = seeding.seed_sequence
