@@ -157,7 +157,13 @@ class WorkerPool:
 
         def warm() -> None:
             for _ in range(self.size):
-                worker = _Worker(self._ctx)
+                try:
+                    worker = _Worker(self._ctx)
+                except OSError as exc:  # out of descriptors or processes: the first request starts one
+                    print(
+                        f"bellkit view: warning: cannot start a worker yet ({exc.strerror})", file=sys.stderr
+                    )
+                    return
                 with self._lock:
                     if self._closed:
                         worker.kill()
@@ -478,9 +484,125 @@ def bind(host: str, port: int) -> socket.socket:
     except OSError as exc:
         sock.close()
         raise OSError(exc.errno, f"cannot listen on {host}:{port}: {exc.strerror}") from None
-    sock.listen(128)
+    sock.listen(accept_backlog())
     sock.set_inheritable(True)
     return sock
+
+
+#: Seconds a connection may take to send a request's head (and to start the next one after a
+#: response); a client that trickles a header byte by byte is closed then.
+HEADER_TIMEOUT_S = 10.0
+#: Seconds an idle keep-alive connection stays open.
+KEEP_ALIVE_S = 5
+#: File descriptors kept free for everything else the server opens (workers' pipes, files).
+RESERVED_FDS = 64
+#: At most one line a minute about failed accepts (the accept loop retries every second).
+_ACCEPT_NOTE_EVERY_S = 60.0
+
+
+def _nofile() -> int:
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+    except (ImportError, ValueError, OSError):  # pragma: no cover - not a POSIX system
+        return 1024
+    return 1 << 20 if soft == resource.RLIM_INFINITY or soft <= 0 else int(soft)
+
+
+def accept_backlog() -> int:
+    """The listen backlog, which is also how many connections asyncio accepts in one burst."""
+    return max(8, min(128, _nofile() // 8))
+
+
+def max_connections() -> int:
+    """Open connections the server keeps, at most 1,000.
+
+    Below the descriptor limit (``ulimit -n``, read at start) by :data:`RESERVED_FDS` and by one
+    accept burst (:func:`accept_backlog`), so an accept never fails for want of a descriptor.
+    """
+    return max(8, min(1000, _nofile() - RESERVED_FDS - accept_backlog()))
+
+
+def bounded_protocol(limit: int) -> type:
+    """The HTTP/1.1 protocol of uvicorn, with connections treated as a resource.
+
+    - A connection must send its request head within :data:`HEADER_TIMEOUT_S` of opening (or of
+      its previous response); a slow trickle is closed then (uvicorn has no such timeout).
+    - At most ``limit`` connections are open: a new one beyond that closes the connection that
+      has waited longest without a request, so the page and the menu keep answering while idle
+      connections pile up; a connection with a request in progress is never closed for this.
+    """
+    from uvicorn.protocols.http.h11_impl import H11Protocol
+
+    class BoundedH11(H11Protocol):
+        def connection_made(self, transport: Any) -> None:
+            self._head_timer: asyncio.TimerHandle | None = None
+            self._waiting_since = time.monotonic()
+            super().connection_made(transport)
+            self._arm()
+            if len(self.connections) > limit:
+                others: list[Any] = [c for c in self.connections if c is not self]
+                idle = [c for c in others if not c._busy()]
+                victim = min(idle, key=lambda c: c._waiting_since, default=None)
+                if victim is not None:
+                    victim.transport.close()
+                else:
+                    transport.close()  # every connection is working: this one waits its turn
+
+        def _busy(self) -> bool:
+            return self.cycle is not None and not self.cycle.response_complete
+
+        def _arm(self) -> None:
+            self._disarm()
+            self._head_timer = self.loop.call_later(HEADER_TIMEOUT_S, self._head_timeout)
+
+        def _disarm(self) -> None:
+            if self._head_timer is not None:
+                self._head_timer.cancel()
+                self._head_timer = None
+
+        def _head_timeout(self) -> None:
+            if not self._busy() and not self.transport.is_closing():
+                self.transport.close()
+
+        def data_received(self, data: bytes) -> None:
+            super().data_received(data)
+            if self._busy():
+                self._disarm()  # the head arrived: the request's own limits apply now
+
+        def on_response_complete(self) -> None:
+            super().on_response_complete()
+            self._waiting_since = time.monotonic()
+            if not self.transport.is_closing():
+                self._arm()
+
+        def connection_lost(self, exc: Exception | None) -> None:
+            self._disarm()
+            super().connection_lost(exc)
+
+    return BoundedH11
+
+
+def _quiet_accept_errors(loop: asyncio.AbstractEventLoop) -> None:
+    """Failed accepts (out of descriptors) say so in one line a minute, not a traceback each."""
+    last = [-_ACCEPT_NOTE_EVERY_S]
+    default = loop.get_exception_handler()
+
+    def handler(loop: asyncio.AbstractEventLoop, context: dict[str, Any]) -> None:
+        exc = context.get("exception")
+        if isinstance(exc, OSError) and "accept" in str(context.get("message", "")):
+            now = time.monotonic()
+            if now - last[0] >= _ACCEPT_NOTE_EVERY_S:
+                last[0] = now
+                print(f"bellkit view: warning: cannot accept connections ({exc.strerror})", file=sys.stderr)
+            return
+        if default is not None:
+            default(loop, context)
+        else:
+            loop.default_exception_handler(context)
+
+    loop.set_exception_handler(handler)
 
 
 def serve(model: str | None, host: str, port: int, open_browser: bool) -> None:
@@ -510,10 +632,21 @@ def serve(model: str | None, host: str, port: int, open_browser: bool) -> None:
     pool = WorkerPool()
     app = create_app(model, allowed_hosts(host, sock.getsockname()[1]), pool)
     config = uvicorn.Config(
-        app, log_level="warning", access_log=False, lifespan="on", timeout_graceful_shutdown=1
+        app,
+        log_level="warning",
+        access_log=False,
+        lifespan="on",
+        timeout_graceful_shutdown=1,
+        timeout_keep_alive=KEEP_ALIVE_S,
+        http=bounded_protocol(max_connections()),
+        backlog=accept_backlog(),
     )
 
     class _Server(uvicorn.Server):
+        async def startup(self, sockets: Any = None) -> None:
+            _quiet_accept_errors(asyncio.get_running_loop())
+            await super().startup(sockets=sockets)
+
         def handle_exit(self, sig: int, frame: Any) -> None:
             pool.abort()  # running requests answer 503 now, so the connections close at once
             super().handle_exit(sig, frame)
