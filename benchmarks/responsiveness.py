@@ -5,7 +5,9 @@ hang is the failure; the targets live here, printed with their figures (``make b
 
 1. ``refusals``: an absurd number of seeds refused before any is spawned (target < 10 s), and a
    sweep of 300 configurations shown as a capped HTML card (target < 1 s).
-2. ``view``: ``bellkit view`` in a subprocess: over-budget and mistyped requests refused from the
+2. ``ctrl-c``: each compiled driver (``explore``, ``learn``, ``dqn train --compiled``) gets SIGINT
+   while its kernel runs; seconds from the signal to the exit (target < 2 s, exit 130).
+3. ``view``: ``bellkit view`` in a subprocess: over-budget and mistyped requests refused from the
    estimate (target < 2 s each), the page and the menu answered while heavy simulations run
    (target < 1 s each), and Ctrl-C under load to exit (target < 2 s). Medians of ``--repeat`` runs.
 
@@ -146,9 +148,46 @@ def view(repeat: int) -> list[dict]:
     ]
 
 
+DRIVERS = {
+    "explore": ["explore", "riverswim", "--agents", "mbie,psrl,ucrl2", "--steps", "2000000", "--seeds", "64"],
+    "learn": ["learn", "q_learning", "FrozenLake-v1", "--steps", "50000000", "--seeds", "16"],
+    "dqn train --compiled": [
+        "dqn",
+        "train",
+        "CartPole-v1",
+        "--compiled",
+        "--seeds",
+        "4",
+        "--steps",
+        "200000",
+    ],
+}
+
+
+def ctrl_c(repeat: int, after: float = 12.0) -> list[dict]:
+    out = []
+    for name, args in DRIVERS.items():
+        times = []
+        for _ in range(repeat):
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "bellkit", *args],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            time.sleep(after)
+            proc.send_signal(signal.SIGINT)
+            t0 = time.perf_counter()
+            _, err = proc.communicate(timeout=600)
+            times.append(time.perf_counter() - t0)
+            assert proc.returncode == 130, (name, proc.returncode, err[-500:])
+        out.append(line(f"Ctrl-C to exit: {name}", statistics.median(times), 2.0))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--parts", default="refusals,view")
+    parser.add_argument("--parts", default="refusals,ctrl-c,view")
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
@@ -158,6 +197,8 @@ def main() -> None:
     parts = set(args.parts.split(","))
     if "refusals" in parts:
         results += refusals(args.repeat)
+    if "ctrl-c" in parts:
+        results += ctrl_c(max(1, args.repeat // 2))
     if "view" in parts:
         results += view(args.repeat)
     if args.json:

@@ -20,7 +20,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 
 #: Lowest first. A room may import only rooms on lower floors.
 FLOORS: list[set[str]] = [
-    {"_types", "_version", "_extras", "_cache"},
+    {"_types", "_version", "_extras", "_cache", "_interrupt"},
     {
         "seeding",
         "choice",

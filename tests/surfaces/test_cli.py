@@ -194,7 +194,7 @@ def test_ctrl_c_in_a_real_process(tmp_path):
             "--runs",
             "2000",
             "--steps",
-            "200000",
+            "20000",
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

@@ -106,9 +106,10 @@ def simulate(
         raise TypeError(f"simulate needs a k-armed bandit problem, got {type(problem).__name__}")
     n_policies = len(policy) if isinstance(policy, dict) else 1
     # Each result keeps rewards, actions, regret (8 bytes) and optimal (1) per run and step; the
-    # policy that runs also fills four step-major buffers (8 bytes each) and transposes them.
+    # policy that runs fills four step-major buffers (8 bytes each) beside the results before it.
     cells = runs * steps
-    require_memory(cells * (25 * n_policies + 57), f"{n_policies} policies x {runs:,} runs x {steps:,} steps")
+    need = cells * (25 * n_policies + 32)
+    require_memory(need, f"{n_policies} policies x {runs:,} runs x {steps:,} steps")
     root = seed_sequence(seed)
     problem_seed, *policy_seeds = root.spawn(1 + n_policies)
     if isinstance(policy, dict):

@@ -17,6 +17,7 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 from bellkit._extras import missing_extra
+from bellkit._interrupt import abandoned, install, requested
 from bellkit._version import __version__
 
 #: Exit status of a user error (as argparse's own).
@@ -130,15 +131,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     from bellkit.cli.output import safe_streams
 
     safe_streams()  # an ASCII terminal gets "+/-" for "±": a result is never lost to its encoding
-    parser = build_parser()
+    install()  # every Ctrl-C is recorded, even one a library's callback swallows
+    try:
+        parser = build_parser()  # imports every command's module: Ctrl-C may come meanwhile
+    except KeyboardInterrupt:
+        print("bellkit: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE
     try:
-        return int(args.run(args))
+        status = int(args.run(args))
+        if requested():  # a Ctrl-C that a library swallowed: the work went on, but the user said stop
+            raise KeyboardInterrupt
+        return status
     except KeyboardInterrupt:
         print(f"bellkit {_command(args)}: interrupted", file=sys.stderr)
+        if abandoned():  # compiled work still runs in a helper thread: do not wait for it, or
+            sys.stdout.flush()  # tear XLA or numba down under it at interpreter exit
+            sys.stderr.flush()
+            os._exit(EXIT_INTERRUPTED)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # the reader (head, less) went away: stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)

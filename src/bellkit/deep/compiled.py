@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from bellkit._interrupt import interruptible
 from bellkit._types import Seed
 from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
@@ -226,9 +227,16 @@ def train_many(
     eval_episodes = check_number("eval_episodes", eval_episodes, low=1, integer=True)
     core = DQNCore(config, jax_env.obs_shape, jax_env.obs_dtype, jax_env.num_actions)
     core.require_memory(len(seed_list))  # before anything is traced or allocated
-    run = _run_fn(core, jax_env, total_steps, eval_episodes)
-    keys = jnp.stack([jax.random.key_data(jax.random.key(s)) for s in seed_list])
-    params, done, ret, loss, evals = jax.jit(jax.vmap(lambda k: run(jax.random.wrap_key_data(k))))(keys)
+
+    def compiled() -> Any:
+        run = _run_fn(core, jax_env, total_steps, eval_episodes)
+        keys = jnp.stack([jax.random.key_data(jax.random.key(s)) for s in seed_list])
+        trainer = jax.jit(jax.vmap(lambda k: run(jax.random.wrap_key_data(k))))
+        return jax.device_get(trainer(keys))
+
+    # Every JAX call (the eager ones that build the network's layout too) is traced, compiled, run and
+    # fetched in a helper thread: Ctrl-C is seen at once, even while XLA compiles.
+    params, done, ret, loss, evals = interruptible("train_many", compiled)
     done_np, ret_np = np.asarray(done), np.asarray(ret)
     n_envs = config.num_envs
     ends, returns = [], []

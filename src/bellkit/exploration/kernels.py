@@ -729,7 +729,7 @@ def run_seed(
     return n_ev
 
 
-@njit(cache=CACHE, parallel=True)
+@njit(cache=CACHE, parallel=True, nogil=True)
 def run_many(
     model: Any,
     rule: Any,

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from bellkit._interrupt import interruptible
 from bellkit._memory import require_memory
 from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.exploration import kernels as k
@@ -379,9 +380,9 @@ def run(
         st = np.stack([seed_state(s) for s in chunk])
         if driver == "compiled":
             arrays = _stacked(S, A, H, rule, terminal, n)
-            k.run_many(
-                model, rule, arrays, steps, st, rewards[lo : lo + n], states[lo : lo + n],
-                ev_step, ev_sets, ep_value[lo : lo + n], n_events,
+            interruptible(
+                "explore", k.run_many, model, rule, arrays, steps, st, rewards[lo : lo + n],
+                states[lo : lo + n], ev_step, ev_sets, ep_value[lo : lo + n], n_events,
             )  # fmt: skip
         else:
             for i in range(n):

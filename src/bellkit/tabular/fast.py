@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from bellkit._interrupt import interruptible
 from bellkit._types import FloatArray, IntArray
 from bellkit.mdp.model import FiniteMDP
 from bellkit.tabular.config import TabularConfig
@@ -79,13 +80,15 @@ def learn_compiled(
     if not run_many.signatures:
         # Compile (or load from the cache) on a one-step copy first, so ``seconds`` excludes it.
         warm = run._replace(steps=1, checkpoints=np.array([1], dtype=np.int64))
-        run_many(
-            model, learner, warm, states[:1].copy(), Q[:1].copy(), Q2[:1].copy(), N[:1].copy(),
-            np.zeros((1, 1, S, A)), np.zeros((1, 1, S, A), dtype=np.int64), ep_ret[:1].copy(),
-            ep_len[:1].copy(), n_eps[:1].copy(),
+        interruptible(
+            "learn", run_many, model, learner, warm, states[:1].copy(), Q[:1].copy(), Q2[:1].copy(),
+            N[:1].copy(), np.zeros((1, 1, S, A)), np.zeros((1, 1, S, A), dtype=np.int64),
+            ep_ret[:1].copy(), ep_len[:1].copy(), n_eps[:1].copy(),
         )  # fmt: skip
     start = time.perf_counter()
-    run_many(model, learner, run, states, Q, Q2, N, snaps, visits, ep_ret, ep_len, n_eps)
+    interruptible(
+        "learn", run_many, model, learner, run, states, Q, Q2, N, snaps, visits, ep_ret, ep_len, n_eps
+    )
     seconds = time.perf_counter() - start
     rets, lens = [], []
     for i in range(n):

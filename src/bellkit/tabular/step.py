@@ -575,7 +575,7 @@ def run_seed(
     return n_eps
 
 
-@njit(parallel=True, cache=CACHE)
+@njit(parallel=True, cache=CACHE, nogil=True)
 def run_many(
     model: Model,
     learner: Learner,
