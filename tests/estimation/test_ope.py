@@ -1,6 +1,7 @@
 """MDP off-policy evaluation (``bk.estimation.ope``) against the exact truth."""
 
 import itertools
+import warnings
 
 import numpy as np
 import pytest
@@ -94,8 +95,14 @@ def test_weighted_estimators_stay_within_the_returns():
         data = ope.sample_episodes(mdp, mu, 30, 10, seed=seed)
         ep = ope.Episodes.from_transitions(data, np.eye(2)[pi], mu, 10)
         G = (0.9 ** np.arange(10) * ep.r).sum(axis=1)
-        wis = ope.evaluate(data, pi, mu, 0.9, ["wis"], horizon=10)["wis"].value
-        assert G.min() - 1e-9 <= wis <= G.max() + 1e-9
+        supported = (ep.rho.prod(axis=1) > 0).any()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # the unsupported seeds say so
+            wis = ope.evaluate(data, pi, mu, 0.9, ["wis"], horizon=10)["wis"].value
+        if supported:
+            assert G.min() - 1e-9 <= wis <= G.max() + 1e-9
+        else:  # no episode the target could produce: 0 / 0 is no number (it was read as 0)
+            assert np.isnan(wis)
 
 
 def test_estimators_converge_to_the_truth_on_frozenlake():
@@ -323,3 +330,25 @@ def test_fqe_at_gamma_one_needs_episodes_that_end():
         ope.evaluate(data, np.full((6, 2), 0.5), None, 1.0, ["fqe"])
     # with a horizon the same data are fine; so are episodes that terminate (the 4x4 gridworld)
     assert np.isfinite(ope.evaluate(data, np.full((6, 2), 0.5), None, 1.0, ["fqe"], horizon=30)["fqe"].value)
+
+
+def test_no_support_is_nan_with_a_warning_never_a_certain_zero():
+    """Issue 41: 200 uniform episodes, a deterministic target none of them follows to the end."""
+    mdp = resolve("FrozenLake-v1", gamma=0.99).mdp
+    pi = bk.value_iteration(mdp).policy
+    data = ope.sample_episodes(mdp, np.full((16, 4), 0.25), 200, 100, seed=0)
+    with pytest.warns(RuntimeWarning, match=r"0 of 200 logged episodes could come from the target policy"):
+        out = ope.evaluate(
+            data, pi, np.full((16, 4), 0.25), 0.99, ["is", "wis", "pdis", "pdwis"], horizon=100
+        )
+    for k, e in out.items():
+        assert np.isnan(e.value) and np.isnan(e.low) and np.isnan(e.high), (k, e)
+
+
+def test_a_supported_estimate_keeps_its_interval():
+    mdp = bk.examples.robot_line()
+    pi = np.full((7, 2), 0.5)
+    data = ope.sample_episodes(mdp, pi, 500, 10, seed=1)
+    out = ope.evaluate(data, pi, None, 0.9, ["is", "wis"], horizon=10)
+    for e in out.values():
+        assert np.isfinite(e.value) and e.low < e.value < e.high

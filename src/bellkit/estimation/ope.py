@@ -34,6 +34,7 @@ recording the behaviour's probabilities, and :func:`true_value` is the exact ans
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Literal
@@ -506,10 +507,12 @@ def evaluate(
                 np.repeat(np.arange(n), lens), sub.propensity,
             )  # fmt: skip
             inner = replace(context, n_bootstrap=0)  # no bootstrap inside the bootstrap
-            again = _point_estimates(ep.take(pick), sub, {k: names[k] for k in boot}, inner)
+            again = _point_estimates(ep.take(pick), sub, {k: names[k] for k in boot}, inner, support=False)
             for k in boot:
                 values[k].append(again[k].value)
         for k in boot:
+            if np.isnan(out[k].value):  # refused for want of support: no interval either
+                continue
             low, high = np.quantile(values[k], [0.025, 0.975])
             out[k] = Estimate(out[k].value, float(low), float(high), k)
     return out
@@ -531,9 +534,13 @@ class _Context:
 
 
 def _point_estimates(
-    ep: Episodes, data: Transitions, names: dict[str, tuple[str, Any]], c: _Context
+    ep: Episodes, data: Transitions, names: dict[str, tuple[str, Any]], c: _Context, support: bool = True
 ) -> dict[str, Estimate]:
-    """Each estimate, with the CLT interval of its per-episode terms (NaN for FQE and model-based)."""
+    """Each estimate, with the CLT interval of its per-episode terms (NaN for FQE and model-based).
+
+    ``support``: refuse (NaN, with a warning) an importance-sampling estimate the data cannot
+    support; a bootstrap replicate skips the check (its resample's value is what it is).
+    """
     pi, gamma = c.pi, c.gamma
     n, L = ep.s.shape  # L: the padded length, at most the horizon
     disc: FloatArray = np.asarray(gamma ** np.arange(L), dtype=np.float64)
@@ -559,10 +566,32 @@ def _point_estimates(
         return models[key]
 
     out: dict[str, Estimate] = {}
+    # Episodes the target policy could have produced whole (a positive full-trajectory weight).
+    supported = int(np.count_nonzero(log_w[:, -1] > -np.inf))
+    G = (disc * r).sum(axis=1)
     for key, (name, arg) in names.items():
+        if support and name in ("is", "wis", "pdis", "pdwis"):
+            # Every weighted term the same while some episodes weigh nothing (no episode at all, or
+            # only ones whose weighted returns are all equal): the data say nothing the interval
+            # could be built from, and a zero-width interval would claim certainty.
+            terms = {
+                "is": lambda: w[:, -1] * G,
+                "wis": lambda: W[:, -1] * G,
+                "pdis": lambda: (disc * w * r).sum(axis=1),
+                "pdwis": lambda: (disc * W * r).sum(axis=1),
+            }[name]()
+            if supported < n and float(np.ptp(terms)) == 0.0:
+                warnings.warn(
+                    f"estimator {key!r}: {supported} of {n} logged episodes could come from the target "
+                    "policy, and their weighted returns are all equal; there is no support to "
+                    "estimate from, so the estimate is NaN",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
+                out[key] = Estimate(float("nan"), float("nan"), float("nan"), key)
+                continue
         with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
             if name in ("is", "wis"):
-                G = (disc * r).sum(axis=1)
                 # WIS from the normalised weights: the ratio does not change, and it stays finite
                 est = _mean(w[:, -1] * G, key) if name == "is" else _ratio(W[:, -1] * G, W[:, -1], key)
             elif name == "pdis":
@@ -697,8 +726,8 @@ def _mean(terms: FloatArray, method: str) -> Estimate:
 
 
 def _ratio(numer: FloatArray, denom: FloatArray, method: str) -> Estimate:
-    if denom.sum() <= 0:  # no episode the evaluation policy could have produced: 0/0 read as 0
-        return Estimate(0.0, 0.0, 0.0, method)
+    if denom.sum() <= 0:  # no episode the evaluation policy could have produced: 0 / 0 is no number
+        return Estimate(float("nan"), float("nan"), float("nan"), method)
     value = float(numer.sum() / denom.sum())
     return _weighted(numer / denom.mean() - value * denom / denom.mean() + value, method, value)
 
