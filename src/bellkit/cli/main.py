@@ -29,6 +29,13 @@ EXIT_INTERRUPTED = 130
 class HelpFormatter(argparse.HelpFormatter):
     """Shows every option's default and no reStructuredText markup (double backticks)."""
 
+    def _format_action(self, action: argparse.Action) -> str:
+        # argparse leaves out the help line of an option without help text, default and all
+        shown = action.default is not None and action.default is not argparse.SUPPRESS
+        if action.help is None and action.option_strings and action.nargs != 0 and shown:
+            action.help = "(default: %(default)s)"
+        return super()._format_action(action)
+
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
         if (
@@ -78,6 +85,12 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_parser(sub)
     for p, leaf in _parsers(parser):
         p.formatter_class = HelpFormatter
+        for action in p._actions:  # a subcommand without a description shows its one-line help
+            if isinstance(action, argparse._SubParsersAction):
+                helps = {a.dest: a.help for a in action._choices_actions}
+                for name, child in action.choices.items():
+                    if child.description is None and helps.get(name):
+                        child.description = f"{child.prog}: {helps[name]}."
         if leaf and p is not parser:
             group = p.add_mutually_exclusive_group()
             group.add_argument(

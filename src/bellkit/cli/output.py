@@ -139,6 +139,11 @@ def status(requested: bool | None, message: str) -> Iterator[Any]:
     if not show_progress(requested):
         yield _NoStatus()
         return
+    if not sys.stderr.isatty():  # asked for on a pipe or a file: plain lines, not a spinner
+        line = _PlainStatus(message)
+        yield line
+        line.done()
+        return
     with console(stderr=True).status(message) as spinner:
         yield spinner
 
@@ -146,3 +151,25 @@ def status(requested: bool | None, message: str) -> Iterator[Any]:
 class _NoStatus:
     def update(self, *_: Any, **__: Any) -> None:
         """Nothing to update."""
+
+
+class _PlainStatus:
+    """A spinner's messages as plain lines on stderr (``--progress`` where stderr is no terminal)."""
+
+    def __init__(self, message: str) -> None:
+        import time
+
+        self.message, self.start = message, time.monotonic()
+        print(f"{message} ...", file=sys.stderr, flush=True)
+
+    def update(self, message: str = "", *_: Any, **__: Any) -> None:
+        """Write the new message as a line."""
+        if message and message != self.message:
+            self.message = message
+            print(f"{message} ...", file=sys.stderr, flush=True)
+
+    def done(self) -> None:
+        """The closing line, with the seconds it took."""
+        import time
+
+        print(f"{self.message}: done ({time.monotonic() - self.start:.1f} s)", file=sys.stderr, flush=True)

@@ -20,7 +20,7 @@ def add_parser(sub: Any) -> None:
         action="append",
         default=None,
         metavar="N",
-        help="run only section N (1-6); repeatable",
+        help="run only section N (1-7); repeatable",
     )
     p.add_argument("--quick", action="store_true", help="small budgets (seconds), as the tests use")
     p.add_argument(

@@ -200,6 +200,8 @@ class Transitions:
         missing = [c for c in ("s", "a", "r", "s_next", "terminated", "truncated") if c not in data]
         if missing:
             raise ValueError(f"{p}: missing column(s) {missing}; found {sorted(data)}")
+        if len(data["s"]) == 0:  # an empty file is a mistake upstream, never data to learn from
+            raise ValueError(f"{p}: the file holds no transitions (0 rows)")
         try:
             return cls(
                 data["s"],

@@ -9,6 +9,7 @@ import numpy as np
 
 from bellkit.specs import check_count, check_number
 from bellkit.tabular.exploration import Exploration, as_exploration
+from bellkit.tabular.parsing import parse_alpha, parse_exploration
 from bellkit.tabular.schedules import Schedule
 from bellkit.tabular.step_sizes import StepSize, as_step_size
 
@@ -72,8 +73,11 @@ class TabularConfig:
         object.__setattr__(self, "max_episode_steps", limit)
         object.__setattr__(self, "q_init", check_number("q_init", self.q_init, finite=True))
         object.__setattr__(self, "n_checkpoints", check_count("n_checkpoints", self.n_checkpoints))
-        object.__setattr__(self, "alpha", as_step_size(self.alpha))
-        object.__setattr__(self, "epsilon", as_exploration(self.epsilon))
+        # The CLI's and sweep files' spec strings are the API's too: one grammar (tabular.parsing).
+        alpha = parse_alpha(self.alpha) if isinstance(self.alpha, str) else self.alpha
+        epsilon = parse_exploration(self.epsilon) if isinstance(self.epsilon, str) else self.epsilon
+        object.__setattr__(self, "alpha", as_step_size(alpha))
+        object.__setattr__(self, "epsilon", as_exploration(epsilon))
 
     @property
     def step_size(self) -> StepSize:
