@@ -21,7 +21,7 @@ import threading
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-__all__ = ["abandoned", "install", "interruptible", "requested"]
+__all__ = ["abandoned", "handled", "install", "interruptible", "requested"]
 
 T = TypeVar("T")
 
@@ -42,6 +42,11 @@ def install() -> None:
     in_main = threading.current_thread() is threading.main_thread()
     if in_main and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, _on_sigint)
+
+
+def handled() -> None:
+    """Say that the Ctrl-C so far was the command's own way to stop (``bellkit view``), not an interrupt."""
+    _requested.clear()
 
 
 def requested() -> bool:

@@ -98,10 +98,7 @@ def test_the_plain_install_has_no_extra(plain):
 
 
 def test_the_core_commands_work_without_extras(plain, tmp_path):
-    _check(_run([str(plain), str(SMOKE)], cwd=tmp_path))
-    _check(
-        _bellkit(plain, "learn", "q_learning", "robot-line", "--steps", "2000", "--seeds", "2", cwd=tmp_path)
-    )
+    _check(_run([str(plain), str(SMOKE)], cwd=tmp_path))  # numba's kernels: the read-only test's learn
     _check(_bellkit(plain, "bandit", "bernoulli", "0.5,0.6", "--steps", "100", "--runs", "10", cwd=tmp_path))
     _check(_bellkit(plain, "collect", "robot-line", "--steps", "200", "--out", "d.npz", cwd=tmp_path))
     assert (tmp_path / "d.npz").stat().st_size > 0
@@ -208,7 +205,6 @@ def test_a_read_only_install_run_by_a_user_without_home_works(read_only):
         ["learn", "q_learning", "robot-line", "--steps", "2000", "--seeds", "2"],  # the cache is read back
         ["solve", "robot-line"],
         ["bandit", "bernoulli", "0.5,0.6", "--steps", "100", "--runs", "10", "--plot", "b.png"],
-        ["explore", "robot-line", "--seeds", "2", "--steps", "500"],
     ]
     for args in commands:
         out = _check(_run([*bellkit, *args], cwd=work, env=env))

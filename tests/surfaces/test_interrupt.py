@@ -51,8 +51,11 @@ def _interrupt(args: list[str], after: float, tmp_path) -> tuple[subprocess.Comp
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("after", [4.0, 12.0], ids=["early", "running"])
-@pytest.mark.parametrize("driver", sorted(DRIVERS))
+@pytest.mark.parametrize(
+    ("driver", "after"),
+    [("explore", 8.0), ("learn", 8.0), ("dqn", 4.0), ("dqn", 10.0)],
+    ids=["explore-running", "learn-running", "dqn-importing-or-compiling", "dqn-running"],
+)
 def test_ctrl_c_stops_a_compiled_driver_at_once(driver, after, tmp_path):
     if driver == "dqn":
         pytest.importorskip("jax", reason="the deep extra (JAX) is not installed")

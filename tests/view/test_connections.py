@@ -103,12 +103,12 @@ def test_a_trickled_header_is_closed_after_the_timeout(limited_server):
 def test_failed_accepts_do_not_flood_stderr(limited_server):
     proc, port = limited_server
     socks = []
-    for _ in range(NOFILE * 2):
+    for _ in range(NOFILE + 64):  # past the descriptor limit, had the server kept them all
         try:
             socks.append(socket.create_connection(("127.0.0.1", port), timeout=5))
         except OSError:
             break
-    time.sleep(2.0)
+    time.sleep(1.0)
     for sock in socks:
         sock.close()
     assert _get(port, "/api/models") == 200

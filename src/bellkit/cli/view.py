@@ -7,6 +7,8 @@ import contextlib
 import sys
 from typing import Any
 
+from bellkit._interrupt import handled
+
 
 def add_parser(sub: Any) -> None:
     """Register ``view``."""
@@ -45,5 +47,6 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"MODEL {args.model!r}: {exc}") from None
     with contextlib.suppress(KeyboardInterrupt):  # uvicorn has shut down; Ctrl-C is how one stops it
         serve(args.model, args.host, args.port, open_browser=not args.no_browser)
+    handled()  # that Ctrl-C was the normal stop, not an interrupt of the command
     print("bellkit view: stopped", file=sys.stderr)
     return 0
