@@ -84,3 +84,19 @@ def test_backward_induction_and_specs_refuse_before_work():
     with pytest.raises(ValueError, match="needs about"):
         bk.backward_induction(bk.examples.robot_line(), horizon=10**9)
     assert np.isfinite(bk.backward_induction(bk.examples.robot_line(), horizon=10).V).all()
+
+
+def test_learn_save_records_spec_strings_that_parse_back(tmp_path):
+    from bellkit.tabular.io import load_q_table, save_q_table
+    from bellkit.tabular.parsing import parse_alpha, parse_exploration
+
+    res = bk.q_learning(
+        bk.examples.robot_line(), steps=500, alpha="count:0.6", epsilon="linear:1:0.05:200", seed=0
+    )
+    save_q_table(tmp_path / "q.npz", res, "robot-line")
+    config = load_q_table(tmp_path / "q.npz").config
+    assert config["alpha"] == "count:0.6" and config["epsilon"] == "linear:1.0:0.05:200", config
+    assert parse_alpha(config["alpha"]) == res.config.alpha
+    assert parse_exploration(config["epsilon"]) == res.config.epsilon
+    for spec in ("0.1", "exp:1.0:0.01:0.999", "softmax:0.5", "ucb:2.0"):
+        assert bk.tabular.parsing.spec_text(parse_exploration(spec)) == spec

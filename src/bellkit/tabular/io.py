@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +12,7 @@ import numpy as np
 from bellkit._files import atomic_output
 from bellkit._types import FloatArray, IntArray
 from bellkit.mdp.io import read_npz
+from bellkit.tabular.parsing import spec_text
 from bellkit.tabular.q_learning import TabularResult
 
 _FORMAT, _VERSION = "bellkit.QTable", 1
@@ -40,9 +41,12 @@ class QTable:
 
 def save_q_table(path: str | Path, result: TabularResult, env: str) -> None:
     """Write ``result``'s tables to ``path`` (fields documented in ``docs/file-formats.md``)."""
+    # Plain values as they are; step sizes and exploration as their spec strings ("count:0.6"),
+    # which parse back to the same objects (never a repr).
     config = {
-        k: (v if isinstance(v, (int, float, str, type(None))) else repr(v))
-        for k, v in asdict(result.config).items()
+        f.name: (v if isinstance(v, (int, float, str, type(None))) else spec_text(v))
+        for f in fields(result.config)
+        for v in [getattr(result.config, f.name)]
     }
     with atomic_output(path) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(

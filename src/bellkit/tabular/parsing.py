@@ -10,10 +10,10 @@ from typing import Any
 
 from bellkit.specs import Form, Param, Registry
 from bellkit.tabular.exploration import UCB, EpsilonGreedy, Softmax
-from bellkit.tabular.schedules import SCHEDULES
+from bellkit.tabular.schedules import SCHEDULES, Constant, Exponential, Linear
 from bellkit.tabular.step_sizes import ConstantStep, CountStep
 
-__all__ = ["ALPHA", "EXPLORATION", "parse_alpha", "parse_exploration"]
+__all__ = ["ALPHA", "EXPLORATION", "parse_alpha", "parse_exploration", "spec_text"]
 
 EXPLORATION = Registry(
     "exploration",
@@ -56,3 +56,32 @@ def parse_alpha(text: str) -> Any:
         ValueError: Naming the spec and the allowed forms.
     """
     return ALPHA.parse(text)
+
+
+def spec_text(value: Any) -> str:
+    """The spec string that parses back to ``value``: the inverse of the parsers above.
+
+    ``CountStep(0.6)`` is ``"count:0.6"``, ``EpsilonGreedy(Linear(1, 0.05, 500))`` is
+    ``"linear:1.0:0.05:500"``, a ``UCB(2.0)`` ``"ucb:2.0"``; what files record, so that a saved
+    configuration reads as the command line wrote it (and parses back to the same object).
+
+    Raises:
+        TypeError: For a value that has no spec form.
+    """
+    if isinstance(value, ConstantStep):
+        return repr(float(value.alpha))
+    if isinstance(value, CountStep):
+        return f"count:{float(value.omega)!r}"
+    if isinstance(value, Constant):
+        return repr(float(value.value_))
+    if isinstance(value, Linear):
+        return f"linear:{float(value.start)!r}:{float(value.end)!r}:{int(value.steps)}"
+    if isinstance(value, Exponential):
+        return f"exp:{float(value.start)!r}:{float(value.end)!r}:{float(value.decay)!r}"
+    if isinstance(value, EpsilonGreedy):
+        return spec_text(value.epsilon)
+    if isinstance(value, Softmax):
+        return f"softmax:{spec_text(value.temperature)}"
+    if isinstance(value, UCB):
+        return f"ucb:{float(value.c)!r}"
+    raise TypeError(f"{type(value).__name__} has no spec form")
