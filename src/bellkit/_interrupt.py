@@ -17,6 +17,7 @@ line when the work returns, still stop: :func:`requested` says so.
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from collections.abc import Callable
 from typing import Any, TypeVar
@@ -37,11 +38,24 @@ def _on_sigint(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+def _quiet_swallowed(hook: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    def unraisable(info: Any) -> None:
+        if isinstance(info.exc_value, KeyboardInterrupt) and _requested.is_set():
+            return  # a callback swallowed a Ctrl-C (JAX's gc hook): recorded, no traceback on stderr
+        hook(info)
+
+    return unraisable
+
+
 def install() -> None:
-    """Record every Ctrl-C (then raise ``KeyboardInterrupt`` as Python does); main thread only."""
+    """Record every Ctrl-C (then raise ``KeyboardInterrupt`` as Python does); main thread only.
+
+    A Ctrl-C that a callback swallows is then neither lost nor printed as "Exception ignored".
+    """
     in_main = threading.current_thread() is threading.main_thread()
     if in_main and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, _on_sigint)
+        sys.unraisablehook = _quiet_swallowed(sys.unraisablehook)
 
 
 def handled() -> None:

@@ -25,6 +25,7 @@ DRIVERS = {
     ),
     "learn": (["learn", "q_learning", "FrozenLake-v1", "--steps", "50000000", "--seeds", "16"], "learn"),
     "dqn": (["dqn", "train", "CartPole-v1", "--compiled", "--seeds", "4", "--steps", "200000"], "dqn train"),
+    "solve": (["solve", "random:2000000x4x10", "--tol", "1e-12", "--seed", "0"], "solve"),
 }
 
 
@@ -53,8 +54,8 @@ def _interrupt(args: list[str], after: float, tmp_path) -> tuple[subprocess.Comp
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("driver", "after"),
-    [("explore", 8.0), ("learn", 8.0), ("dqn", 4.0), ("dqn", 10.0)],
-    ids=["explore-running", "learn-running", "dqn-importing-or-compiling", "dqn-running"],
+    [("explore", 8.0), ("learn", 8.0), ("dqn", 4.0), ("dqn", 10.0), ("solve", 14.0)],
+    ids=["explore-running", "learn-running", "dqn-importing-or-compiling", "dqn-running", "solve-sweeping"],
 )
 def test_ctrl_c_stops_a_compiled_driver_at_once(driver, after, tmp_path):
     if driver == "dqn":
@@ -71,6 +72,8 @@ def test_a_swallowed_ctrl_c_is_still_honoured():
     """A library callback that eats KeyboardInterrupt (JAX's gc hook does) cannot lose the Ctrl-C."""
     code = (
         "import signal, threading, time\n"
+        "signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})\n"  # as a shell starts it: a
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"  # worker may ignore SIGINT
         "from bellkit import _interrupt\n"
         "_interrupt.install()\n"
         "try:\n"

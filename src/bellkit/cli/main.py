@@ -17,7 +17,7 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 from bellkit._extras import missing_extra
-from bellkit._interrupt import abandoned, install, requested
+from bellkit._interrupt import abandoned, handled, install, requested
 from bellkit._version import __version__
 
 #: Exit status of a user error (as argparse's own).
@@ -145,6 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     safe_streams()  # an ASCII terminal gets "+/-" for "±": a result is never lost to its encoding
     install()  # every Ctrl-C is recorded, even one a library's callback swallows
+    handled()  # from this command on (main may run more than once in a process: the tests)
     try:
         parser = build_parser()  # imports every command's module: Ctrl-C may come meanwhile
     except KeyboardInterrupt:

@@ -19,6 +19,7 @@ from typing import Literal
 
 import numpy as np
 
+from bellkit._interrupt import interruptible
 from bellkit._types import FloatArray
 from bellkit.choice import greedy
 from bellkit.mdp.model import FiniteMDP
@@ -39,6 +40,10 @@ from bellkit.planning.solution import Solution
 __all__ = ["gauss_seidel_value_iteration", "value_iteration"]
 
 Backend = Literal["auto", "numpy", "numba", "ray"]
+
+
+#: Stored transitions from which one sweep runs where Ctrl-C can stop it (bellkit._interrupt).
+INTERRUPTIBLE_NNZ = 1_000_000
 
 
 def value_iteration(
@@ -172,10 +177,12 @@ def gauss_seidel_value_iteration(
     R_flat = np.ascontiguousarray(masked_rewards(mdp).ravel())
     uniform = uniform_or_empty(mdp)
 
+    call = interruptible if T.nnz >= INTERRUPTIBLE_NNZ else (lambda _what, fn, *args: fn(*args))
+
     def step(V: FloatArray) -> tuple[FloatArray, FloatArray]:
         """One in-place sweep; its largest change stands for ``d`` (the sup-norm rule reads only that)."""
         args = (T.indptr, T.indices, T.data, R_flat, gamma, V, mdp.terminal, mdp.n_actions, uniform)
-        return V, np.array([float(gauss_seidel_sweep_csr(*args))])
+        return V, np.array([float(call("solve", gauss_seidel_sweep_csr, *args))])
 
     def diverging(V: FloatArray, t: int) -> None:
         raise_if_diverging(mdp, greedy(q_backup(mdp, V)), "Gauss-Seidel", t)
@@ -203,10 +210,28 @@ def _sweeper(mdp: FiniteMDP, backend: Backend, record: bool) -> Callable[[FloatA
     buffers = [np.empty(mdp.n_states), np.empty(mdp.n_states)]
     uniform = uniform_or_empty(mdp)
 
+    # A sweep of a large model takes seconds: run it so that Ctrl-C is seen at once (a helper
+    # thread costs about 0.1 ms, nothing beside such a sweep, too much beside a small one's).
+    call = interruptible if T.nnz >= INTERRUPTIBLE_NNZ else (lambda _what, fn, *args: fn(*args))
+
     def sweep(V: FloatArray) -> FloatArray:
         out = buffers[0] if buffers[0] is not V else buffers[1]
         mean_v = float(V.mean()) if uniform.size else 0.0
-        bellman_max_csr(T.indptr, T.indices, T.data, R_flat, gamma, V, terminal, A, out, uniform, mean_v)
+        call(
+            "solve",
+            bellman_max_csr,
+            T.indptr,
+            T.indices,
+            T.data,
+            R_flat,
+            gamma,
+            V,
+            terminal,
+            A,
+            out,
+            uniform,
+            mean_v,
+        )
         return out
 
     return sweep
