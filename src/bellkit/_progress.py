@@ -29,14 +29,20 @@ def progress_bar(*columns: Any, **kwargs: Any) -> Any:
     plain = not console.is_terminal and not console.is_jupyter
 
     class _Progress(Progress):
-        _last = 0.0
+        def __init__(self, *args: Any, **kw: Any) -> None:
+            super().__init__(*args, **kw)
+            self._last = 0.0
+            self._shown: dict[Any, float] = {}
 
         def _lines(self, force: bool = False) -> None:
             now = time.monotonic()
-            if not plain or (not force and now - self._last < PLAIN_EVERY_S):
+            if not plain or self.disable or (not force and now - self._last < PLAIN_EVERY_S):
                 return
             self._last = now
             for task in self.tasks:
+                if self._shown.get(task.id) == task.completed:
+                    continue  # a line only for what moved since the last one
+                self._shown[task.id] = task.completed
                 total = f"/{task.total:,.0f} ({task.percentage:.0f}%)" if task.total else ""
                 console.file.write(f"{task.description}: {task.completed:,.0f}{total}\n")
             console.file.flush()
