@@ -47,6 +47,10 @@ def line(name: str, seconds: float, target: float) -> dict:
     return {"name": name, "seconds": seconds, "target_s": target, "met": seconds < target}
 
 
+def quadratic(config: dict, seed: int) -> dict:
+    return {"v": float(config["x"]) ** 2}
+
+
 def refusals(repeat: int) -> list[dict]:
     import bellkit as bk
     from bellkit.experiments import sweep
@@ -62,7 +66,7 @@ def refusals(repeat: int) -> list[dict]:
     out.append(line("q_learning(n_seeds=10**7) refused", statistics.median(times), 10.0))
     with tempfile.TemporaryDirectory() as d:
         res = sweep(
-            lambda c, s: {"v": float(c["x"])},
+            quadratic,
             {"x": [float(i) for i in range(300)]},
             seeds=2,
             store=Path(d) / "r.sqlite",
