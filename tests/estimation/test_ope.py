@@ -352,3 +352,44 @@ def test_a_supported_estimate_keeps_its_interval():
     out = ope.evaluate(data, pi, None, 0.9, ["is", "wis"], horizon=10)
     for e in out.values():
         assert np.isfinite(e.value) and e.low < e.value < e.high
+
+
+def test_the_model_estimators_interval_counts_the_models_own_error():
+    """Issue 41: with no episode the target could produce, DR is the model's value, and its CLT
+    interval over per-episode terms (the model held fixed) was 0.05 wide around 0.72 against the
+    true 0.52. Refit in each resample, every model estimator's interval covers the truth."""
+    mdp = resolve("FrozenLake-v1", gamma=0.99).mdp
+    pi = bk.value_iteration(mdp).policy
+    mu = np.full((16, 4), 0.25)
+    truth = ope.true_value(mdp, pi, horizon=100)
+    names = ["dr", "wdr", "magic", "fqe"]
+    for seed in (0, 2):
+        data = ope.sample_episodes(mdp, mu, 200, 100, seed=seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            out = ope.evaluate(data, pi, mu, 0.99, names, horizon=100, seed=0)
+            # "bootstrap" for every estimator: resamples without support are left out, not an error
+            every = ope.evaluate(
+                data, pi, mu, 0.99, ["is", *names], horizon=100, seed=0, interval="bootstrap"
+            )
+        for k in names:
+            assert out[k].low <= truth <= out[k].high, (seed, k, out[k], truth)
+            assert every[k] == out[k]
+        assert np.isnan(every["is"].value)
+    # Given the true model, the per-episode terms are the whole story: the CLT interval, narrow
+    given = ope.evaluate(data, pi, mu, 0.99, ["dr"], horizon=100, model=mdp)["dr"]
+    assert given.low <= truth <= given.high and given.high - given.low < 0.1
+
+
+def test_a_bootstrap_that_never_varies_gives_no_interval():
+    """Issue 41: in these episodes no step the target's chain can reach earns a reward, so every
+    refit values the target at 0; a [0, 0] interval would claim a certainty 200 episodes cannot
+    give."""
+    mdp = resolve("FrozenLake-v1", gamma=0.99).mdp
+    pi = bk.value_iteration(mdp).policy
+    mu = np.full((16, 4), 0.25)
+    data = ope.sample_episodes(mdp, mu, 200, 100, seed=1)
+    with pytest.warns(RuntimeWarning, match="resamples gave 0; the data show no variation"):
+        out = ope.evaluate(data, pi, mu, 0.99, ["dr", "fqe", "model-based"], horizon=100, seed=0)
+    for k, e in out.items():
+        assert e.value == 0.0 and np.isnan(e.low) and np.isnan(e.high), (k, e)

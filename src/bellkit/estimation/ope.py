@@ -121,7 +121,9 @@ def sample_episodes(
 
     Episodes start from ``mdp.initial`` and end on entering a terminal state (``terminated``) or
     after ``horizon`` steps (``truncated``). Each transition records the behaviour's probability
-    of the action taken (``propensity``).
+    of the action taken (``propensity``) and the model's expected reward ``R(s, a)`` (a
+    :class:`FiniteMDP` keeps no reward per next state: on FrozenLake's model a step beside the
+    goal earns 1/3 whether or not it arrives, so a value fitted to such episodes may exceed 1).
 
     Returns:
         :class:`Transitions` with episode ids ``0..n_episodes-1``, episode by episode.
@@ -437,9 +439,11 @@ def evaluate(
             ``model-based``) uses instead of the estimate from the data (the true model, to check
             an estimator, or one fitted on other episodes); its discount is replaced by ``gamma``.
         interval: ``"clt"``: the normal interval of the per-episode terms (the delta method for
-            the weighted ones), and for ``fqe`` and ``model-based``, which have no such terms, a
-            percentile bootstrap over episodes (each resample refits the model); ``"bootstrap"``:
-            that bootstrap for every estimator.
+            the weighted ones); for ``fqe`` and ``model-based``, which have no such terms, and for
+            ``dr``, ``wdr`` and ``magic`` unless ``model`` is given (their terms hold the model
+            fixed, but it was fitted on the same episodes), a percentile bootstrap over episodes
+            in which each resample refits the model; ``"bootstrap"``: that bootstrap for every
+            estimator. A bootstrap whose resamples all agree gives a NaN interval, with a warning.
         n_bootstrap: Resamples of the bootstrap; 0 skips it (``fqe`` and ``model-based`` then
             have NaN bounds: the point estimates alone, as a benchmark wants them).
         seed: Seed of the bootstrap's resamples.
@@ -488,8 +492,12 @@ def evaluate(
     n_bootstrap = check_count("n_bootstrap", n_bootstrap, low=0)
     context = _Context(pi, gamma, horizon, S, A, model, n_bootstrap, seed)
     out = _point_estimates(ep, data, names, context)
-    # FQE and model-based have no per-episode terms: their interval is always the bootstrap's.
-    boot = [k for k, (name, _) in names.items() if interval == "bootstrap" or name in ("fqe", "model-based")]
+    # FQE and model-based have no per-episode terms: their interval is always the bootstrap's. The
+    # per-episode terms of DR, WDR and MAGIC hold the model fixed; fitted on these same episodes,
+    # the model's own error is as large as theirs (all of it, where no episode could come from
+    # the target policy), so their interval refits it in each resample unless ``model`` is given.
+    refit = ("fqe", "model-based") if model is not None else ("fqe", "model-based", "dr", "wdr", "magic")
+    boot = [k for k, (name, _) in names.items() if interval == "bootstrap" or name in refit]
     n = ep.s.shape[0]
     if boot and n > 1 and n_bootstrap > 0:
         rng = make_rng(seed)
@@ -513,7 +521,29 @@ def evaluate(
         for k in boot:
             if np.isnan(out[k].value):  # refused for want of support: no interval either
                 continue
-            low, high = np.quantile(values[k], [0.025, 0.975])
+            finite = np.asarray(values[k])[np.isfinite(values[k])]
+            if finite.size < n_bootstrap:
+                warnings.warn(
+                    f"estimator {k!r}: {n_bootstrap - finite.size} of {n_bootstrap} bootstrap resamples "
+                    "had no episode the target policy could have produced; the interval is of the "
+                    "others",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+            if finite.size == 0 or (model is None and float(np.ptp(finite)) == 0.0):
+                # No resample to go on, or every refit gave the same value (every logged reward
+                # equal, say): the bootstrap sees no variation, which is not a certainty the data
+                # give. (A given model's values are the model's, and may agree by right.)
+                if finite.size:
+                    warnings.warn(
+                        f"estimator {k!r}: all {finite.size} bootstrap resamples gave {finite[0]:.6g}; "
+                        "the data show no variation to build an interval from, so it is NaN",
+                        RuntimeWarning,
+                        stacklevel=2,
+                    )
+                out[k] = Estimate(out[k].value, float("nan"), float("nan"), k)
+                continue
+            low, high = np.quantile(finite, [0.025, 0.975])
             out[k] = Estimate(out[k].value, float(low), float(high), k)
     return out
 
@@ -615,7 +645,9 @@ def _point_estimates(
                 V0 = (pi * (Q[0] if Q.ndim == 3 else Q)).sum(axis=1)
                 value = float(V0[ep.s[:, 0]].mean())
                 est = Estimate(value, float("nan"), float("nan"), key)
-        if not np.isfinite(est.value):
+        if not support and np.isnan(est.value):
+            pass  # a resample with no support for this estimate: the bootstrap leaves it out
+        elif not np.isfinite(est.value):
             top = float(np.max(log_w)) / np.log(10.0)
             raise ValueError(
                 f"estimator {key!r} overflowed: the importance weights reach about 1e{top:.0f}; the "
