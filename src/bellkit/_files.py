@@ -28,7 +28,7 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_output", "check_output", "describe", "staged_folder"]
+__all__ = ["atomic_output", "check_input", "check_output", "describe", "read_text", "staged_folder"]
 
 
 def describe(mode: int) -> str:
@@ -72,6 +72,57 @@ def _resolve(path: Path) -> tuple[Path, os.stat_result | None]:
         return real, os.stat(real)
     except FileNotFoundError:
         return real, None
+
+
+def check_input(path: str | os.PathLike[str], what: str = "file") -> Path:
+    """The one check before bellkit reads a file: ``path`` must name a readable regular file.
+
+    A FIFO or a character device (``/dev/zero``, a terminal) would block or never end, so it is
+    refused before it is opened, as are directories, sockets and block devices; symlinks are
+    followed. Every loader (models, transitions, bandit logs, policies, Q-tables, checkpoints,
+    sweep files) starts here, so each such error names the file.
+
+    Args:
+        path: The file to read.
+        what: What the file should be, for the messages (``"model file"``, ``"sweep file"``).
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises:
+        FileNotFoundError: If nothing is there (``"<path>: no such <what>"``).
+        ValueError: If it is not a regular file, naming what it is.
+        PermissionError: If it cannot be read.
+    """
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise FileNotFoundError(errno.ENOENT, f"no such {what}", str(p)) from None
+    except NotADirectoryError:  # a/b where a is a file
+        raise FileNotFoundError(errno.ENOENT, f"no such {what}", str(p)) from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = describe(st.st_mode)
+        raise ValueError(f"{p} is a {kind}, not a {what}; bellkit reads only regular files")
+    if not os.access(p, os.R_OK):
+        raise PermissionError(errno.EACCES, "not readable (permission denied)", str(p))
+    return p
+
+
+def read_text(path: str | os.PathLike[str], what: str = "file") -> str:
+    """The UTF-8 text of ``path`` after :func:`check_input`; undecodable bytes are an error naming it.
+
+    Raises:
+        FileNotFoundError, PermissionError: As :func:`check_input`.
+        ValueError: If it is not a regular file or not UTF-8 text.
+    """
+    p = check_input(path, what)
+    try:
+        return p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{p}: not a {what} (not UTF-8 text: byte {exc.object[exc.start]:#04x} at offset {exc.start})"
+        ) from None
 
 
 def check_output(path: str | os.PathLike[str] | None, what: str) -> None:

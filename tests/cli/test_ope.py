@@ -81,7 +81,7 @@ def test_episodes_from_collect_and_a_solution(cli, tmp_path):
     ("args", "message"),
     [
         (["--policy", "pi.txt"], "give 'uniform' or a .npy array"),
-        (["--policy", "missing.npy"], "no such file"),
+        (["--policy", "missing.npy"], "missing.npy: no such .npy file"),
         (["--policy", "pi.npy", "--estimators", "dm,,ipw"], "has an empty entry"),
         (["--policy", "pi.npy", "--estimators", "dr:x"], "invalid OPE estimator 'dr:x'"),
         (["--policy", "pi.npy", "--behavior", "pi.npy"], "--behavior is for episodes"),

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from bellkit._files import check_input
 from bellkit.cli.output import console, emit_json, fmt_number
 
 
@@ -62,11 +63,12 @@ def _array(path: str, what: str) -> Any:
     p = Path(path)
     if p.suffix != ".npy":
         raise ValueError(f"{what} {path!r}: give 'uniform' or a .npy array")
-    if not p.exists():
-        raise FileNotFoundError(f"no such file: {path}")
+    check_input(p, ".npy file")
     try:
         return np.load(p, allow_pickle=False)
     except ValueError as exc:
+        if "pickled" in str(exc):  # numpy's own words suggest loading it unsafely: never
+            raise ValueError(f"{path}: holds pickled objects, which bellkit never loads") from None
         raise ValueError(f"{path}: not a readable .npy array ({exc})") from None
 
 

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from bellkit._files import read_text
 from bellkit.cli.output import atomic_output, check_output, console, emit_json, show_progress
 from bellkit.specs import check_number
 
@@ -57,10 +58,9 @@ def load_spec(path: str | Path) -> dict[str, Any]:
         ValueError: For a missing file, bad TOML, unknown keys or missing ``algorithm``/``env``/``grid``.
     """
     p = Path(path)
-    if not p.exists():
-        raise FileNotFoundError(f"{p}: no such sweep file")
+    text = read_text(p, "sweep file")
     try:
-        spec = tomllib.loads(p.read_text())
+        spec = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{p}: not valid TOML ({exc})") from exc
     unknown = sorted(set(spec) - _KEYS)

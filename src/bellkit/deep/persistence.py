@@ -22,7 +22,7 @@ import numpy as np
 from safetensors import safe_open
 from safetensors.numpy import save
 
-from bellkit._files import atomic_output
+from bellkit._files import atomic_output, check_input
 from bellkit.deep.bookkeeping import RunCounts
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.host_envs import BIT_GENERATORS, Replayable, bit_generator
@@ -187,8 +187,7 @@ def _numpy_to_leaves(template: Any, arrays: dict[str, np.ndarray], prefix: str, 
 
 def _read(path: Path, expected: str, verify: bool = True) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """A bellkit file's tensors and metadata, checked: format, SHA-256 (when ``verify``), schema."""
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
+    check_input(path, "safetensors file")
     try:
         with safe_open(str(path), "np") as f:
             header = f.metadata() or {}

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from bellkit._extras import import_extra
-from bellkit._files import atomic_output
+from bellkit._files import atomic_output, check_input
 from bellkit._types import BoolArray, FloatArray, IntArray
 
 __all__ = ["Transitions", "episode_runs"]
@@ -188,15 +188,15 @@ class Transitions:
             data: dict[str, Any] = read_npz(p, _FORMAT, _VERSION)
         elif p.suffix == ".parquet":
             pq = import_extra("pyarrow.parquet", "Parquet files")
-            if not p.exists():
-                raise FileNotFoundError(f"no such file: {p}")
+            check_input(p, "Parquet file")
             try:
                 table = pq.read_table(p)
             except Exception as exc:  # pyarrow raises several types for corrupt files
                 raise ValueError(f"{p}: not a readable Parquet file ({exc})") from None
             data = {name: table.column(name).to_numpy() for name in table.column_names}
         else:
-            raise ValueError(f"unknown transitions file type {p.suffix!r}; use .npz or .parquet")
+            check_input(p, "transitions file")  # a missing file or a folder is named as such first
+            raise ValueError(f"{p}: unknown transitions file type {p.suffix!r}; use .npz or .parquet")
         missing = [c for c in ("s", "a", "r", "s_next", "terminated", "truncated") if c not in data]
         if missing:
             raise ValueError(f"{p}: missing column(s) {missing}; found {sorted(data)}")

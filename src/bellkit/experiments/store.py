@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from bellkit._extras import import_extra
-from bellkit._files import atomic_output
+from bellkit._files import atomic_output, check_input
 
 SCHEMA_VERSION = 1
 
@@ -92,8 +92,8 @@ class ResultStore:
 
     def __init__(self, path: str | Path, timeout: float = 60.0) -> None:
         self.path = Path(path)
-        if self.path.exists() and self.path.is_dir():
-            raise ValueError(f"{self.path} is a directory, not a results file")
+        if self.path.exists():  # read and written in place: a regular file, never a FIFO or device
+            check_input(self.path, "results file")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         folder = self.path.parent
         if not os.access(folder, os.W_OK) or (self.path.exists() and not os.access(self.path, os.W_OK)):

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import scipy.sparse as sp
 
-from bellkit._files import atomic_output
+from bellkit._files import atomic_output, check_input
 from bellkit.mdp.validation import hashable
 
 if TYPE_CHECKING:
@@ -36,11 +36,7 @@ def read_npz(path: str | Path, fmt: str | tuple[str, ...], version: int) -> dict
         FileNotFoundError: If the file does not exist.
         ValueError: If it is not an ``.npz`` archive, holds object arrays, or is not of ``fmt``.
     """
-    p = Path(path)
-    if not p.exists():
-        raise FileNotFoundError(f"no such file: {p}")
-    if p.is_dir():
-        raise ValueError(f"{p} is a directory, not an .npz file")
+    p = check_input(path, ".npz file")
     if not zipfile.is_zipfile(p):
         raise ValueError(f"{p}: not a valid .npz file (not a zip archive)")
     try:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -392,9 +391,9 @@ def resolve(
         horizon = rec.horizon(options) if callable(rec.horizon) else rec.horizon
         return named if horizon is None else replace(named, horizon=horizon)
     if spec.endswith(".npz"):
-        if not Path(spec).exists():
-            raise FileNotFoundError(f"no such model file: {spec}")
-        mdp = FiniteMDP.load(spec)
+        from bellkit._files import check_input
+
+        mdp = FiniteMDP.load(check_input(spec, "model file"))
         return NamedMDP(mdp if gamma is None else mdp.replace(gamma=gamma), spec)
     if re.match(r"^[\w/.:-]+-v\d+$", spec):
         clash = sorted(set(model_kwargs) & set(gym_kwargs))
