@@ -163,12 +163,23 @@ class HTMLView:
         return f"<{self.title}: an HTML view, {len(self.html):,} characters; display it in a notebook>"
 
 
-def mean_pm(values: Any, method: Literal["t", "normal"] = "t") -> str:
-    """``0.53 ± 0.012`` over the finite values: the mean and its 95% half-width (``stats.mean_interval``)."""
-    from bellkit.stats import mean_interval
+def mean_pm(
+    values: Any, method: Literal["t", "normal"] = "t", support: tuple[float, float] = (-np.inf, np.inf)
+) -> str:
+    """``0.53 ± 0.012`` over the finite values: the mean and its 95% half-width (``stats.mean_interval``).
+
+    Where the interval reaches past ``support`` (the range the quantity can take), it is cut there
+    (``stats.mean_bounds``) and shown by its ends: ``0.38 [0, 1]``.
+    """
+    from bellkit.stats import mean_bounds, mean_interval
 
     arr = np.asarray(values, dtype=np.float64).ravel()
     if not np.isfinite(arr).any():
         return "none"
     mean, half = (float(x) for x in mean_interval(arr, method=method))
-    return num(mean) if not np.isfinite(half) else f"{num(mean)} ± {num(half)}"
+    if not np.isfinite(half):
+        return num(mean)
+    _, low, high = (float(x) for x in mean_bounds(arr, method=method, support=support))
+    if low > mean - half or high < mean + half:
+        return f"{num(mean)} [{num(low)}, {num(high)}]"
+    return f"{num(mean)} ± {num(half)}"

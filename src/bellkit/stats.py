@@ -26,6 +26,7 @@ __all__ = [
     "Interval",
     "aggregate",
     "iqm",
+    "mean_bounds",
     "mean_interval",
     "median_interval",
     "performance_profile",
@@ -118,6 +119,34 @@ def mean_interval(
         )
         half = np.where(n > 1, q * sd / np.sqrt(np.maximum(n, 1)), np.nan)
     return np.asarray(mean, dtype=np.float64), np.asarray(half, dtype=np.float64)
+
+
+def mean_bounds(
+    x: Any,
+    axis: int = 0,
+    confidence: float = 0.95,
+    method: Literal["t", "normal"] = "t",
+    support: tuple[float, float] = (-np.inf, np.inf),
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The mean over ``axis`` and the ends of :func:`mean_interval`'s interval, cut to ``support``.
+
+    ``support`` is the range the quantity can take whatever the data: ``(0, 1)`` for a probability
+    or a success rate, ``(0, inf)`` for a regret or a distance, ``(low, V*)`` for a policy's value.
+    With few seeds Student's t reaches far past it (two seeds of a success probability gave
+    ``[-0.94, 2.21]``); cutting it there keeps the coverage, since the true mean lies in the
+    support whenever it lies in the interval, and no end claims a value that cannot be.
+
+    Returns:
+        ``(mean, low, high)``; NaN where :func:`mean_interval` gives NaN.
+    """
+    lo, hi = float(support[0]), float(support[1])
+    if not lo <= hi:
+        raise ValueError(f"support must be (low, high) with low <= high, got {support!r}")
+    mean, half = mean_interval(x, axis=axis, confidence=confidence, method=method)
+    with np.errstate(invalid="ignore"):
+        low = np.where(np.isnan(half), np.nan, np.clip(mean - half, lo, hi))
+        high = np.where(np.isnan(half), np.nan, np.clip(mean + half, lo, hi))
+    return mean, np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
 
 
 def median_interval(x: FloatArray, confidence: float = 0.95) -> tuple[float, float]:

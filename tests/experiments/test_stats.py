@@ -52,3 +52,24 @@ def test_bad_scores():
         aggregate(np.ones((3, 1)), "mode")
     with pytest.raises(ValueError, match="x has 2 tasks and y 3"):
         probability_of_improvement(np.ones((3, 2)), np.ones((3, 3)))
+
+
+def test_mean_bounds_cut_to_the_support_and_keep_the_coverage():
+    """Issue 41: two seeds of a success probability gave [-0.94, 2.21]. Cut to [0, 1], the interval
+    holds every probability the uncut one held, so its coverage is the same."""
+    from bellkit.stats import mean_bounds, mean_interval
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        x = rng.uniform(0, 1, (int(rng.integers(2, 6)), 3))
+        mean, half = mean_interval(x)
+        m, low, high = mean_bounds(x, support=(0.0, 1.0))
+        assert np.array_equal(m, mean)
+        assert np.all((low >= 0) & (low <= m) & (m <= high) & (high <= 1))
+        assert np.allclose(low, np.maximum(mean - half, 0)) and np.allclose(high, np.minimum(mean + half, 1))
+        for p in rng.uniform(0, 1, 5):  # a true mean is covered by the one exactly when by the other
+            assert np.array_equal((mean - half <= p) & (p <= mean + half), (low <= p) & (p <= high))
+    _, low, high = mean_bounds([0.5], support=(0.0, 1.0))  # one value: no interval at all
+    assert np.isnan(low) and np.isnan(high)
+    with pytest.raises(ValueError, match=r"support must be \(low, high\)"):
+        mean_bounds([0.1, 0.2], support=(1.0, 0.0))

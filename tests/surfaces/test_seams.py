@@ -100,3 +100,51 @@ def test_learn_save_records_spec_strings_that_parse_back(tmp_path):
     assert parse_exploration(config["epsilon"]) == res.config.epsilon
     for spec in ("0.1", "exp:1.0:0.01:0.999", "softmax:0.5", "ucb:2.0"):
         assert bk.tabular.parsing.spec_text(parse_exploration(spec)) == spec
+
+
+def test_an_interval_never_leaves_the_range_its_quantity_can_take(tmp_path):
+    """Issue 41: a probability's interval was [-0.94, 2.21] with two seeds."""
+    import json
+
+    res = _run("learn", "q_learning", "FrozenLake-v1", "--steps", "20000", "--seeds", "2", "--format", "json",
+               tmp_path=tmp_path)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)["summary"]
+    optimal = summary["optimal value"][0]
+    for key, (mean, low, high) in summary.items():
+        assert low <= mean <= high, (key, mean, low, high)
+    for key in ("greedy success probability (exact)", "return while learning (last 10% of episodes)"):
+        assert summary[key][1] >= 0 and summary[key][2] <= 1, (key, summary[key])
+    assert (
+        summary["greedy policy value (exact)"][1] >= 0
+        and summary["greedy policy value (exact)"][2] <= optimal
+    )
+    assert summary["||Q - Q*||_inf"][1] >= 0
+    res = _run("bandit", "bernoulli", "0.5,0.6", "--steps", "100", "--runs", "3", "--format", "json",
+               tmp_path=tmp_path)  # fmt: skip
+    for name, row in json.loads(res.stdout)["policies"].items():
+        low, high = row["cumulative regret 95% interval"]
+        assert 0 <= low <= row["cumulative regret"] <= high, (name, row)
+    table = _run("bandit", "bernoulli", "0.5,0.6", "--steps", "100", "--runs", "3", tmp_path=tmp_path).stdout
+    import re
+
+    cells = re.findall(r"(-?[\d.]+) (?:± ([\d.]+)|\[(-?[\d.]+), [\d.]+\]) │\n", table)
+    assert len(cells) == 3, table
+    for mean, half, low in cells:  # "m ± h" only while m - h >= 0, else the cut ends "m [0.0, hi]"
+        assert (float(mean) - float(half) >= -0.05) if half else float(low) >= 0, (mean, half, low)
+
+
+def test_a_warning_is_one_line_naming_the_command(tmp_path):
+    """Python's format printed the library's file and line, then that line of source code."""
+    mdp = bk.mdp.registry.resolve("FrozenLake-v1", gamma=0.99).mdp
+    data = bk.estimation.ope.sample_episodes(mdp, np.full((16, 4), 0.25), 50, 100, seed=0)
+    data.save(tmp_path / "d.npz")
+    np.save(tmp_path / "pi.npy", bk.value_iteration(mdp).policy)
+    res = _run("ope", "d.npz", "--policy", "pi.npy", "--behavior", "uniform", "--states", "16", "--actions", "4",
+               "--estimators", "is,wis", tmp_path=tmp_path)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 2 and all(line.startswith("bellkit ope: warning: estimator '") for line in lines), (
+        lines
+    )
+    assert "RuntimeWarning" not in res.stderr and ".py:" not in res.stderr

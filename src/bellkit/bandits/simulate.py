@@ -52,8 +52,14 @@ class BanditResult:
         facts = [
             ("runs x steps", f"{num(runs)} x {num(steps)}"),
             (f"mean reward, last {tail:,} steps", mean_pm(self.rewards[:, -tail:].mean(axis=1), "normal")),
-            (f"optimal pulls, last {tail:,} steps", mean_pm(self.optimal[:, -tail:].mean(axis=1), "normal")),
-            ("cumulative regret at the end", mean_pm(self.regret.sum(axis=1), "normal")),
+            (
+                f"optimal pulls, last {tail:,} steps",
+                mean_pm(self.optimal[:, -tail:].mean(axis=1), "normal", support=(0.0, 1.0)),
+            ),
+            (
+                "cumulative regret at the end",
+                mean_pm(self.regret.sum(axis=1), "normal", support=(0.0, np.inf)),
+            ),
         ]
         return card("BanditResult", facts)
 

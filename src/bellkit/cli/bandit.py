@@ -10,6 +10,7 @@ from typing import Any
 
 from bellkit.cli.output import atomic_output, check_output, console, emit_json, status
 from bellkit.specs import check_number
+from bellkit.stats import mean_bounds
 
 
 def add_parser(sub: Any) -> None:
@@ -83,11 +84,14 @@ def run(args: argparse.Namespace) -> int:
     summary = {}
     for name, r in results.items():
         regret_m, regret_h = r.mean_and_halfwidth(r.cumulative_regret[:, -1:])
+        # the pseudo-regret is never negative: the interval stops at 0
+        _, low, high = mean_bounds(r.cumulative_regret[:, -1], method="normal", support=(0.0, math.inf))
         summary[name] = {
             "average reward (last 10%)": float(r.rewards[:, -tail:].mean()),
             "% optimal (last 10%)": 100 * float(r.optimal[:, -tail:].mean()),
             "cumulative regret": float(regret_m[0]),
             "cumulative regret 95% half-width": float(regret_h[0]),
+            "cumulative regret 95% interval": [float(low), float(high)],
         }
     lai = None
     if isinstance(problem, b.BernoulliBandit):
@@ -119,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
             name,
             f"{s['average reward (last 10%)']:.3f}",
             f"{s['% optimal (last 10%)']:.1f}",
-            f"{s['cumulative regret']:.1f} ± {s['cumulative regret 95% half-width']:.1f}",
+            _regret_cell(s),
         )
     console().print(table)
     if lai is not None:
@@ -179,3 +183,12 @@ def _plot(results: dict[str, Any], path: str | Path, lai: float | None, title: s
     from bellkit.plot import plot_bandits
 
     plot_bandits(results, path, lai, title)
+
+
+def _regret_cell(s: dict[str, Any]) -> str:
+    """``3.7 ± 1.0``, or the interval's ends where 0 cut it: ``3.7 [0.0, 9.2]``."""
+    mean, half = s["cumulative regret"], s["cumulative regret 95% half-width"]
+    low, high = s["cumulative regret 95% interval"]
+    if low > mean - half:
+        return f"{mean:.1f} [{low:.1f}, {high:.1f}]"
+    return f"{mean:.1f} ± {half:.1f}"

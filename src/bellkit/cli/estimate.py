@@ -374,7 +374,7 @@ def _run_agents(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     table = Table(title=f"exploration: total reward over the run ({args.seeds} seeds; mean and 95% interval)")
-    for col in ("env", "agent", "total reward", "+-", "of ceiling", "regret", "+-"):
+    for col in ("env", "agent", "total reward", "+-", "of ceiling", "regret", "95% interval"):
         table.add_column(col, justify="right")
     for name, r in results.items():
         ceiling = r["__ceiling__"]
@@ -390,7 +390,9 @@ def _run_agents(args: argparse.Namespace) -> int:
                 f"{s['total reward +-']:,.0f}",
                 "n/a" if math.isnan(s["fraction of ceiling"]) else f"{100 * s['fraction of ceiling']:.1f}%",
                 f"{s['regret']:,.0f}",
-                f"{s['regret +-']:,.0f}",
+                ""
+                if math.isnan(s["regret interval"][0])
+                else "[{:,.0f}, {:,.0f}]".format(*s["regret interval"]),
             )
     console().print(table)
     console().print(

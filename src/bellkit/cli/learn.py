@@ -60,13 +60,27 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(run=run)
 
 
-def interval(x: np.ndarray) -> tuple[float, float, float]:
-    """Mean and a 95% Student-t interval across seeds (non-finite values left out)."""
-    from bellkit.stats import mean_interval
+UNBOUNDED = (-math.inf, math.inf)
+PROBABILITY = (0.0, 1.0)
 
-    mean, half = mean_interval(np.ravel(x))
-    m, h = float(mean), float(half)
-    return m, m - h, m + h
+
+def interval(x: np.ndarray, support: tuple[float, float] = UNBOUNDED) -> tuple[float, float, float]:
+    """Mean and a 95% Student-t interval across seeds, cut to ``support`` (non-finite values left out)."""
+    from bellkit.stats import mean_bounds
+
+    mean, low, high = mean_bounds(np.ravel(x), support=support)
+    return float(mean), float(low), float(high)
+
+
+def _value_support(mdp: Any, values: np.ndarray, optimal: float) -> tuple[float, float]:
+    """The range a policy's value can take: up to the optimal value, down to what the rewards allow."""
+    R = np.asarray(mdp.R)[np.isfinite(mdp.R)]
+    r_min = float(R.min()) if R.size else 0.0
+    if r_min >= 0.0:
+        low = 0.0
+    else:
+        low = r_min / (1.0 - mdp.gamma) if mdp.gamma < 1.0 else -math.inf
+    return low, max(optimal, float(np.nanmax(values, initial=optimal)))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -116,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     summary = _summary(res, mdp)
     if mdp is not None and goal_reward:
         # Reward 1 only on reaching the goal: the undiscounted value is the success probability.
-        summary["greedy success probability (exact)"] = list(interval(_success(mdp, res.policy)))
+        summary["greedy success probability (exact)"] = list(interval(_success(mdp, res.policy), PROBABILITY))
     if args.save:
         with atomic_output(args.save) as tmp:
             _save(tmp, res, name)
@@ -150,14 +164,26 @@ def _summary(res: Any, mdp: Any) -> dict[str, list[float]]:
         tail = r[-max(1, len(r) // 10) :] if len(r) else np.array([np.nan])
         final.append(float(np.mean(tail)))
         success.append(float(np.mean(tail > 0)) if len(r) else math.nan)
-    out = {"return while learning (last 10% of episodes)": list(interval(np.array(final)))}
     binary = all(np.isin(np.unique(r), [0.0, 1.0]).all() for r in res.episode_returns if len(r))
+    if binary:  # a return of 0 or 1: its mean is a probability
+        returns = PROBABILITY
+    elif mdp is not None:  # rewards of one sign: so are the returns
+        R = np.asarray(mdp.R)[np.isfinite(mdp.R)]
+        returns = (
+            0.0 if R.min(initial=0.0) >= 0 else -math.inf,
+            0.0 if R.max(initial=0.0) <= 0 else math.inf,
+        )
+    else:
+        returns = UNBOUNDED
+    out = {"return while learning (last 10% of episodes)": list(interval(np.array(final), returns))}
     if binary:
-        out["success rate while learning (last 10%)"] = list(interval(np.array(success)))
+        out["success rate while learning (last 10%)"] = list(interval(np.array(success), PROBABILITY))
     if res.greedy_value is not None:
-        out["greedy policy value (exact)"] = list(interval(res.greedy_value[:, -1]))
+        values = res.greedy_value[:, -1]
+        support = _value_support(mdp, values, res.optimal_value) if mdp is not None else UNBOUNDED
+        out["greedy policy value (exact)"] = list(interval(values, support))
         out["optimal value"] = [res.optimal_value, res.optimal_value, res.optimal_value]
-        out["||Q - Q*||_inf"] = list(interval(res.q_error[:, -1]))
+        out["||Q - Q*||_inf"] = list(interval(res.q_error[:, -1], (0.0, math.inf)))
     return out
 
 

@@ -10,8 +10,10 @@ else is a bug and shows its traceback. See docs/errors-and-output.md.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
+import warnings
 import zipfile
 from collections.abc import Iterator, Sequence
 from typing import Any
@@ -116,6 +118,26 @@ def _command(args: argparse.Namespace) -> str:
     return f"{args.command} {sub}" if sub else str(args.command)
 
 
+@contextlib.contextmanager
+def _warnings_as_notes(command: str) -> Iterator[None]:
+    """Show each warning as one line ``bellkit <cmd>: warning: ...`` on stderr.
+
+    Python's own format adds the file and line that raised it and then that line's source, which
+    reads as a crash to a user of the command line; the message is what they need.
+    """
+
+    def show(
+        message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None
+    ) -> None:
+        text = " ".join(str(message).split())
+        where = "" if category in (UserWarning, RuntimeWarning) else f" ({category.__name__})"
+        print(f"bellkit {command}: warning{where}: {text}", file=sys.stderr if file is None else file)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
+
+
 def user_error_message(exc: BaseException) -> str | None:
     """The one-line message for a user error, or ``None`` when ``exc`` is a bug."""
     missing = missing_extra(exc)
@@ -156,7 +178,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
-        status = int(args.run(args))
+        with _warnings_as_notes(_command(args)):
+            status = int(args.run(args))
         if requested():  # a Ctrl-C that a library swallowed: the work went on, but the user said stop
             raise KeyboardInterrupt
         return status

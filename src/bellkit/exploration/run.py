@@ -32,7 +32,7 @@ from bellkit.exploration.agents import Agent, parse_agent
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import spawn_seeds
 from bellkit.specs import check_count, check_number
-from bellkit.stats import mean_interval
+from bellkit.stats import mean_bounds, mean_interval
 from bellkit.tabular.step import seed_state
 
 __all__ = ["ExplorationResult", "optimal_gain", "optimal_total_reward", "run", "run_python"]
@@ -93,7 +93,7 @@ class ExplorationResult:
             ("horizon", "continuing" if self.horizon is None else num(self.horizon)),
             ("total reward", mean_pm(self.total_reward)),
             ("expected total of an optimal policy", num(self.ceiling)),
-            ("regret at the end (exact)", mean_pm(self.regret[:, -1])),
+            ("regret at the end (exact)", mean_pm(self.regret[:, -1], support=(0.0, np.inf))),
             ("realized regret at the end", mean_pm(self.realized_regret[:, -1])),
             ("seconds", num(self.seconds)),
         ]
@@ -103,6 +103,8 @@ class ExplorationResult:
         """Total reward (mean, 95% interval), its fraction of the ceiling and the final regret."""
         mean, half = (float(x) for x in mean_interval(self.total_reward))
         reg, reg_half = (float(x) for x in mean_interval(self.regret[:, -1]))
+        # no policy's gain exceeds the optimal one: the regret's interval stops at 0
+        _, reg_low, reg_high = (float(x) for x in mean_bounds(self.regret[:, -1], support=(0.0, np.inf)))
         return {
             "agent": self.agent,
             "seeds": len(self.seeds),
@@ -113,6 +115,7 @@ class ExplorationResult:
             "ceiling": self.ceiling,
             "regret": reg,
             "regret +-": reg_half,
+            "regret interval": [reg_low, reg_high],
             "realized regret": float(self.realized_regret[:, -1].mean()),
         }
 

@@ -135,12 +135,14 @@ class TabularResult:
             ("mean return, last 100 episodes", mean_pm(last)),
         ]
         if self.q_error is not None:
-            facts.append(("||Q - Q*|| at the end", mean_pm(self.q_error[:, -1])))
+            facts.append(("||Q - Q*|| at the end", mean_pm(self.q_error[:, -1], support=(0.0, np.inf))))
         if self.greedy_value is not None and self.optimal_value is not None:
+            final = self.greedy_value[:, -1]  # no policy is worth more than the optimal one
+            best = max(self.optimal_value, float(np.nanmax(final, initial=self.optimal_value)))
             facts.append(
                 (
                     "greedy policy's value",
-                    f"{mean_pm(self.greedy_value[:, -1])} (optimal {num(self.optimal_value)})",
+                    f"{mean_pm(final, support=(-np.inf, best))} (optimal {num(self.optimal_value)})",
                 )
             )
         Q = self.Q_seeds[0]
