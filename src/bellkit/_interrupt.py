@@ -22,7 +22,7 @@ import threading
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-__all__ = ["abandoned", "handled", "install", "interruptible", "requested"]
+__all__ = ["abandoned", "handled", "install", "interruptible", "keep", "kept", "requested"]
 
 T = TypeVar("T")
 
@@ -31,6 +31,7 @@ _PREFIX = "bellkit-compiled:"
 POLL_S = 0.05
 _requested = threading.Event()
 _running: set[threading.Event] = set()  # one per helper thread still working
+_kept: dict[str, str] = {}  # what an interrupted command leaves behind, by who left it
 
 
 def _on_sigint(signum: int, frame: object) -> None:
@@ -59,8 +60,26 @@ def install() -> None:
 
 
 def handled() -> None:
-    """Say that the Ctrl-C so far was the command's own way to stop (``bellkit view``), not an interrupt."""
+    """Say that the Ctrl-C so far was the command's own way to stop (``bellkit view``), not an interrupt.
+
+    What earlier work :func:`keep` recorded is forgotten too: each command starts with nothing kept.
+    """
     _requested.clear()
+    _kept.clear()
+
+
+def keep(key: str, note: str) -> None:
+    """Record what is safe on disk should the run be interrupted now (the latest note per ``key``).
+
+    The command line prints the notes after "interrupted": a sweep's committed runs, a DQN
+    checkpoint's step, each with how to go on from it.
+    """
+    _kept[key] = note
+
+
+def kept() -> list[str]:
+    """The notes :func:`keep` recorded since the command began."""
+    return list(_kept.values())
 
 
 def requested() -> bool:

@@ -87,3 +87,57 @@ def test_a_swallowed_ctrl_c_is_still_honoured():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=HANG_S)
     assert out.stdout.strip() == "stopped True True", out.stderr
+
+
+def _children(pid: int) -> set[int]:
+    """The processes ``pid`` started (Linux's /proc lists them per thread)."""
+    out: set[int] = set()
+    for task in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{task}/children") as f:
+            out |= {int(x) for x in f.read().split()}
+    return out
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` is alive and not a zombie."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_sweep_and_its_workers_and_says_what_is_kept(tmp_path):
+    """A sweep on a process pool waited for every run in flight (minutes, here), since Python joins
+    a pool's workers at exit; now its workers are stopped, the committed runs are named, and
+    --resume goes on from them."""
+    (tmp_path / "s.toml").write_text(
+        'name = "s"\nalgorithm = "q_learning"\nenv = "FrozenLake-v1"\nseeds = 2\nmetric = "greedy_value"\n'
+        '[fixed]\nsteps = 400000000\n[grid]\nalpha = ["0.1", "0.2"]\n'
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", AS_A_SHELL_STARTS_IT, "sweep", "s.toml", "--workers", "2", "--no-progress"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while len(_children(proc.pid)) < 2 and time.monotonic() < deadline:  # the pool's workers are up
+        time.sleep(0.2)
+    workers = _children(proc.pid)
+    time.sleep(8.0)  # into the runs (each would take minutes)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=HANG_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail(
+            f"the sweep was still running {HANG_S:.0f} s after Ctrl-C: {proc.communicate()[1][-2000:]}"
+        )
+    assert proc.returncode == 130, err[-2000:]
+    assert err.strip().splitlines()[-1] == (
+        "bellkit sweep: interrupted; 0 of 4 runs are committed to s.sqlite (--resume goes on)"
+    ), err[-2000:]
+    time.sleep(1.0)
+    alive = {pid for pid in workers if _running(pid)}
+    assert not alive, f"workers {sorted(alive)} outlived the sweep"

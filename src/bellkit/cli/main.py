@@ -19,7 +19,7 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 from bellkit._extras import missing_extra
-from bellkit._interrupt import abandoned, handled, install, requested
+from bellkit._interrupt import abandoned, handled, install, kept, requested
 from bellkit._version import __version__
 
 #: Exit status of a user error (as argparse's own).
@@ -184,7 +184,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise KeyboardInterrupt
         return status
     except KeyboardInterrupt:
-        print(f"bellkit {_command(args)}: interrupted", file=sys.stderr)
+        notes = "".join(f"; {note}" for note in kept())  # what is safe on disk, and how to go on
+        print(f"bellkit {_command(args)}: interrupted{notes}", file=sys.stderr)
         if abandoned():  # compiled work still runs in a helper thread: do not wait for it, or
             sys.stdout.flush()  # tear XLA or numba down under it at interpreter exit
             sys.stderr.flush()

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from bellkit._interrupt import keep
 from bellkit.deep.monitor import Monitor
 from bellkit.specs import check_number
 
@@ -195,6 +196,10 @@ class CheckpointHook:
         """Save when due."""
         if _every(info.env_steps, self._every, agent.config.num_envs):
             agent.save_checkpoint(self._path)
+            keep(
+                "checkpoint",
+                f"the checkpoint {self._path} holds step {info.env_steps:,} (--resume {self._path} goes on)",
+            )
         return True
 
     def close(self) -> None:

@@ -14,6 +14,7 @@ is made.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -35,6 +36,7 @@ from typing import Any, Literal
 import numpy as np
 
 from bellkit import seeding
+from bellkit._interrupt import keep
 from bellkit._types import Seed
 from bellkit.experiments.store import ResultStore, RunRecord
 from bellkit.specs import check_number
@@ -377,6 +379,7 @@ def sweep(
         if use_vector and not hasattr(fn, "run_seeds"):
             raise ValueError(f"vectorize=True needs fn.run_seeds; {sweep_name!r} has none")
         db.join(sweep_name, owner, resume)
+        total = len(configs) * len(seed_list)
         try:
             statuses = ("ok",) if retry_failed else ("ok", "failed")
             claims = _Claims(db, sweep_name, owner, statuses, since=time.time())
@@ -386,6 +389,10 @@ def sweep(
                     _run_ray(fn, jobs, claims, max_retries, workers, address, progress)
                 else:
                     _run_local(fn, jobs, claims, max_retries, workers, executor, progress)
+        except KeyboardInterrupt:
+            committed = len(db.done_keys(sweep_name, ("ok", "failed")))
+            keep("sweep", f"{committed} of {total} runs are committed to {db.path} (--resume goes on)")
+            raise
         finally:
             db.leave(sweep_name, owner)
         ran = claims.ran
@@ -575,6 +582,13 @@ def _run_local(
             if own:
                 pool.shutdown(wait=True, cancel_futures=True)
                 pool = None
+    except BaseException:
+        if own and pool is not None:
+            # Ctrl-C (or an error) ends the sweep now: a worker deep in a compiled kernel would hold
+            # the exit until its run is done, and Python joins the pool's processes at exit. The
+            # runs in flight are not committed; --resume runs them again.
+            _stop_workers(pool)
+        raise
     finally:
         if own and pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
@@ -593,6 +607,17 @@ def _watch_parent(parent: int) -> None:
             time.sleep(0.5)
 
     threading.Thread(target=watch, name="bellkit-parent-watch", daemon=True).start()
+
+
+def _stop_workers(pool: Executor) -> None:
+    """Terminate a process pool's workers at once (``ProcessPoolExecutor`` has no public way on 3.11)."""
+    processes = getattr(pool, "_processes", None) or {}
+    for process in list(processes.values()):
+        with contextlib.suppress(Exception):
+            process.terminate()
+    for process in list(processes.values()):
+        with contextlib.suppress(Exception):
+            process.join(timeout=1.0)
 
 
 def _process_pool(workers: int | None) -> ProcessPoolExecutor:
