@@ -5,8 +5,10 @@ hang is the failure; the targets live here, printed with their figures (``make b
 
 1. ``refusals``: an absurd number of seeds refused before any is spawned (target < 10 s), and a
    sweep of 300 configurations shown as a capped HTML card (target < 1 s).
-2. ``ctrl-c``: each compiled driver (``explore``, ``learn``, ``dqn train --compiled``) gets SIGINT
-   while its kernel runs; seconds from the signal to the exit (target < 2 s, exit 130).
+2. ``ctrl-c``: each compiled driver (``explore``, ``learn``, ``dqn train --compiled``) and each
+   other long command (``sweep`` on a process pool, ``collect``, ``ope`` with the bootstrap,
+   ``bandit testbed``, ``solve`` of a large model) gets SIGINT while it works; seconds from the
+   signal to the exit (target < 2 s, exit 130).
 3. ``view``: ``bellkit view`` in a subprocess: over-budget and mistyped requests refused from the
    estimate (target < 2 s each), the page and the menu answered while heavy simulations run
    (target < 1 s each), and Ctrl-C under load to exit (target < 2 s). Medians of ``--repeat`` runs.
@@ -165,11 +167,38 @@ DRIVERS = {
         "--steps",
         "200000",
     ],
+    "sweep (2 worker processes)": ["sweep", "big.toml", "--workers", "2", "--no-progress"],
+    "collect": ["collect", "FrozenLake-v1", "--steps", "50000000", "--out", "c.npz"],
+    "ope (bootstrap)": ["ope", "logged.npz", "--policy", "optimal.npz", "--interval", "bootstrap"],
+    "bandit testbed": ["bandit", "testbed", "--runs", "20000", "--steps", "10000"],
+    "solve random:2000000x4x10": ["solve", "random:2000000x4x10", "--tol", "1e-12"],
 }
+SWEEP = """name = "big"
+algorithm = "q_learning"
+env = "FrozenLake-v1"
+seeds = 8
+metric = "greedy_value"
+[fixed]
+steps = 20000000
+[grid]
+alpha = ["0.05", "0.2"]
+"""
+
+
+def _inputs(folder: Path) -> None:
+    """The files the commands above read: a sweep file, a logged dataset and a target policy."""
+    (folder / "big.toml").write_text(SWEEP)
+    for args in (
+        ["collect", "FrozenLake-v1", "--steps", "200000", "--out", "logged.npz"],
+        ["solve", "FrozenLake-v1", "--gamma", "0.9", "--out", "optimal.npz"],
+    ):
+        subprocess.run([sys.executable, "-m", "bellkit", *args], cwd=folder, check=True, capture_output=True)
 
 
 def ctrl_c(repeat: int, after: float = 12.0) -> list[dict]:
     out = []
+    folder = Path(tempfile.mkdtemp(prefix="bellkit-ctrl-c-"))
+    _inputs(folder)
     for name, args in DRIVERS.items():
         times = []
         for _ in range(repeat):
@@ -178,6 +207,7 @@ def ctrl_c(repeat: int, after: float = 12.0) -> list[dict]:
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.PIPE,
                 text=True,
+                cwd=folder,
             )
             time.sleep(after)
             proc.send_signal(signal.SIGINT)
