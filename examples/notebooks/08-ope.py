@@ -68,8 +68,10 @@ import matplotlib.pyplot as plt
 fig, ax = plt.subplots(figsize=(6.5, 3.2))
 names = list(mdp_out)
 values = np.array([mdp_out[n].value for n in names])
-err = np.array(
-    [[mdp_out[n].value - mdp_out[n].low for n in names], [mdp_out[n].high - mdp_out[n].value for n in names]]
+# a percentile bootstrap's interval need not hold its point estimate: a bar never goes negative
+err = np.maximum(
+    0.0,
+    [[mdp_out[n].value - mdp_out[n].low for n in names], [mdp_out[n].high - mdp_out[n].value for n in names]],
 )
 ax.errorbar(names, values, yerr=err, fmt="o", capsize=4)
 ax.axhline(exact, color="black", linestyle="--", linewidth=1, label="exact value")
