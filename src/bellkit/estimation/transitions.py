@@ -195,7 +195,8 @@ class Transitions:
                 raise ValueError(f"{p}: not a readable Parquet file ({exc})") from None
             data = {name: table.column(name).to_numpy() for name in table.column_names}
         else:
-            check_input(p, "transitions file")  # a missing file or a folder is named as such first
+            if p.exists():  # a folder or a FIFO is named as such, not by its suffix
+                check_input(p, "transitions file")
             raise ValueError(f"{p}: unknown transitions file type {p.suffix!r}; use .npz or .parquet")
         missing = [c for c in ("s", "a", "r", "s_next", "terminated", "truncated") if c not in data]
         if missing:
