@@ -390,8 +390,9 @@ def sweep(
                 else:
                     _run_local(fn, jobs, claims, max_retries, workers, executor, progress)
         except KeyboardInterrupt:
-            committed = len(db.done_keys(sweep_name, ("ok", "failed")))
-            keep("sweep", f"{committed} of {total} runs are committed to {db.path} (--resume goes on)")
+            with contextlib.suppress(Exception):  # the note must never replace the interrupt
+                committed = len(db.done_keys(sweep_name, ("ok", "failed")))
+                keep("sweep", f"{committed} of {total} runs are committed to {db.path} (--resume goes on)")
             raise
         finally:
             db.leave(sweep_name, owner)
