@@ -9,7 +9,7 @@ its dtype and shape in a repr, and by its mean and interval in a card, never pri
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Hashable, Iterable, Sequence
+from collections.abc import Callable, Hashable, Iterable, Sequence
 from html import escape
 from typing import Any, Literal
 
@@ -24,6 +24,7 @@ __all__ = [
     "colour",
     "mean_pm",
     "num",
+    "pm_text",
     "short_repr",
     "table",
 ]
@@ -171,7 +172,7 @@ def mean_pm(
     Where the interval reaches past ``support`` (the range the quantity can take), it is cut there
     (``stats.mean_bounds``) and shown by its ends: ``0.38 [0, 1]``.
     """
-    from bellkit.stats import mean_bounds, mean_interval
+    from bellkit.stats import cut_to_support, mean_interval
 
     arr = np.asarray(values, dtype=np.float64).ravel()
     if not np.isfinite(arr).any():
@@ -179,7 +180,15 @@ def mean_pm(
     mean, half = (float(x) for x in mean_interval(arr, method=method))
     if not np.isfinite(half):
         return num(mean)
-    _, low, high = (float(x) for x in mean_bounds(arr, method=method, support=support))
+    low, high = (float(x) for x in cut_to_support(mean, half, support))
+    return pm_text(mean, half, low, high)
+
+
+def pm_text(
+    mean: float, half: float, low: float, high: float, fmt: Callable[[float], str] | None = None
+) -> str:
+    """``m ± h``; or ``m [low, high]`` where the support cut the interval (an end inside ``m -+ h``)."""
+    f = num if fmt is None else fmt
     if low > mean - half or high < mean + half:
-        return f"{num(mean)} [{num(low)}, {num(high)}]"
-    return f"{num(mean)} ± {num(half)}"
+        return f"{f(mean)} [{f(low)}, {f(high)}]"
+    return f"{f(mean)} ± {f(half)}"

@@ -97,9 +97,7 @@ def check_input(path: str | os.PathLike[str], what: str = "file") -> Path:
     p = Path(path)
     try:
         st = os.stat(p)
-    except FileNotFoundError:
-        raise FileNotFoundError(errno.ENOENT, f"no such {what}", str(p)) from None
-    except NotADirectoryError:  # a/b where a is a file
+    except (FileNotFoundError, NotADirectoryError):  # NotADirectoryError: a/b where a is a file
         raise FileNotFoundError(errno.ENOENT, f"no such {what}", str(p)) from None
     if not stat.S_ISREG(st.st_mode):
         kind = describe(st.st_mode)

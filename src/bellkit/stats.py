@@ -25,6 +25,7 @@ from bellkit.seeding import make_rng
 __all__ = [
     "Interval",
     "aggregate",
+    "cut_to_support",
     "iqm",
     "mean_bounds",
     "mean_interval",
@@ -139,14 +140,24 @@ def mean_bounds(
     Returns:
         ``(mean, low, high)``; NaN where :func:`mean_interval` gives NaN.
     """
+    mean, half = mean_interval(x, axis=axis, confidence=confidence, method=method)
+    return (mean, *cut_to_support(mean, half, support))
+
+
+def cut_to_support(mean: Any, half: Any, support: tuple[float, float]) -> tuple[FloatArray, FloatArray]:
+    """The ends ``mean -+ half`` cut to ``support`` (:func:`mean_bounds`'s rule, for a half-width in hand).
+
+    Raises:
+        ValueError: If ``support`` is not ``(low, high)`` with ``low <= high``.
+    """
     lo, hi = float(support[0]), float(support[1])
     if not lo <= hi:
         raise ValueError(f"support must be (low, high) with low <= high, got {support!r}")
-    mean, half = mean_interval(x, axis=axis, confidence=confidence, method=method)
+    mean, half = np.asarray(mean, dtype=np.float64), np.asarray(half, dtype=np.float64)
     with np.errstate(invalid="ignore"):
         low = np.where(np.isnan(half), np.nan, np.clip(mean - half, lo, hi))
         high = np.where(np.isnan(half), np.nan, np.clip(mean + half, lo, hi))
-    return mean, np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+    return np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
 
 
 def median_interval(x: FloatArray, confidence: float = 0.95) -> tuple[float, float]:

@@ -187,8 +187,7 @@ def _plot(results: dict[str, Any], path: str | Path, lai: float | None, title: s
 
 def _regret_cell(s: dict[str, Any]) -> str:
     """``3.7 ± 1.0``, or the interval's ends where 0 cut it: ``3.7 [0.0, 9.2]``."""
-    mean, half = s["cumulative regret"], s["cumulative regret 95% half-width"]
+    from bellkit._display import pm_text
+
     low, high = s["cumulative regret 95% interval"]
-    if low > mean - half:
-        return f"{mean:.1f} [{low:.1f}, {high:.1f}]"
-    return f"{mean:.1f} ± {half:.1f}"
+    return pm_text(s["cumulative regret"], s["cumulative regret 95% half-width"], low, high, "{:.1f}".format)

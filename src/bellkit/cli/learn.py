@@ -72,10 +72,15 @@ def interval(x: np.ndarray, support: tuple[float, float] = UNBOUNDED) -> tuple[f
     return float(mean), float(low), float(high)
 
 
+def _reward_range(mdp: Any) -> tuple[float, float]:
+    """The smallest and largest finite expected reward (0 for a model with none)."""
+    R = np.asarray(mdp.R)[np.isfinite(mdp.R)]
+    return (float(R.min()), float(R.max())) if R.size else (0.0, 0.0)
+
+
 def _value_support(mdp: Any, values: np.ndarray, optimal: float) -> tuple[float, float]:
     """The range a policy's value can take: up to the optimal value, down to what the rewards allow."""
-    R = np.asarray(mdp.R)[np.isfinite(mdp.R)]
-    r_min = float(R.min()) if R.size else 0.0
+    r_min = _reward_range(mdp)[0]
     if r_min >= 0.0:
         low = 0.0
     else:
@@ -168,11 +173,8 @@ def _summary(res: Any, mdp: Any) -> dict[str, list[float]]:
     if binary:  # a return of 0 or 1: its mean is a probability
         returns = PROBABILITY
     elif mdp is not None:  # rewards of one sign: so are the returns
-        R = np.asarray(mdp.R)[np.isfinite(mdp.R)]
-        returns = (
-            0.0 if R.min(initial=0.0) >= 0 else -math.inf,
-            0.0 if R.max(initial=0.0) <= 0 else math.inf,
-        )
+        r_min, r_max = _reward_range(mdp)
+        returns = (0.0 if r_min >= 0 else -math.inf, 0.0 if r_max <= 0 else math.inf)
     else:
         returns = UNBOUNDED
     out = {"return while learning (last 10% of episodes)": list(interval(np.array(final), returns))}

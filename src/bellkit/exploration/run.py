@@ -32,7 +32,7 @@ from bellkit.exploration.agents import Agent, parse_agent
 from bellkit.mdp.model import FiniteMDP
 from bellkit.seeding import spawn_seeds
 from bellkit.specs import check_count, check_number
-from bellkit.stats import mean_bounds, mean_interval
+from bellkit.stats import cut_to_support, mean_interval
 from bellkit.tabular.step import seed_state
 
 __all__ = ["ExplorationResult", "optimal_gain", "optimal_total_reward", "run", "run_python"]
@@ -104,7 +104,7 @@ class ExplorationResult:
         mean, half = (float(x) for x in mean_interval(self.total_reward))
         reg, reg_half = (float(x) for x in mean_interval(self.regret[:, -1]))
         # no policy's gain exceeds the optimal one: the regret's interval stops at 0
-        _, reg_low, reg_high = (float(x) for x in mean_bounds(self.regret[:, -1], support=(0.0, np.inf)))
+        reg_low, reg_high = (float(x) for x in cut_to_support(reg, reg_half, (0.0, np.inf)))
         return {
             "agent": self.agent,
             "seeds": len(self.seeds),
