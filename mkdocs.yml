@@ -74,5 +74,6 @@ nav:
       - bellkit.exploration: reference/exploration.md
       - bellkit.tabular: reference/tabular.md
       - bellkit.bandits: reference/bandits.md
+      - bellkit.ope: reference/ope.md
       - bellkit.deep: reference/deep.md
       - bellkit.experiments: reference/experiments.md

@@ -98,7 +98,7 @@ def table(envs: list[str], variants: list[str], seeds: int, steps: int, out: Pat
             kind, extra = VARIANTS[name]
             config = preset(kind, base, **extra)
             t0 = time.perf_counter()
-            res = train_many(config, env, seeds, steps, eval_episodes=20)
+            res = train_many(config, env, range(seeds), steps, eval_episodes=20)  # seeds 0..N-1, as published
             wall = time.perf_counter() - t0
             last100 = np.array([r[-100:].mean() for r in res.episode_return])
             evals = res.eval_returns.mean(axis=1)
@@ -137,7 +137,7 @@ def deepsea(sizes: list[int], seeds: int, episodes: dict[int, int], out: Path | 
         for name, config in deepsea_configs().items():
             eps = episodes[n]
             t0 = time.perf_counter()
-            res = train_many(config, env, seeds, eps * n, eval_episodes=1)
+            res = train_many(config, env, range(seeds), eps * n, eval_episodes=1)
             wall = time.perf_counter() - t0
             first, regret, solved = [], [], []
             for rets in res.episode_return:

@@ -41,7 +41,8 @@ from typing import Any
 import numpy as np
 
 from bellkit import bandits as b
-from bellkit.bandits import ope
+from bellkit import ope
+from bellkit.ope import bandit
 from bellkit.stats import mean_interval
 
 OBP_PUBLISHED = {
@@ -173,12 +174,12 @@ def part_obp(args: argparse.Namespace) -> None:
                 rows[peer_row].setdefault(k, []).append(ope.relative_error(run["obp"][k], run["truth"]))
                 rows[same_row].setdefault(k, []).append(ope.relative_error(same[k], run["truth"]))
                 agreement[k] = max(agreement.get(k, 0.0), abs(same[k].value - run["obp"][k]))
-        problem = b.SyntheticBanditProblem(A, d, beta, seed=i)
+        problem = ope.SyntheticBanditProblem(A, d, beta, seed=i)
         train, test_b = (
             problem.sample(n, seed=np.random.SeedSequence([i, 0])),
             problem.sample(n, seed=np.random.SeedSequence([i, 1])),
         )
-        pi = b.ipw_learner(train, test_b.context)
+        pi = ope.ipw_learner(train, test_b.context)
         truth = test_b.truth(pi)
         own = ope.evaluate(test_b, pi, OBP_SET + EXTRA, seed=i, folds=3)
         for k, e in own.items():
@@ -224,7 +225,7 @@ def part_digits(args: argparse.Namespace) -> None:
     specs = OBP_SET + EXTRA
     errs: dict[str, list[float]] = {}
     for seed in range(args.runs):
-        log, pi_e, truth = b.multiclass_logged_data(digits.X, digits.y, seed=seed)
+        log, pi_e, truth = ope.multiclass_logged_data(digits.X, digits.y, seed=seed)
         out = ope.evaluate(log, pi_e, specs, seed=seed, folds=3)
         for k, e in out.items():
             errs.setdefault(k, []).append(ope.relative_error(e, truth))
@@ -238,10 +239,10 @@ def part_digits(args: argparse.Namespace) -> None:
 # ---------------------------------------------------------------------- speed
 def part_speed(args: argparse.Namespace) -> None:
     n, A = args.speed_rounds, 10
-    data = b.synthetic_logged_data(n, A, 5, beta=-1.0, seed=0)
-    pi = b.synthetic.softmax(2.0 * data.expected_reward)
+    data = ope.synthetic_logged_data(n, A, 5, beta=-1.0, seed=0)
+    pi = ope.synthetic.softmax(2.0 * data.expected_reward)
     t = time.perf_counter()
-    q_hat = b.RidgeRewardModel().fit_predict(data.context, data.action, data.reward, A, data.context, n)
+    q_hat = ope.RidgeRewardModel().fit_predict(data.context, data.action, data.reward, A, data.context, n)
     fit = time.perf_counter() - t
     peer = _have_obp()
     specs = [
@@ -309,8 +310,8 @@ def _obp_time(spec: str, data: Any, pi: Any, q_hat: Any, reps: int) -> float | N
             if lam
             else o.DoublyRobustWithShrinkageTuning(lambdas=GRID)
         ),
-        "sg-ipw": lambda: o.SubGaussianInverseProbabilityWeightingTuning(lambdas=list(ope._SG_GRID)),
-        "sg-dr": lambda: o.SubGaussianDoublyRobustTuning(lambdas=list(ope._SG_GRID)),
+        "sg-ipw": lambda: o.SubGaussianInverseProbabilityWeightingTuning(lambdas=list(bandit._SG_GRID)),
+        "sg-dr": lambda: o.SubGaussianDoublyRobustTuning(lambdas=list(bandit._SG_GRID)),
     }
     if name not in make:
         return None
@@ -343,7 +344,7 @@ MDP_SPECS = ["is", "wis", "pdis", "pdwis", "dr", "wdr", "magic", "fqe", "model-b
 
 def part_mdp(args: argparse.Namespace) -> dict[str, Any]:
     import bellkit as bk
-    from bellkit.estimation import ope as mope
+    from bellkit import ope as mope
     from bellkit.mdp.registry import resolve
     from bellkit.planning.evaluation import evaluate_policy
 

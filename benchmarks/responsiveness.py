@@ -63,9 +63,9 @@ def refusals(repeat: int) -> list[dict]:
     for _ in range(repeat):
         t0 = time.perf_counter()
         with contextlib.suppress(ValueError):
-            bk.q_learning(bk.examples.robot_line(), steps=10, n_seeds=10 * MAX_SEEDS)
+            bk.q_learning(bk.examples.robot_line(), steps=10, seeds=10 * MAX_SEEDS)
         times.append(time.perf_counter() - t0)
-    out.append(line("q_learning(n_seeds=10**7) refused", statistics.median(times), 10.0))
+    out.append(line("q_learning(seeds=10**7) refused", statistics.median(times), 10.0))
     with tempfile.TemporaryDirectory() as d:
         res = sweep(
             quadratic,

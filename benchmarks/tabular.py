@@ -92,7 +92,7 @@ def compiled(env_id: str, kwargs: dict, steps: int, n_seeds: int) -> float:
         alpha=ALPHA,
         epsilon=EPS,
         seed=0,
-        n_seeds=n_seeds,
+        seeds=n_seeds,
         evaluate=False,
         max_episode_steps=limit,
         n_checkpoints=1,
@@ -131,7 +131,7 @@ def main() -> None:
     console = Console(width=200)
     machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
     console.print(f"[bold]tabular benchmark[/bold] on {machine}")
-    bk.q_learning(bk.examples.robot_line(), steps=100, seed=0, n_seeds=2, evaluate=False)  # warm the kernel
+    bk.q_learning(bk.examples.robot_line(), steps=100, seed=0, seeds=2, evaluate=False)  # warm the kernel
     with tempfile.TemporaryDirectory() as cache:
         cold = compile_seconds(cache)
         warm = compile_seconds(cache)

@@ -12,7 +12,6 @@ import pytest
 import bellkit as bk
 from bellkit import _display
 from bellkit.bandits import BernoulliBandit, EpsilonGreedy, LinUCB, digits_bandit, run_contextual, simulate
-from bellkit.estimation.agents import certainty_equivalence
 from bellkit.exploration import run as explore
 from tests.experiments import runfns
 from tests.htmlcheck import parse
@@ -72,9 +71,10 @@ def test_a_grid_is_a_heat_map_and_frozenlake_takes_its_grid():
 
     lake = resolve("FrozenLake-v1")
     lake_sol = bk.policy_iteration(lake.mdp)
-    line = lake_sol._repr_html_()  # 16 states whose labels say no grid: drawn as a line
-    assert len(_cells(line)) == 16 and line.count("<tr><td class='bk-cell'") == 1
+    drawn = lake_sol._repr_html_()  # the model carries its grid: drawn as the lake, not a line
+    assert len(_cells(drawn)) == 16 and drawn.count("<tr><td class='bk-cell'") == 4
     html = lake_sol.show(grid=lake.grid)._repr_html_()
+    assert html == lake_sol.show()._repr_html_()
     cells = _cells(html)
     assert (
         len(cells) == 16
@@ -109,7 +109,7 @@ def test_labels_are_escaped_in_the_solution_view():
 
 
 def test_tabular_bandit_and_contextual_results_show_themselves():
-    res = bk.q_learning(bk.examples.robot_line(), steps=2_000, seed=0, n_seeds=3)
+    res = bk.q_learning(bk.examples.robot_line(), steps=2_000, seed=0, seeds=3)
     html = res._repr_html_()
     text = " ".join(parse(html).text)
     assert "q_learning" in text and "||Q - Q*||" in text and "optimal" in text
@@ -138,10 +138,6 @@ def test_sweep_and_exploration_results_show_themselves(tmp_path):
     text = " ".join(parse(html).text)
     assert "ucrl2" in text and "2 x 500" in text and "regret" in text and len(repr(out)) < 300
 
-    mb = certainty_equivalence(bk.examples.robot_line(), 300, seed=0)
-    text = " ".join(parse(mb._repr_html_()).text)
-    assert "certainty_equivalence" in text and "replans" in text
-
 
 def test_tables_are_capped_and_numbers_read_well():
     rows = [[str(i)] for i in range(1000)]
@@ -153,16 +149,10 @@ def test_tables_are_capped_and_numbers_read_well():
     assert _display.mean_pm([np.nan]) == "none" and "±" in _display.mean_pm([1.0, 2.0, 3.0])
 
 
-def test_comparison_and_dqn_results_show_themselves():
+def test_dqn_results_show_themselves():
     from bellkit.deep import DQNConfig
     from bellkit.deep.compiled import ManyResult
-    from bellkit.estimation.compare import ExplorationComparison
 
-    comp = ExplorationComparison(
-        {"rmax": np.array([100.0, 300.0, np.inf]), "<ce>": np.array([50.0] * 3)}, 1000, 10, 3
-    )
-    text = " ".join(parse(comp._repr_html_()).text)
-    assert "never (within the budget)" in text and "2 of 3" in text and "&lt;ce&gt;" in comp._repr_html_()
     many = ManyResult(
         DQNConfig(),
         (1, 2),

@@ -30,8 +30,8 @@ def test_a_seed_sequence_is_never_spawned_from_so_it_names_the_same_runs_twice()
 def test_q_learning_gives_the_same_numbers_from_one_seed_sequence_passed_twice():
     mdp = bk.examples.robot_line()
     ss = np.random.SeedSequence(5)
-    a = bk.q_learning(mdp, steps=500, seed=ss, n_seeds=2)
-    b = bk.q_learning(mdp, steps=500, seed=ss, n_seeds=2)
+    a = bk.q_learning(mdp, steps=500, seed=ss, seeds=2)
+    b = bk.q_learning(mdp, steps=500, seed=ss, seeds=2)
     np.testing.assert_array_equal(a.Q_seeds, b.Q_seeds)
 
 
@@ -59,9 +59,7 @@ def test_sweeps_take_every_seed_form_and_refuse_a_float_seed(tmp_path):
 
     def run(seeds, root_seed, store):
         with ThreadPoolExecutor(1) as pool:
-            res = sweep(
-                quadratic, {"x": [1]}, seeds, root_seed=root_seed, store=tmp_path / store, executor=pool
-            )
+            res = sweep(quadratic, {"x": [1]}, seeds, seed=root_seed, store=tmp_path / store, executor=pool)
         return sorted(r.seed for r in res.records)
 
     explicit = run([np.random.SeedSequence(2), 5], 0, "a.sqlite")
@@ -71,20 +69,20 @@ def test_sweeps_take_every_seed_form_and_refuse_a_float_seed(tmp_path):
         run([1.5], 0, "c.sqlite")
 
 
-def test_train_many_reads_every_seed_form_as_dqn_would():
-    pytest.importorskip("jax", reason="train_many needs JAX: pip install 'bellkit[deep]'")
-    from bellkit.deep.compiled import run_seeds
+def test_a_list_of_seeds_reads_every_seed_form_as_dqn_would():
+    from bellkit.seeding import seed_list
 
-    assert run_seeds(3) == [0, 1, 2]
-    assert run_seeds([4, np.int64(5)]) == [4, 5] and run_seeds(range(2, 4)) == [2, 3]
+    assert seed_list(3, 0, bits=32) == spawn_seeds(0, 3, bits=32)  # a count is spawned, as everywhere
+    assert seed_list([4, np.int64(5)], bits=32) == [4, 5] and seed_list(range(2, 4), bits=32) == [2, 3]
     ss = np.random.SeedSequence(8)
-    assert run_seeds(ss) == [int_seed(ss)] and run_seeds(None)[0] < 2**32
-    assert run_seeds([np.random.SeedSequence(1)]) == [int_seed(np.random.SeedSequence(1))]
-    for bad in (0, []):
-        with pytest.raises(ValueError, match="at least one seed"):
-            run_seeds(bad)
+    assert seed_list([ss], bits=32) == [int_seed(ss)] and seed_list(1, None, bits=32)[0] < 2**32
+    for bad in (0, [], ss):
+        with pytest.raises(ValueError, match="positive integer|non-empty list"):
+            seed_list(bad, bits=32)
     with pytest.raises(TypeError, match="seed must be"):
-        run_seeds(["1"])
+        seed_list(["1"], bits=32)
+    with pytest.raises(ValueError, match="below 2\\*\\*32"):
+        seed_list([2**32], bits=32)
 
 
 # ---------------------------------------------------------------------- greedy choice

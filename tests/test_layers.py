@@ -14,13 +14,11 @@ import ast
 from collections import defaultdict
 from pathlib import Path
 
-import pytest
-
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 #: Lowest first. A room may import only rooms on lower floors.
 FLOORS: list[set[str]] = [
-    {"_types", "_version", "_extras", "_cache", "_interrupt"},
+    {"_types", "_version", "_extras", "_cache", "_interrupt", "_moved"},
     {
         "seeding",
         "choice",
@@ -40,6 +38,7 @@ FLOORS: list[set[str]] = [
     {"tabular"},
     {"exploration"},
     {"estimation"},
+    {"ope"},
     {"plot", "experiments", "tour", "view"},
     {"cli"},
     {"__main__", "__init__"},
@@ -47,6 +46,9 @@ FLOORS: list[set[str]] = [
 
 #: Modules whose function-level imports may run back up (see the module docstring).
 FACADES = {"bellkit", "bellkit.mdp.model", "bellkit.estimation.transitions"}
+# The old paths of moved modules (``bellkit.bandits.ope``, ``bellkit.estimation.ope``) forward to
+# their new homes by name through ``bellkit._moved`` (an import by string, made when a name is
+# used), for one release; they import nothing of their own.
 
 
 def _modules() -> dict[str, Path]:
@@ -159,7 +161,65 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
-@pytest.mark.parametrize("room", sorted(set().union(*FLOORS)))
-def test_the_architecture_page_draws_every_room(room):
+def _drawn_floors() -> list[set[str]]:
+    """The floors as ``docs/architecture.md`` draws them (``floor N  room room (a note) ...``)."""
+    import re
+
     text = (SRC.parent / "docs" / "architecture.md").read_text()
-    assert f"{room}" in text
+    block = text.split("## The floors", 1)[1].split("```")[1]
+    drawn: dict[int, set[str]] = {}
+    for line in block.splitlines():
+        match = re.match(r"floor (\d+)\s+(.*)", line.strip())
+        if match:
+            names = re.sub(r"\([^)]*\)", " ", match.group(2)).split()
+            drawn[int(match.group(1))] = {"__init__" if n == "bellkit" else n for n in names}
+    return [drawn[i] for i in sorted(drawn)]
+
+
+def test_the_architecture_page_draws_these_floors():
+    assert _drawn_floors() == FLOORS
+
+
+def _rule_rows() -> list[tuple[str, str]]:
+    """``(rule, where it lives)`` of every row of the page's "where each rule lives" table."""
+    text = (SRC.parent / "docs" / "architecture.md").read_text()
+    rows = []
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if (
+            line.startswith("| ")
+            and len(cells) == 3
+            and cells[1].startswith("`")
+            and not set(cells[0]) <= {"-"}
+        ):
+            rows.append((cells[0], cells[1]))
+    return rows
+
+
+def test_the_rule_table_names_only_modules_and_functions_that_exist():
+    """Each module a row names exists, and each name in parentheses after it is defined in it."""
+    import re
+
+    rows = _rule_rows()
+    assert len(rows) >= 40
+    missing = []
+    for rule, where in rows:
+        # "`path.py` (`name`, `Class.method`, ...)" groups; a plain backticked name before them is free text
+        for path, names in re.findall(r"`([\w/]+\.py)`(?: \(([^)]*)\))?", where):
+            file = SRC / "bellkit" / path
+            if not file.exists():
+                missing.append(f"{rule}: {path} does not exist")
+                continue
+            source = file.read_text()
+            for name in re.findall(r"`([A-Za-z_][\w.]*)`", names or ""):
+                if name.endswith(".py") or name in ("numpy", "jax.numpy"):
+                    continue  # a file or a library named in passing
+                head = name.split(".")[0]
+                defined = re.search(
+                    rf"^\s*(def|class) {head}\b|^{head}\b\s*[:=]|^\s+def {name.split('.')[-1]}\b",
+                    source,
+                    re.M,
+                )
+                if not defined:
+                    missing.append(f"{rule}: {path} has no {name}")
+    assert not missing, "\n".join(missing)

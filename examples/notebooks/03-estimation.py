@@ -11,7 +11,6 @@ import os
 import numpy as np
 
 import bellkit as bk
-from bellkit.estimation.agents import certainty_equivalence
 
 QUICK = os.environ.get("BELLKIT_QUICK") == "1"
 STEPS = 20_000 if QUICK else 200_000
@@ -55,12 +54,17 @@ plan = bk.value_iteration(est.mdp)
 optimal = bk.value_iteration(lake, tol=1e-9)
 lost = np.max(optimal.V - bk.evaluate_policy(lake, plan.policy))
 print(f"value lost by planning on the estimate: {lost:.4f} (V* from the start: {optimal.V[0]:.4f})")
-optimal.show(grid=(4, 4))
+optimal  # the lake carries its grid: drawn 4 x 4
 
 # %% [markdown]
 # ## Estimate while acting
 #
-# An agent that re-plans on its running estimate and acts epsilon-greedily in its plan:
+# An agent that re-plans on its running Laplace estimate and acts epsilon-greedily in its plan
+# (certainty equivalence, the exploration agent `ce:EPSILON:LAPLACE`), on 10 seeds; then the step at
+# which the policy it acts on first is optimal, seed by seed (`inf`: not within the budget).
 
 # %%
-certainty_equivalence(bk.examples.robot_line(), 3_000 if QUICK else 20_000, epsilon=0.2, seed=0)
+line = bk.examples.robot_line()
+ce = bk.exploration.run(line, "ce:0.2:1", 3_000 if QUICK else 20_000, seeds=10, seed=0, checkpoints=100)
+print("steps to optimal:", bk.exploration.steps_to_optimal(ce, line))
+ce

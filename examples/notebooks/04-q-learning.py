@@ -43,7 +43,7 @@ seeds = 16 if QUICK else 32
 steps = 20_000 if QUICK else 50_000
 origin, right = mdp.state_index(0), mdp.action_index("right")
 for eps in (0.0, 0.3):
-    res = bk.q_learning(mdp, steps=steps, alpha=0.5, epsilon=eps, seed=0, n_seeds=seeds, evaluate=False)
+    res = bk.q_learning(mdp, steps=steps, alpha=0.5, epsilon=eps, seed=0, seeds=seeds, evaluate=False)
     share = (res.policy[:, origin] == right).mean()
     print(f"epsilon = {eps}: {100 * share:.0f}% of {seeds} runs go right from the origin")
 
@@ -51,7 +51,7 @@ for eps in (0.0, 0.3):
 # ## Convergence, measured exactly
 
 # %%
-res = bk.q_learning(mdp, steps=steps, alpha=0.5, epsilon=0.3, seed=0, n_seeds=8)
+res = bk.q_learning(mdp, steps=steps, alpha=0.5, epsilon=0.3, seed=0, seeds=8)
 res
 
 # %%
@@ -67,7 +67,7 @@ plot_learning_curve(res.checkpoints, res.q_error, None, "Q-learning on the robot
 lake = bk.FiniteMDP.from_gymnasium("FrozenLake-v1", gamma=0.99)
 lake_steps = 60_000 if QUICK else 300_000
 lake_res = bk.q_learning(
-    lake, steps=lake_steps, alpha=0.05, epsilon=Linear(1.0, 0.05, lake_steps // 2), seed=0, n_seeds=16
+    lake, steps=lake_steps, alpha=0.05, epsilon=Linear(1.0, 0.05, lake_steps // 2), seed=0, seeds=16
 )
 plot_learning_curve(
     lake_res.checkpoints,

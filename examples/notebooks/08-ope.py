@@ -13,8 +13,7 @@ import os
 import numpy as np
 
 import bellkit as bk
-from bellkit import bandits as b
-from bellkit.estimation import ope
+from bellkit import ope
 
 QUICK = os.environ.get("BELLKIT_QUICK") == "1"
 ROUNDS, EPISODES = (5_000, 200) if QUICK else (50_000, 1_000)
@@ -26,14 +25,14 @@ ROUNDS, EPISODES = (5_000, 200) if QUICK else (50_000, 1_000)
 # softmax of the true expected reward, so the exact answer is known.
 
 # %%
-data = b.synthetic_logged_data(n_rounds=ROUNDS, n_actions=10, dim_context=5, beta=-3, seed=0)
-pi_e = b.synthetic.softmax(3 * data.expected_reward)
+data = ope.synthetic_logged_data(n_rounds=ROUNDS, n_actions=10, dim_context=5, beta=-3, seed=0)
+pi_e = ope.synthetic.softmax(3 * data.expected_reward)
 truth = data.truth(pi_e)
 estimators = ["dm", "ipw", "snipw", "dr", "sndr", "switch-dr:slope", "dros:slope"]
-out = b.ope.evaluate(data, pi_e, estimators, seed=0)
+out = ope.evaluate(data, pi_e, estimators, seed=0)
 print(f"truth {truth:.4f}")
 for spec, est in out.items():
-    err = b.relative_error(est, truth)
+    err = ope.relative_error(est, truth)
     print(f"{spec:16s} {est.value:.4f}  [{est.low:.4f}, {est.high:.4f}]  relative error {err:.3f}")
 
 # %% [markdown]

@@ -49,8 +49,11 @@ _SUBMODULES = {
     "estimation": "bellkit.estimation",
     "exploration": "bellkit.exploration",
     "bandits": "bellkit.bandits",
+    "ope": "bellkit.ope",
     "experiments": "bellkit.experiments",
     "deep": "bellkit.deep",
+    "stats": "bellkit.stats",
+    "plot": "bellkit.plot",
 }
 
 __all__ = [*sorted(_EXPORTS), *sorted(_SUBMODULES), "__version__"]
@@ -61,7 +64,10 @@ if TYPE_CHECKING:
     from bellkit import estimation as estimation
     from bellkit import experiments as experiments
     from bellkit import exploration as exploration
+    from bellkit import ope as ope
     from bellkit import planning as planning
+    from bellkit import plot as plot
+    from bellkit import stats as stats
     from bellkit import tabular as tabular
     from bellkit.deep import DQN as DQN
     from bellkit.deep import DQNConfig as DQNConfig

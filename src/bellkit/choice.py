@@ -15,6 +15,8 @@ these are the array versions.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray
@@ -22,6 +24,8 @@ from bellkit._types import FloatArray, IntArray
 __all__ = [
     "TIE_TOLERANCE",
     "argmax_random",
+    "epsilon_greedy_probabilities",
+    "epsilon_greedy_weight",
     "first_true",
     "greedy",
     "improve",
@@ -35,6 +39,33 @@ __all__ = [
 
 #: Two action values closer than this (relative to their size) count as tied.
 TIE_TOLERANCE = 1e-12
+
+
+def epsilon_greedy_weight(in_set: Any, allowed: Any, n_set: Any, n_allowed: Any, epsilon: float) -> Any:
+    """The probability epsilon-greedy puts on an action (``epsilon`` spread, the rest on the greedy set).
+
+    ``epsilon / n_allowed`` if the action is allowed, plus ``(1 - epsilon) / n_set`` if it is in the
+    greedy set (of ``n_set`` tied actions). Written once for every caller: elementwise on numpy
+    arrays here (:func:`epsilon_greedy_probabilities`), and on scalars in the compiled tabular and
+    exploration kernels (``numba.extending.register_jitable`` of this very function).
+    """
+    return allowed * (epsilon / n_allowed) + in_set * ((1.0 - epsilon) / n_set)
+
+
+def epsilon_greedy_probabilities(greedy_set: Any, epsilon: float, allowed: Any = None) -> FloatArray:
+    """Epsilon-greedy's action probabilities ``(..., A)`` from the greedy sets ``(..., A)`` (bools).
+
+    Args:
+        greedy_set: Which actions are greedy (tied at the best) in each row; each row has one.
+        epsilon: The exploration rate.
+        allowed: Which actions may be taken (default: all).
+    """
+    in_set = np.asarray(greedy_set, dtype=bool)
+    ok = np.ones_like(in_set) if allowed is None else np.asarray(allowed, dtype=bool)
+    n_set = in_set.sum(axis=-1, keepdims=True)
+    n_allowed = np.maximum(ok.sum(axis=-1, keepdims=True), 1)
+    return np.asarray(epsilon_greedy_weight(in_set, ok, n_set, n_allowed, epsilon), dtype=np.float64)
+
 
 #: Up to this many actions, row-wise max and argmax run column by column (numpy's reduction along
 #: a short last axis is about ten times slower).

@@ -13,11 +13,22 @@ used as it is, any other form is reduced to one through :func:`seed_sequence`.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from bellkit._types import Seed
 
-__all__ = ["SeedError", "children", "int_seed", "make_rng", "seed_sequence", "spawn_seeds"]
+__all__ = [
+    "SeedError",
+    "children",
+    "int_seed",
+    "make_rng",
+    "seed_count",
+    "seed_list",
+    "seed_sequence",
+    "spawn_seeds",
+]
 
 
 class SeedError(TypeError, ValueError):
@@ -102,6 +113,48 @@ def spawn_seeds(seed: Seed, n: int, bits: int = 64) -> list[int]:
         raise ValueError(f"bits must be 32, 63 or 64, got {bits!r}")
     shift = np.uint64(64 - bits)
     return [int(c.generate_state(1, np.uint64)[0] >> shift) for c in children(seed, n)]
+
+
+def seed_count(seeds: Any) -> int:
+    """How many runs ``seeds`` asks for: a count, or the length of a list of seeds (checked).
+
+    The one reading of every entry point's ``seeds``: an int ``n`` is ``n`` runs whose seeds are
+    spawned from ``seed`` (:func:`seed_list`); a list, tuple, range or integer array names the
+    seeds themselves.
+
+    Raises:
+        ValueError: For a count that is not a positive integer (at most :data:`MAX_SEEDS`), an empty
+            list, or anything else (a string, a float, a bool).
+    """
+    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
+        return _count(int(seeds))
+    if isinstance(seeds, (list, tuple, range, np.ndarray)) and len(seeds) > 0:
+        return len(seeds)
+    raise ValueError(
+        f"seeds must be a positive integer (how many runs, spawned from seed) or a non-empty list "
+        f"of seeds, got {seeds!r}"
+    )
+
+
+def seed_list(seeds: Any, seed: Seed = None, bits: int = 64) -> list[int]:
+    """The integer seed of each run: ``n`` spawned from ``seed`` for a count, or the listed ones.
+
+    Run ``i`` of a count uses the ``i``-th child of ``seed_sequence(seed)`` (so it does not depend
+    on how many run beside it); a listed seed is used as it is (an int) or reduced to one
+    (:func:`int_seed`), and ``seed`` is not read.
+
+    Args:
+        seeds: A count or a list of seeds (see :func:`seed_count`).
+        seed: The entry seed a count spawns from.
+        bits: 64, 63 where the seeds go into SQLite, 32 for JAX keys.
+
+    Raises:
+        ValueError: As :func:`seed_count`, or for a listed seed outside ``[0, 2**bits)``.
+    """
+    n = seed_count(seeds)
+    if isinstance(seeds, (int, np.integer)):
+        return spawn_seeds(seed, n, bits=bits)
+    return [int_seed(s.item() if isinstance(s, np.generic) else s, bits=bits) for s in seeds]
 
 
 MAX_SEEDS = 1_000_000

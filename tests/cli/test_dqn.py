@@ -132,7 +132,8 @@ def test_presets_and_config_fields_of_the_tricks(cli, tmp_path):
     assert code == 0, err
     report = json.loads(out)
     assert report["config"]["distributional"] == "c51" and report["config"]["prioritized"] is True
-    assert -500.0 <= report["eval"]["0"]["mean"] <= 0.0  # Acrobot's returns: -1 a step, at most 500
+    (row,) = report["eval"].values()  # one run, its seed spawned from --seed 0
+    assert -500.0 <= row["mean"] <= 0.0  # Acrobot's returns: -1 a step, at most 500
 
 
 @pytest.mark.parametrize(

@@ -65,10 +65,14 @@ def test_explore_small(cli, tmp_path):
     code, out, _ = cli(
         "explore", "robot-line", "--steps", "1000", "--seeds", "3", "--plot", str(png), "--format", "json"
     )
-    data = json.loads(out)
-    assert code == 0 and set(data["robot-line"]["summary"]) == {"certainty_equivalence", "rmax", "q_learning"}
+    data = json.loads(out)["robot-line"]
+    assert code == 0 and set(data["agents"]) == {"ce:0.1:1", "rmax:20", "q-learning:0.1:0.1"}
+    rmax = data["agents"]["rmax:20"]["steps to optimal"]
+    assert rmax["reached"] == 3 and rmax["median"] <= 500 and len(rmax["runs"]) == 3
+    assert data["agents"]["q-learning:0.1:0.1"]["steps to optimal"]["runs"] == [None] * 3  # never
     code, out, _ = cli(
-        "explore", "robot-line", "--steps", "600", "--seeds", "2", "--m", "1000", "--format", "json"
+        "explore", "robot-line", "--steps", "600", "--seeds", "2", "--agents", "rmax:1000", "--format", "json"
     )
-    assert json.loads(out)["robot-line"]["summary"]["rmax"][3] == 0  # never knows enough to stop exploring
+    never = json.loads(out)["robot-line"]["agents"]["rmax:1000"]["steps to optimal"]
+    assert never["reached"] == 0  # it never knows enough to stop exploring
     assert png.stat().st_size > 5000

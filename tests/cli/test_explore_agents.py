@@ -37,11 +37,11 @@ def test_explore_agents_json_is_strict_and_complete(cli):
         (["--agents", "mbie:0"], "delta must be in (0, 1)"),
         (["--agents", "ucbvi"], "ucbvi is episodic: give --horizon H"),
         (["--agents", ","], "at least one agent"),
-        (["--horizon", "5"], "--horizon goes with --agents"),
         (["--agents", "psrl", "--horizon", "0"], "--horizon must be"),
-        (["--agents", "psrl", "--m", "5"], "--m is not read with --agents"),
-        (["--agents", "psrl", "--epsilon", "0.2"], "--epsilon is not read with --agents"),
-        (["--agents", "psrl", "--seeds", "10000000", "--steps", "100000000"], "needs about"),
+        (["--agents", "psrl", "--m", "5"], "--m was retired in 0.2.0; give it in the agent's spec (rmax:M)"),
+        (["--epsilon", "0.2"], "--epsilon was retired in 0.2.0"),
+        (["--agents", "psrl", "--seeds", "10000000", "--steps", "100000000"], "at most 1,000,000"),
+        (["--agents", "psrl", "--seeds", "1000000", "--steps", "100000000"], "needs about"),
     ],
 )
 def test_explore_agents_user_errors_are_one_line(cli, args, message):

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 import bellkit as bk
-from bellkit import bandits as b
+from bellkit import ope
 
 
 @pytest.fixture
 def bandit_files(tmp_path):
-    data = b.synthetic_logged_data(3000, 5, 3, beta=-1.0, seed=0)
+    data = ope.synthetic_logged_data(3000, 5, 3, beta=-1.0, seed=0)
     data.save(tmp_path / "log.npz")
-    pi = b.synthetic.softmax(3 * data.expected_reward)
+    pi = ope.synthetic.softmax(3 * data.expected_reward)
     np.save(tmp_path / "pi.npy", pi)
     return tmp_path, data, pi
 
@@ -33,7 +33,7 @@ def test_bandit_log_json_matches_the_library(cli, bandit_files):
     assert code == 0 and err == ""
     doc = json.loads(out)
     assert doc["kind"] == "bandit" and list(doc["estimates"]) == ["dm", "ipw:100", "dros"]
-    lib = b.ope.evaluate(data, pi, ["dm", "ipw:100", "dros"], seed=0)
+    lib = ope.evaluate(data, pi, ["dm", "ipw:100", "dros"], seed=0)
     for k, e in lib.items():
         assert doc["estimates"][k]["value"] == e.value and doc["estimates"][k]["low"] == e.low
     assert doc["estimates"]["dros"]["used"] == f"dros:{lib['dros'].parameter:g}"
@@ -41,12 +41,25 @@ def test_bandit_log_json_matches_the_library(cli, bandit_files):
     assert code == 0 and "switch-dr" in out and "bipw" in out
 
 
+def test_confidence_and_resamples_reach_the_estimates(cli, bandit_files, monkeypatch):
+    tmp, data, pi = bandit_files
+    monkeypatch.chdir(tmp)
+    code, out, err = cli(
+        "ope", "log.npz", "--policy", "pi.npy", "--estimators", "ipw", "--interval", "bootstrap",
+        "--bootstrap", "50", "--confidence", "0.5", "--format", "json",
+    )  # fmt: skip
+    assert code == 0, err
+    doc = json.loads(out)
+    lib = ope.evaluate(data, pi, ["ipw"], interval="bootstrap", n_bootstrap=50, confidence=0.5, seed=0)
+    assert doc["confidence"] == 0.5 and doc["estimates"]["ipw"]["low"] == lib["ipw"].low
+
+
 def test_episodes_from_collect_and_a_solution(cli, tmp_path):
     code, _, _ = cli("solve", "robot-line", "--out", str(tmp_path / "sol.npz"))
     assert code == 0
     mdp = bk.examples.robot_line()
     mu = np.full((7, 2), 0.5)
-    data = bk.estimation.ope.sample_episodes(mdp, mu, 200, 20, seed=0)
+    data = ope.sample_episodes(mdp, mu, 200, 20, seed=0)
     data.save(tmp_path / "d.parquet")
     np.save(tmp_path / "mu.npy", mu)
     code, out, _ = cli(
@@ -60,7 +73,7 @@ def test_episodes_from_collect_and_a_solution(cli, tmp_path):
         "json",
     )
     doc = json.loads(out)
-    lib = bk.estimation.ope.evaluate(data, bk.value_iteration(mdp).policy, None, 0.9, horizon=20)
+    lib = ope.evaluate(data, bk.value_iteration(mdp).policy, None, 0.9, horizon=20)
     assert code == 0 and doc["kind"] == "mdp" and doc["estimates"]["dr"]["value"] == lib["dr"].value
     code, out2, _ = cli(
         "ope",
@@ -87,6 +100,14 @@ def test_episodes_from_collect_and_a_solution(cli, tmp_path):
         (["--policy", "pi.npy", "--behavior", "pi.npy"], "--behavior is for episodes"),
         (["--policy", "pi.npy", "--actions", "9"], "--actions 9 but the log has 5 actions"),
         (["--policy", "bad.npy"], "action_dist row 0 is not a probability"),
+        (["--policy", "pi.npy", "--confidence", "nan"], "--confidence must be a number, got nan"),
+        (["--policy", "pi.npy", "--confidence", "1"], "--confidence must be in (0, 1), got 1.0"),
+        (["--policy", "pi.npy", "--bootstrap", "-1"], "--bootstrap must be a non-negative integer"),
+        (["--policy", "pi.npy", "--interval", "bootstrap", "--bootstrap", "0"], "needs n_bootstrap >= 1"),
+        (
+            ["--policy", "pi.npy", "--interval", "bootstrap", "--bootstrap", str(10**12)],
+            "bootstrap resamples needs",
+        ),
     ],
 )
 def test_bandit_errors_are_one_line(cli, bandit_files, args, message, monkeypatch):
@@ -162,11 +183,9 @@ def test_true_model_gives_each_error(cli, tmp_path, monkeypatch):
         "json",
     )
     doc = json.loads(out)
-    assert code == 0 and list(doc["estimates"]) == list(bk.estimation.ope.DEFAULT_ESTIMATORS)
+    assert code == 0 and list(doc["estimates"]) == list(ope.mdp.DEFAULT_ESTIMATORS)
     pi = np.load("sol.npz")["policy"]
-    assert doc["truth"] == bk.estimation.ope.true_value(
-        bk.FiniteMDP.from_gymnasium("FrozenLake-v1", gamma=0.9), pi, 100
-    )
+    assert doc["truth"] == ope.true_value(bk.FiniteMDP.from_gymnasium("FrozenLake-v1", gamma=0.9), pi, 100)
     code, out, _ = cli("ope", "fl.npz", "--policy", "sol.npz", "--horizon", "100", "--true", "FrozenLake-v1")
     assert code == 0 and "exact value" in out and "error" in out
     code, _, err = cli("ope", "fl.npz", "--policy", "sol.npz", "--true", "robot-line")

@@ -53,5 +53,5 @@ def test_learning_curve_and_vector_envs():
 def test_bad_arguments():
     with pytest.raises(ValueError, match="no JAX version of 'LunarLander-v3'"):
         train_many(SMALL, "LunarLander-v3", 1, 1_000)
-    with pytest.raises(ValueError, match="at least one seed"):
+    with pytest.raises(ValueError, match="or a non-empty list of seeds, got \\[\\]"):
         train_many(SMALL, "CartPole-v1", [], 1_000)

@@ -6,8 +6,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from bellkit.deep import DQN, DQNConfig
+from bellkit.deep.losses import td_target
 from bellkit.deep.replay import Batch
-from bellkit.deep.updates import allowed_action, masked_greedy, td_target
+from bellkit.deep.updates import allowed_action, masked_greedy
 from tests.deep.test_agent import same_tree
 
 CELLS = 8

@@ -10,15 +10,9 @@ from scipy import stats
 
 from bellkit.deep import DQN, DQNConfig, preset
 from bellkit.deep import replay as rb
+from bellkit.deep.losses import categorical_loss, categorical_projection, quantile_huber_loss
 from bellkit.deep.networks import mlp_q
-from bellkit.deep.updates import (
-    DQNCore,
-    action_values,
-    categorical_loss,
-    categorical_projection,
-    quantile_huber_loss,
-    vote,
-)
+from bellkit.deep.updates import DQNCore, action_values, vote
 from tests.deep.test_agent import same_tree
 from tests.deep.test_masks import CFG as MASK_CFG
 from tests.deep.test_masks import allowed, chain
@@ -316,9 +310,9 @@ def test_an_ensemble_model_file_round_trips(tmp_path):
         ({"distributional": "c51", "v_min": 1.0, "v_max": 1.0}, "v_min < v_max"),
         ({"n_atoms": 0}, "n_atoms"),
         ({"priority_alpha": -1}, "priority_alpha must be >= 0"),
-        ({"priority_beta": 1.5}, "priority_beta must lie in"),
+        ({"priority_beta": 1.5}, r"priority_beta must be in \[0, 1\]"),
         ({"priority_eps": 0}, "priority_eps must be > 0"),
-        ({"bootstrap_p": 0}, "bootstrap_p must lie in"),
+        ({"bootstrap_p": 0}, r"bootstrap_p must be in \(0, 1\]"),
         ({"prior_scale": float("nan")}, "prior_scale"),
         ({"ensemble": 2, "distributional": "c51"}, "ensemble = 2 needs distributional = 'none'"),
         ({"ensemble_eval": "max"}, "ensemble_eval"),

@@ -8,7 +8,8 @@ import pytest
 
 from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
-from bellkit.deep.updates import DQNCore, td_target
+from bellkit.deep.losses import td_target
+from bellkit.deep.updates import DQNCore
 
 
 def tiny_core(**changes):

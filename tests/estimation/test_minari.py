@@ -34,7 +34,7 @@ def test_data_collector_gives_the_same_transitions_as_collect():
 
 def test_round_trip_through_minari_keeps_every_column(tmp_path):
     mdp = bk.examples.robot_line()
-    data = bk.estimation.ope.sample_episodes(mdp, np.full((7, 2), 0.5), 40, 15, seed=0)
+    data = bk.ope.sample_episodes(mdp, np.full((7, 2), 0.5), 40, 15, seed=0)
     dataset = data.to_minari("bk/robot-v0", n_states=7, n_actions=2, algorithm_name="uniform")
     assert dataset.total_episodes == 40
     back = Transitions.from_minari(dataset)
@@ -46,8 +46,8 @@ def test_round_trip_through_minari_keeps_every_column(tmp_path):
     assert np.array_equal(estimate_mdp(npz, 7, 2, 0.9).visits, estimate_mdp(back, 7, 2, 0.9).visits)
     # and OPE reads the propensities from the Minari infos
     pi = bk.value_iteration(mdp).policy
-    a = bk.estimation.ope.evaluate(back, pi, None, 0.9, ["pdis"], horizon=15)["pdis"]
-    b = bk.estimation.ope.evaluate(data, pi, np.full((7, 2), 0.5), 0.9, ["pdis"], horizon=15)["pdis"]
+    a = bk.ope.evaluate(back, pi, None, 0.9, ["pdis"], horizon=15)["pdis"]
+    b = bk.ope.evaluate(data, pi, np.full((7, 2), 0.5), 0.9, ["pdis"], horizon=15)["pdis"]
     assert a == b
 
 

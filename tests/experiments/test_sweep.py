@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from bellkit.experiments import ResultStore, expand_grid, spawn_seeds, sweep
-from bellkit.experiments.sweep import run_key
+from bellkit.experiments.grid import run_key
 from tests.experiments import runfns
 
 ROOT = Path(__file__).resolve().parents[2]

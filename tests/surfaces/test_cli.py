@@ -32,8 +32,9 @@ def test_explore_json_is_strict_with_unreached_runs_as_null(cli):
     code, out, _ = cli("explore", "robot-line", "--seeds", "2", "--steps", "200", "--format", "json")
     data = strict_json(out)
     assert code == 0
-    runs = data["robot-line"]["runs"]
-    assert any(v is None for values in runs.values() for v in values)  # inf (never) became null
+    agents = data["robot-line"]["agents"]
+    runs = [v for a in agents.values() for v in a["steps to optimal"]["runs"]]
+    assert None in runs  # inf (never) became null
 
 
 def test_learn_python_backend_json_is_strict(cli):

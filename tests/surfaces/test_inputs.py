@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 import bellkit as bk
-from bellkit.bandits.ope import BanditLog
 from bellkit.cli.main import main
 from bellkit.cli.sweep import load_spec
 from bellkit.estimation import Transitions
 from bellkit.experiments.store import ResultStore
+from bellkit.ope import BanditLog
 from bellkit.tabular.io import load_q_table
 
 

@@ -113,16 +113,11 @@ def test_infinite_and_degenerate_dqn_settings_are_refused_at_the_config():
 
 @pytest.mark.parametrize("bad", [5.0, -1.0, float("nan")])
 def test_the_bandit_estimators_refuse_target_probabilities_outside_0_1(bad):
-    from bellkit import bandits as b
-
-    log = b.LoggedBandit(np.array([0, 1, 0]), np.array([1.0, 0.0, 1.0]), np.array([0.5, 0.5, 0.5]))
-    target = np.array([0.5, bad, 0.5])
-    for estimator in (b.ips, b.snips):
-        with pytest.raises(ValueError, match=r"target probability 1 must lie in \[0, 1\]"):
-            estimator(log, target)
+    log = bk.ope.BanditLog(np.array([0, 1, 0]), np.array([1.0, 0.0, 1.0]), np.array([0.5, 0.5, 0.5]))
     rows = np.array([[0.5, 0.5], [bad, 1.0 - bad], [1.0, 0.0]])
-    with pytest.raises(ValueError, match="target row 1 is not a probability distribution"):
-        b.doubly_robust(log, rows, np.zeros((3, 2)))
+    for spec in ("ipw", "snipw", "dr"):
+        with pytest.raises(ValueError, match="action_dist row 1 is not a probability distribution"):
+            bk.ope.evaluate(log, rows, [spec], reward_model=np.zeros((3, 2)))
 
 
 def test_a_transition_index_out_of_range_raises_index_error():

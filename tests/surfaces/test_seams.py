@@ -137,7 +137,7 @@ def test_an_interval_never_leaves_the_range_its_quantity_can_take(tmp_path):
 def test_a_warning_is_one_line_naming_the_command(tmp_path):
     """Python's format printed the library's file and line, then that line of source code."""
     mdp = bk.mdp.registry.resolve("FrozenLake-v1", gamma=0.99).mdp
-    data = bk.estimation.ope.sample_episodes(mdp, np.full((16, 4), 0.25), 50, 100, seed=0)
+    data = bk.ope.sample_episodes(mdp, np.full((16, 4), 0.25), 50, 100, seed=0)
     data.save(tmp_path / "d.npz")
     np.save(tmp_path / "pi.npy", bk.value_iteration(mdp).policy)
     res = _run("ope", "d.npz", "--policy", "pi.npy", "--behavior", "uniform", "--states", "16", "--actions", "4",

@@ -84,8 +84,8 @@ def test_the_grid_covers_every_rule():
 
 def test_explicit_run_seeds_are_identical_too():
     cfg = TabularConfig(algorithm="sarsa", steps=2000, epsilon=0.3)
-    a = learn(MODELS["garnet"], cfg, run_seeds=[3, 99], backend="numba")
-    b = learn(MODELS["garnet"], cfg, run_seeds=[3, 99], backend="python")
+    a = learn(MODELS["garnet"], cfg, seeds=[3, 99], backend="numba")
+    b = learn(MODELS["garnet"], cfg, seeds=[3, 99], backend="python")
     _assert_identical(a, b)
 
 

@@ -19,7 +19,7 @@ def test_q_learning_converges_to_q_star_on_robot_line():
     m = bk.examples.robot_line()
     q_star = bk.value_iteration(m, tol=1e-9).Q
     res = bk.q_learning(
-        m, steps=3_000_000, alpha=CountStep(0.6), epsilon=0.5, seed=0, n_seeds=4, evaluate=False
+        m, steps=3_000_000, alpha=CountStep(0.6), epsilon=0.5, seed=0, seeds=4, evaluate=False
     )
     err = np.abs(res.Q - q_star).max(axis=(1, 2))
     assert (err < 5.0).all(), err  # |Q*| is up to 524: under 1% on every seed
@@ -28,7 +28,7 @@ def test_q_learning_converges_to_q_star_on_robot_line():
 def test_q_learning_converges_on_frozenlake(frozen):
     q_star = bk.value_iteration(frozen, tol=1e-10).Q
     res = bk.q_learning(
-        frozen, steps=2_000_000, alpha=CountStep(0.6), epsilon=0.5, seed=1, n_seeds=4, evaluate=False
+        frozen, steps=2_000_000, alpha=CountStep(0.6), epsilon=0.5, seed=1, seeds=4, evaluate=False
     )
     err = np.abs(res.Q - q_star).max(axis=(1, 2))
     assert (err < 0.05).all(), err
@@ -39,7 +39,7 @@ def test_frozenlake_success_within_002_of_optimal_on_9_of_10_seeds(frozen):
     optimal = float(m.initial @ bk.policy_iteration(m).V)
     # Budget: 10^6 steps per seed, alpha = 1 / N(s, a)^0.6, epsilon = 0.5.
     res = bk.q_learning(
-        frozen, steps=1_000_000, alpha=CountStep(0.6), epsilon=0.5, seed=2, n_seeds=10, evaluate=False
+        frozen, steps=1_000_000, alpha=CountStep(0.6), epsilon=0.5, seed=2, seeds=10, evaluate=False
     )
     success = np.array([m.initial @ bk.evaluate_policy(m, pol) for pol in res.policy])
     assert (success >= optimal - 0.02).sum() >= 9, (optimal, success)
@@ -50,7 +50,7 @@ def test_taxi_greedy_policy_optimal_on_all_10_seeds():
     opt = bk.policy_iteration(m)
     # Budget: 10^6 steps per seed, alpha = 1 (Taxi is deterministic), epsilon = 0.3, 200-step episodes.
     res = bk.q_learning(
-        m, steps=1_000_000, alpha=1.0, epsilon=0.3, seed=3, n_seeds=10, evaluate=False, max_episode_steps=200
+        m, steps=1_000_000, alpha=1.0, epsilon=0.3, seed=3, seeds=10, evaluate=False, max_episode_steps=200
     )
     start = m.initial > 0
     for pol in res.policy:
@@ -61,7 +61,7 @@ def test_taxi_greedy_policy_optimal_on_all_10_seeds():
 @pytest.mark.parametrize("algorithm", ["sarsa", "expected_sarsa", "double_q"])
 def test_family_learns_frozenlake(frozen, algorithm):
     cfg = TabularConfig(algorithm=algorithm, steps=1_000_000, alpha=CountStep(0.6), epsilon=0.3)
-    res = learn(frozen, cfg, seed=4, n_seeds=4)
+    res = learn(frozen, cfg, seed=4, seeds=4)
     assert (res.greedy_value[:, -1] > res.optimal_value - 0.05).sum() >= 3, res.greedy_value[:, -1]
 
 
@@ -71,8 +71,8 @@ def test_gymnasium_env_step_and_the_compiled_model_agree_in_distribution(frozen)
     cfg = TabularConfig(
         steps=20_000, alpha=0.1, epsilon=0.2, gamma=frozen.gamma, max_episode_steps=100, n_checkpoints=1
     )
-    py = learn(gym.make("FrozenLake-v1"), cfg, seed=5, n_seeds=24, backend="python")
-    nb = learn(frozen, cfg, seed=5, n_seeds=24, backend="numba")
+    py = learn(gym.make("FrozenLake-v1"), cfg, seed=5, seeds=24, backend="python")
+    nb = learn(frozen, cfg, seed=5, seeds=24, backend="numba")
     assert py.backend == "python" and nb.backend == "numba"
     for a, b in [
         (py.Q_seeds[:, 0].max(axis=1), nb.Q_seeds[:, 0].max(axis=1)),
@@ -103,7 +103,7 @@ def test_same_seed_same_q_bit_for_bit(frozen, backend):
 def test_numba_results_do_not_depend_on_thread_count(frozen):
     import numba
 
-    kw = {"steps": 2000, "seed": 1, "n_seeds": 8, "evaluate": False}
+    kw = {"steps": 2000, "seed": 1, "seeds": 8, "evaluate": False}
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
@@ -146,7 +146,8 @@ def test_checkpoint_curves(frozen):
         ({"alpha": 1.5}, r"alpha must be in \(0, 1\]"),
         ({"gamma": 2.0}, r"gamma must be in \[0, 1\]"),
         ({"max_episode_steps": 0}, "max_episode_steps"),
-        ({"n_seeds": 0}, "n_seeds must be a positive integer"),
+        ({"seeds": 0}, "seeds must be a positive integer"),
+        ({"seeds": []}, "or a non-empty list of seeds"),
         ({"backend": "gpu"}, "backend must be"),
     ],
 )

@@ -35,8 +35,8 @@ def test_scripted_90_versus_value_iterations_89_1():
 def test_greedy_gets_stuck_on_the_left_reward_and_exploration_escapes():
     mdp = bk.examples.robot_line()
     right, origin = mdp.action_index("right"), mdp.state_index(0)
-    greedy = bk.q_learning(mdp, steps=50_000, alpha=0.5, epsilon=0.0, seed=0, n_seeds=32, evaluate=False)
-    explore = bk.q_learning(mdp, steps=50_000, alpha=0.5, epsilon=0.3, seed=0, n_seeds=32, evaluate=False)
+    greedy = bk.q_learning(mdp, steps=50_000, alpha=0.5, epsilon=0.0, seed=0, seeds=32, evaluate=False)
+    explore = bk.q_learning(mdp, steps=50_000, alpha=0.5, epsilon=0.3, seed=0, seeds=32, evaluate=False)
     stuck = (greedy.policy[:, origin] != right).mean()
     escaped = (explore.policy[:, origin] == right).mean()
     assert stuck >= 0.75, stuck

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from bellkit.view import api
+from bellkit.view import api, costs
 
 LECTURE_Q2_LEFT = [0.009, 1, 0.891, 0, 0.9, 0, 89.1]  # the notes' "t = 2" table (their Q^2, errata: Q^3)
 LECTURE_Q2_RIGHT = [0.891, 0, 0.009, 0, 89.1, 100, 0.9]
@@ -197,20 +197,22 @@ def test_refused_models_are_never_built_or_cached():
 
 
 def test_cost_estimates_grow_with_what_the_request_asks():
-    small, big = api.Size(7, 2, 14), api.Size(5000, 4, 20_000_000)
+    small, big = costs.Size(7, 2, 14), costs.Size(5000, 4, 20_000_000)
     # the bound of an iterative plan is its iteration limit's cost: within the budget by construction
     assert (
-        api.plan_cost(small, "vi", False)[0].seconds
-        <= api.WORK_BUDGET_S
-        < api.plan_cost(big, "lp", False)[0].seconds
+        costs.plan_cost(small, "vi", False)[0].seconds
+        <= costs.WORK_BUDGET_S
+        < costs.plan_cost(big, "lp", False)[0].seconds
     )
-    cheap = api.bandit_cost(10, 200, 1000, ["greedy"])
+    cheap = costs.bandit_cost(10, 200, 1000, ["greedy"])
     assert (
         cheap.seconds
-        < api.bandit_cost(1000, 200, 1000, ["greedy"]).seconds
-        < api.bandit_cost(1000, 200, 1000, ["klucb"]).seconds
+        < costs.bandit_cost(1000, 200, 1000, ["greedy"]).seconds
+        < costs.bandit_cost(1000, 200, 1000, ["klucb"]).seconds
     )
-    assert api.learn_cost(small, 1000, 10, True).seconds < api.learn_cost(small, 100_000, 10, True).seconds
+    assert (
+        costs.learn_cost(small, 1000, 10, True).seconds < costs.learn_cost(small, 100_000, 10, True).seconds
+    )
     # an iterative planner's limit is what the budget pays for
-    cost, limit = api.plan_cost(api.Size(4900, 4, 39_200), "vi", False)
-    assert limit < api.MAX_ITERATIONS and cost.seconds <= api.WORK_BUDGET_S * 1.01
+    cost, limit = costs.plan_cost(costs.Size(4900, 4, 39_200), "vi", False)
+    assert limit < costs.MAX_ITERATIONS and cost.seconds <= costs.WORK_BUDGET_S * 1.01

@@ -1,7 +1,12 @@
-"""k-armed bandits: problems, explore/exploit policies, vectorised simulation, off-policy evaluation."""
+"""k-armed bandits and contextual bandits: problems, explore/exploit policies, vectorised simulation.
 
-from bellkit.bandits import ope
-from bellkit.bandits._regression import RidgeRewardModel
+Off-policy evaluation of logged rounds is :mod:`bellkit.ope`'s.
+"""
+
+import importlib
+from typing import Any
+
+from bellkit._moved import forward
 from bellkit.bandits.contextual import (
     EpsilonGreedyRegressor,
     FullInformationRidge,
@@ -15,7 +20,6 @@ from bellkit.bandits.contextual import (
     parse_contextual_policy,
     run_contextual,
 )
-from bellkit.bandits.ope import BanditLog, Estimate, LoggedBandit, doubly_robust, ips, relative_error, snips
 from bellkit.bandits.policies import (
     EXP3,
     KLUCB,
@@ -29,51 +33,53 @@ from bellkit.bandits.policies import (
 )
 from bellkit.bandits.problems import BernoulliBandit, GaussianBandit, Testbed
 from bellkit.bandits.simulate import BanditResult, lai_robbins_constant, simulate
-from bellkit.bandits.synthetic import (
-    SyntheticBanditProblem,
-    ipw_learner,
-    multiclass_logged_data,
-    synthetic_logged_data,
-)
 
 __all__ = [
     "EXP3",
     "KLUCB",
     "POLICIES",
     "UCB1",
-    "BanditLog",
     "BanditResult",
     "BernoulliBandit",
     "DiscountedUCB",
     "EpsilonGreedy",
     "EpsilonGreedyRegressor",
-    "Estimate",
     "FullInformationRidge",
     "GaussianBandit",
     "GradientBandit",
     "LinUCB",
     "LinearPayoff",
     "LinearThompson",
-    "LoggedBandit",
     "PerState",
-    "RidgeRewardModel",
     "SupervisedBandit",
-    "SyntheticBanditProblem",
     "TabularContextual",
     "Testbed",
     "ThompsonSampling",
     "digits_bandit",
-    "doubly_robust",
-    "ips",
-    "ipw_learner",
     "lai_robbins_constant",
-    "multiclass_logged_data",
-    "ope",
     "parse_contextual_policy",
     "parse_policy",
-    "relative_error",
     "run_contextual",
     "simulate",
-    "snips",
-    "synthetic_logged_data",
 ]
+
+_MOVED = dict.fromkeys(
+    (
+        "BanditLog",
+        "Estimate",
+        "RidgeRewardModel",
+        "SyntheticBanditProblem",
+        "ipw_learner",
+        "multiclass_logged_data",
+        "relative_error",
+        "synthetic_logged_data",
+    ),
+    "bellkit.ope",
+)
+_forward = forward(__name__, _MOVED, importlib.import_module("bellkit.bandits.ope")._RETIRED, stacklevel=3)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "ope":  # the old module: each of its names says where it went
+        return importlib.import_module("bellkit.bandits.ope")
+    return _forward(name)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal, NamedTuple
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 
@@ -181,6 +181,8 @@ class KLUCB:
 
     c: float = 0.0
     """Weight of the ``ln ln t`` term (0 works best in practice; 3 for the paper's proof)."""
+    pull_seconds: ClassVar[tuple[float, float]] = (2.5e-5, 4.5e-7)
+    """Seconds of one pull, a fixed part and a part per arm (a root per arm), for cost estimates."""
 
     def __post_init__(self) -> None:
         check_number("KL-UCB c", self.c, low=0.0, high=math.inf, high_open=True)

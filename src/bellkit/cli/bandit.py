@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bellkit.cli.output import atomic_output, check_output, console, emit_json, status
+from bellkit.cli.output import atomic_output, check_output, console, emit_json, print_table, status
 from bellkit.specs import check_number
 from bellkit.stats import mean_bounds
 
@@ -111,21 +111,19 @@ def run(args: argparse.Namespace) -> int:
             }
         )
         return 0
-    from rich.table import Table
-
-    table = Table(
-        title=f"{args.problem}: {args.runs} runs x {args.steps} steps ({seconds:.2f} s)", title_justify="left"
+    print_table(
+        f"{args.problem}: {args.runs} runs x {args.steps} steps ({seconds:.2f} s)",
+        ("policy", "average reward (last 10%)", "% optimal (last 10%)", "cumulative regret (95% CI)"),
+        (
+            (
+                name,
+                f"{s['average reward (last 10%)']:.3f}",
+                f"{s['% optimal (last 10%)']:.1f}",
+                _regret_cell(s),
+            )
+            for name, s in summary.items()
+        ),
     )
-    for col in ("policy", "average reward (last 10%)", "% optimal (last 10%)", "cumulative regret (95% CI)"):
-        table.add_column(col, justify="right")
-    for name, s in summary.items():
-        table.add_row(
-            name,
-            f"{s['average reward (last 10%)']:.3f}",
-            f"{s['% optimal (last 10%)']:.1f}",
-            _regret_cell(s),
-        )
-    console().print(table)
     if lai is not None:
         bound = lai * math.log(args.steps)
         console().print(f"Lai-Robbins lower bound at T = {args.steps}: {lai:.2f} x ln T = {bound:.1f}")
@@ -165,17 +163,14 @@ def _digits(args: argparse.Namespace) -> int:
     if args.format == "json":
         emit_json({"problem": "digits", "rounds": int(problem.y.size), "policies": rows})
         return 0
-    from rich.table import Table
-
-    table = Table(
-        title=f"digits as a bandit: one pass over {problem.y.size} images, 10 actions", title_justify="left"
+    print_table(
+        f"digits as a bandit: one pass over {problem.y.size} images, 10 actions",
+        ("policy", "feedback", "cumulative accuracy", "seconds"),
+        (
+            (name, str(row["feedback"]), f"{row['cumulative accuracy']:.3f}", f"{row['seconds']:.2f}")
+            for name, row in rows.items()
+        ),
     )
-    for col in ("policy", "feedback", "cumulative accuracy", "seconds"):
-        table.add_column(col, justify="right")
-    for name, row in rows.items():
-        accuracy, seconds = f"{row['cumulative accuracy']:.3f}", f"{row['seconds']:.2f}"
-        table.add_row(name, str(row["feedback"]), accuracy, seconds)
-    console().print(table)
     return 0
 
 

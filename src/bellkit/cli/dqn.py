@@ -15,6 +15,7 @@ from bellkit.cli.output import (
     emit_json,
     fmt_number,
     parse_kwargs,
+    print_table,
     show_progress,
     status,
 )
@@ -56,7 +57,12 @@ def add_parser(sub: Any) -> None:
     t.add_argument(
         "--compiled", action="store_true", help="train on the JAX version of ENV, all seeds in one call"
     )
-    t.add_argument("--seeds", type=int, default=1, help="with --compiled: seeds 0..N-1 (default 1)")
+    t.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        help="with --compiled: N runs, their seeds spawned from --seed (default 1)",
+    )
     t.add_argument("--eval-episodes", type=int, default=20, help="greedy evaluation episodes (default 20)")
     t.add_argument("--save", metavar="FILE", default=None, help="write the trained weights (.safetensors)")
     t.add_argument("--checkpoint", metavar="FILE", default=None, help="keep a resumable checkpoint there")
@@ -91,7 +97,10 @@ def add_parser(sub: Any) -> None:
         "ablation", help="no replay/target vs replay vs replay + target network, many seeds, with intervals"
     )
     a.add_argument("env", metavar="ENV", help="an env with a JAX version (CartPole-v1)")
-    a.add_argument("--seeds", type=int, default=10, help="seeds per variant (default 10)")
+    a.add_argument(
+        "--seeds", type=int, default=10, help="seeds per variant, spawned from --seed (default 10)"
+    )
+    a.add_argument("--seed", type=int, default=0, help="the entry seed (default 0)")
     a.add_argument("--steps", type=int, default=50_000, help="environment steps per seed (default 50000)")
     a.add_argument("--plot", metavar="FILE", default=None, help="learning curves with 95%% bands")
     a.add_argument("--format", choices=["table", "json"], default="table")
@@ -146,11 +155,7 @@ def run_train(args: argparse.Namespace) -> int:
             args.progress, f"training {args.seeds} seed(s) on the JAX {args.env} (one compiled call)"
         ):
             res = train_many(
-                config,
-                args.env,
-                range(args.seed, args.seed + args.seeds),
-                steps,
-                eval_episodes=args.eval_episodes,
+                config, args.env, args.seeds, steps, seed=args.seed, eval_episodes=args.eval_episodes
             )
         per_seed = {int(s): _summary_row(r) for s, r in zip(res.seeds, res.eval_returns, strict=True)}
     else:
@@ -183,17 +188,15 @@ def run_train(args: argparse.Namespace) -> int:
     if args.format == "json":
         emit_json(report, indent=2)
         return 0
-    from rich.table import Table
-
-    table = Table(
-        title=f"DQN on {args.env}: greedy return over {args.eval_episodes} episodes "
-        f"({steps} steps, {elapsed:.1f} s)"
+    print_table(
+        f"DQN on {args.env}: greedy return over {args.eval_episodes} episodes "
+        f"({steps} steps, {elapsed:.1f} s)",
+        ("seed", "mean", "std", "min"),
+        (
+            (str(seed), *(fmt_number(row[k], 1) for k in ("mean", "std", "min")))
+            for seed, row in per_seed.items()
+        ),
     )
-    for col in ("seed", "mean", "std", "min"):
-        table.add_column(col, justify="right")
-    for seed, row in per_seed.items():
-        table.add_row(str(seed), *(fmt_number(row[k], 1) for k in ("mean", "std", "min")))
-    console().print(table)
     if args.save:
         console().print(f"saved weights to {args.save}")
     return 0
@@ -231,7 +234,7 @@ def run_ablation(args: argparse.Namespace) -> int:
         def tick(variant: str, done: int, total: int) -> None:
             spinner.update(f"{label}: {variant} ({done}/{total})")
 
-        res = ablation(args.env, seeds=args.seeds, total_steps=args.steps, progress=tick)
+        res = ablation(args.env, seeds=args.seeds, total_steps=args.steps, progress=tick, seed=args.seed)
     rows = {}
     for name, final in res.final.items():
         iqm = aggregate(final, "iqm")
@@ -259,22 +262,21 @@ def run_ablation(args: argparse.Namespace) -> int:
             {"env": args.env, "steps": args.steps, "variants": rows, "p_improvement": poi.value}, indent=2
         )
         return 0
-    from rich.table import Table
-
-    table = Table(
-        title=f"DQN ablation on {args.env}: greedy return of the final network ({args.steps} steps)"
-    )
-    for col in ("variant", "IQM [95% CI]", "mean [95% CI]", "seeds >= 475"):
-        table.add_column(col, justify="right")
-    for name, r in rows.items():
-        table.add_row(
-            name,
-            f"{r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}]",
-            f"{r['mean']:.1f} [{r['mean_low']:.1f}, {r['mean_high']:.1f}]",
-            f"{r['solved']}/{r['seeds']}",
-        )
     out = console()
-    out.print(table)
+    print_table(
+        f"DQN ablation on {args.env}: greedy return of the final network ({args.steps} steps)",
+        ("variant", "IQM [95% CI]", "mean [95% CI]", "seeds >= 475"),
+        (
+            (
+                name,
+                f"{r['iqm']:.1f} [{r['iqm_low']:.1f}, {r['iqm_high']:.1f}]",
+                f"{r['mean']:.1f} [{r['mean_low']:.1f}, {r['mean_high']:.1f}]",
+                f"{r['solved']}/{r['seeds']}",
+            )
+            for name, r in rows.items()
+        ),
+        out=out,
+    )
     out.print(
         f"P(replay+target > neither) = {poi.value:.2f} [{poi.low:.2f}, {poi.high:.2f}]"
         + (f"; curves written to {args.plot}" if args.plot else "")

@@ -15,10 +15,14 @@ from bellkit.cli.output import (
     console,
     emit_json,
     parse_kwargs,
+    print_table,
     show_progress,
     status,
 )
 from bellkit.specs import check_number
+
+DEFAULT_AGENTS = "ce:0.1,rmax:20,q-learning:0.1"
+"""What ``bellkit explore`` runs without ``--agents``: the lecture's comparison of exploring to learn."""
 
 
 def add_parsers(sub: Any) -> None:
@@ -70,11 +74,10 @@ def add_parsers(sub: Any) -> None:
 
     p = sub.add_parser(
         "explore",
-        help="exploration in MDPs: exact regret of MBIE, UCRL2, PSRL, ... (--agents), or steps to optimal",
-        description="With --agents: run each exploration agent SEEDS times on each ENV and report its "
-        "total reward (95%% interval), the fraction of the exact ceiling it reached and its exact regret. "
-        "Without: run certainty equivalence (epsilon-greedy), R-MAX and Q-learning and report the median "
-        "number of steps before each one's greedy policy is optimal.",
+        help="exploration in MDPs: exact regret of certainty equivalence, R-MAX, MBIE, UCRL2, PSRL, ...",
+        description="Run each exploration agent SEEDS times on each ENV and report its total reward "
+        "(95%% interval), the fraction of the exact ceiling it reached, its exact regret and, for a "
+        "continuing run, the median number of steps before the policy it acts on is optimal.",
     )
     p.add_argument("envs", metavar="ENV", nargs="+")
     p.add_argument(
@@ -83,32 +86,23 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
-        "--m",
-        type=int,
-        default=None,
-        help="R-MAX: visits after which a pair is known (default 20; not with --agents)",
-    )
-    p.add_argument(
-        "--epsilon",
-        type=float,
-        default=None,
-        help="epsilon of certainty equivalence and Q-learning (default 0.1; not with --agents)",
-    )
-    p.add_argument(
         "--agents",
-        default=None,
+        default=DEFAULT_AGENTS,
         metavar="SPEC,...",
-        help="exploration agents: rmax:M, mbie[:DELTA[:SCALE]], mbie-eb[:BETA], ucbvi[:bernstein|hoeffding], "
-        "psrl, ucrl2[:DELTA], ce[:EPS], q-learning[:EPS[:ALPHA]], optimistic-q",
+        help="exploration agents: ce[:EPS[:LAPLACE]], rmax:M, mbie[:DELTA[:SCALE]], mbie-eb[:BETA], "
+        "ucbvi[:bernstein|hoeffding], psrl, ucrl2[:DELTA], q-learning[:EPS[:ALPHA]], optimistic-q "
+        f"(default {DEFAULT_AGENTS})",
     )
     p.add_argument(
         "--horizon",
         type=int,
         default=None,
-        help="with --agents: episode length (default: the model's own, 20 for riverswim-osband; "
-        "else continuing)",
+        help="episode length (default: the model's own, 20 for riverswim-osband; else continuing)",
     )
-    p.add_argument("--plot", metavar="FILE", default=None)
+    # retired in 0.2.0 with the second mode they belonged to: their values are the agents' specs now
+    p.add_argument("--m", type=int, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--epsilon", type=float, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--plot", metavar="FILE", default=None, help="the regret curves, with intervals")
     p.add_argument("--format", choices=["table", "json"], default="table")
     p.set_defaults(run=run_explore)
 
@@ -240,97 +234,30 @@ def run_estimate(args: argparse.Namespace) -> int:
     if args.format == "json":
         emit_json(report)
         return 0
-    from rich.table import Table
-
-    table = Table(title=f"estimated model from {args.data}", title_justify="left", show_header=False)
-    table.add_column("")
-    table.add_column("", overflow="fold")
-    for key, value in report.items():
-        if isinstance(value, list) and len(value) > 30:
-            value = f"{value[:30]} ... ({len(value)} in all; use --format json)"
-        table.add_row(key, str(value))
-    console().print(table)
+    shown = {
+        key: f"{value[:30]} ... ({len(value)} in all; use --format json)"
+        if isinstance(value, list) and len(value) > 30
+        else str(value)
+        for key, value in report.items()
+    }
+    print_table(f"estimated model from {args.data}", ("", " "), shown.items(), left=("", " "), header=False)
     return 0
 
 
 def run_explore(args: argparse.Namespace) -> int:
-    """Entry point of ``bellkit explore``."""
-    from bellkit.estimation.compare import compare_exploration
+    """Entry point of ``bellkit explore``: the agents' table, exact regret, steps to optimal."""
+    from bellkit.exploration import optimal_total_reward, parse_agent, run, steps_to_optimal
     from bellkit.mdp.registry import ModelRecord, resolve
 
     check_output(args.plot, "--plot")
-    if args.agents is not None:
-        for option, value, form in (("--m", args.m, "rmax:M"), ("--epsilon", args.epsilon, "q-learning:EPS")):
-            if value is not None:
-                raise ValueError(f"{option} is not read with --agents; give it in the agent's spec ({form})")
-        return _run_agents(args)
-    if args.horizon is not None:
-        raise ValueError("--horizon goes with --agents")
-    args.m = 20 if args.m is None else args.m
-    args.epsilon = 0.1 if args.epsilon is None else args.epsilon
-    check_number("--seeds", args.seeds, low=1, integer=True)
-    if args.steps is not None:
-        check_number("--steps", args.steps, low=1, integer=True)
-    models = {name: resolve(name, seed=args.seed) for name in args.envs}  # all named before any work
-    results = {}
-    for name, named in models.items():
-        mdp = named.mdp
-        budget = named.record.explore_steps if named.record is not None else ModelRecord.explore_steps
-        steps = args.steps if args.steps is not None else budget
-        check = max(1, steps // 100)
-        label = f"{name}: {args.seeds} seeds x 3 methods x {steps:,} steps"
-        with status(args.progress, label) as spinner:
-
-            def tick(done: int, total: int, label: str = label, spinner: Any = spinner) -> None:
-                spinner.update(f"{label} ({done}/{total})")
-
-            results[name] = compare_exploration(
-                mdp,
-                steps,
-                seeds=args.seeds,
-                check_every=check,
-                epsilon=args.epsilon,
-                m=args.m,
-                replan_every=50 if mdp.n_states <= 10 else 250,
-                seed=args.seed,
-                progress=tick,
+    for option, value, form in (
+        ("--m", args.m, "rmax:M"),
+        ("--epsilon", args.epsilon, "ce:EPS, q-learning:EPS"),
+    ):
+        if value is not None:
+            raise ValueError(
+                f"{option} was retired in 0.2.0; give it in the agent's spec ({form}) with --agents"
             )
-    if args.plot:
-        with atomic_output(args.plot) as tmp:
-            _plot(results, tmp)
-    if args.format == "json":
-        emit_json(
-            {
-                name: {
-                    "steps": r.steps,
-                    "check_every": r.check_every,
-                    "summary": r.summary(),
-                    "runs": {k: v.tolist() for k, v in r.steps_to_optimal.items()},
-                }
-                for name, r in results.items()
-            }
-        )
-        return 0
-    from rich.table import Table
-
-    table = Table(
-        title=f"steps until the greedy policy is optimal ({args.seeds} seeds; median, 95% interval)"
-    )
-    for col in ("env", "method", "median", "95% interval", "runs that got there"):
-        table.add_column(col, justify="right")
-    for name, r in results.items():
-        for method, (med, lo, hi, reached) in r.summary().items():
-            table.add_row(name, method, _steps(med), f"[{_steps(lo)}, {_steps(hi)}]", f"{reached}/{r.seeds}")
-    console().print(table)
-    console().print("checked every 1% of the budget; '> budget': not optimal within the budget")
-    return 0
-
-
-def _run_agents(args: argparse.Namespace) -> int:
-    """``bellkit explore ENV... --agents SPEC,...``: the exploration agents' table, exact regret."""
-    from bellkit.exploration import optimal_total_reward, parse_agent, run
-    from bellkit.mdp.registry import ModelRecord, resolve
-
     check_number("--seeds", args.seeds, low=1, integer=True)
     if args.steps is not None:
         check_number("--steps", args.steps, low=1, integer=True)
@@ -341,6 +268,7 @@ def _run_agents(args: argparse.Namespace) -> int:
         raise ValueError(f"--agents must list at least one agent spec, got {args.agents!r}")
     models = {name: resolve(name, seed=args.seed) for name in args.envs}  # all named before any work
     results: dict[str, dict[str, Any]] = {}
+    reached: dict[str, dict[str, Any]] = {}
     for name, named in models.items():
         budget = named.record.explore_steps if named.record is not None else ModelRecord.explore_steps
         steps = args.steps if args.steps is not None else budget
@@ -348,58 +276,97 @@ def _run_agents(args: argparse.Namespace) -> int:
         for agent in agents:  # every agent checked against the model before any run
             if agent.episodic_only and horizon is None:
                 raise ValueError(f"{agent.name} is episodic: give --horizon H ({name} is continuing)")
-        results[name] = {}
+        results[name], reached[name] = {}, {}
         for agent in agents:
             with status(args.progress, f"{name}: {agent.spec}, {args.seeds} seeds x {steps:,} steps"):
-                results[name][agent.spec] = run(
-                    named.mdp, agent, steps, args.seeds, args.seed, horizon=horizon
-                )
+                res = run(named.mdp, agent, steps, args.seeds, args.seed, horizon=horizon, checkpoints=100)
+                results[name][agent.spec] = res
+                if horizon is None:
+                    reached[name][agent.spec] = _reached(steps_to_optimal(res, named.mdp))
         results[name]["__ceiling__"] = optimal_total_reward(named.mdp, steps, horizon)
     if args.plot:
         with atomic_output(args.plot) as tmp:
             _plot_regret(results, tmp)
     if args.format == "json":
-        emit_json(
-            {
-                name: {
-                    "steps": next(iter(r.values())).steps,
-                    "horizon": next(iter(r.values())).horizon,
-                    "ceiling": r["__ceiling__"],
-                    "agents": {spec: res.summary() for spec, res in r.items() if spec != "__ceiling__"},
-                }
-                for name, r in results.items()
-            }
-        )
-        return 0
-    from rich.table import Table
+        emit_json(_explore_json(results, reached))
+    else:
+        _explore_table(results, reached, args.seeds)
+    return 0
 
-    table = Table(title=f"exploration: total reward over the run ({args.seeds} seeds; mean and 95% interval)")
-    for col in ("env", "agent", "total reward", "+-", "of ceiling", "regret", "95% interval"):
-        table.add_column(col, justify="right")
+
+def _explore_json(results: dict[str, dict[str, Any]], reached: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """``bellkit explore --format json``: per model, the ceiling and each agent's summary."""
+    return {
+        name: {
+            "steps": next(iter(r.values())).steps,
+            "horizon": next(iter(r.values())).horizon,
+            "ceiling": r["__ceiling__"],
+            "agents": {
+                spec: {**res.summary(), "steps to optimal": reached[name].get(spec)}
+                for spec, res in r.items()
+                if spec != "__ceiling__"
+            },
+        }
+        for name, r in results.items()
+    }
+
+
+def _explore_table(
+    results: dict[str, dict[str, Any]], reached: dict[str, dict[str, Any]], seeds: int
+) -> None:
+    """``bellkit explore``'s table: per model and agent, the reward, the regret, the steps to optimal."""
+    cells = []
     for name, r in results.items():
-        ceiling = r["__ceiling__"]
-        table.add_row(name, "[bold]ceiling (exact)[/bold]", f"{ceiling:,.0f}", "", "100.0%", "0", "")
+        cells.append(
+            (name, "[bold]ceiling (exact)[/bold]", f"{r['__ceiling__']:,.0f}", "", "100.0%", "0", *[""] * 4)
+        )
         for spec, res in r.items():
             if spec == "__ceiling__":
                 continue
-            s = res.summary()
-            table.add_row(
-                name,
-                spec,
-                f"{s['total reward']:,.0f}",
-                f"{s['total reward +-']:,.0f}",
-                "n/a" if math.isnan(s["fraction of ceiling"]) else f"{100 * s['fraction of ceiling']:.1f}%",
-                f"{s['regret']:,.0f}",
-                ""
-                if math.isnan(s["regret interval"][0])
-                else "[{:,.0f}, {:,.0f}]".format(*s["regret interval"]),
+            s, got = res.summary(), reached[name].get(spec)
+            low, high = s["regret interval"]
+            cells.append(
+                (
+                    name,
+                    spec,
+                    f"{s['total reward']:,.0f}",
+                    f"{s['total reward +-']:,.0f}",
+                    "n/a"
+                    if math.isnan(s["fraction of ceiling"])
+                    else f"{100 * s['fraction of ceiling']:.1f}%",
+                    f"{s['regret']:,.0f}",
+                    "" if math.isnan(low) else f"[{low:,.0f}, {high:,.0f}]",
+                    "" if got is None else _steps(got["median"]),
+                    "" if got is None else "[{}, {}]".format(*(_steps(x) for x in got["interval"])),
+                    "" if got is None else f"{got['reached']}/{seeds}",
+                )
             )
-    console().print(table)
+    print_table(
+        f"exploration: total reward over the run ({seeds} seeds; mean and 95% interval)",
+        ("env", "agent", "total reward", "+-", "of ceiling", "regret", "95% interval", "steps to optimal",
+         "median's 95% interval", "runs optimal"),
+        cells,
+    )  # fmt: skip
     console().print(
         "regret: the optimal gain minus the gain of the policy in force, summed over the steps "
-        "(episodic: the optimal episode value minus the policy's), exact against the true model"
+        "(episodic: the optimal episode value minus the policy's), exact against the true model; "
+        "steps to optimal: the first of 100 checkpoints at which the policy acted on is optimal "
+        "(continuing runs; '> budget': never)"
     )
-    return 0
+
+
+def _reached(steps: Any) -> dict[str, Any]:
+    """Steps to optimal per seed as the output shows them: median, its 95% interval, runs there."""
+    from bellkit.stats import median_interval
+
+    finite = np.isfinite(steps)
+    lo, hi = median_interval(steps)
+    return {
+        "median": float(np.median(steps)),
+        "interval": [lo, hi],
+        "reached": int(finite.sum()),
+        "runs": [float(x) if np.isfinite(x) else None for x in steps],
+    }
 
 
 def _plot_regret(results: dict[str, dict[str, Any]], path: str | Path) -> None:
@@ -417,26 +384,3 @@ def _plot_regret(results: dict[str, dict[str, Any]], path: str | Path) -> None:
 
 def _steps(x: float) -> str:
     return "> budget" if math.isinf(x) else f"{x:,.0f}"
-
-
-def _plot(results: dict[str, Any], path: str | Path) -> None:
-    from matplotlib.ticker import NullFormatter
-
-    from bellkit.plot import _pyplot, finish
-
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, len(results), figsize=(5 * len(results), 3.6), squeeze=False)
-    for ax, (name, r) in zip(axes[0], results.items(), strict=True):
-        for j, x in enumerate(r.steps_to_optimal.values()):
-            shown = np.where(np.isfinite(x), x, r.steps * 1.05)
-            ax.scatter(shown, np.full(x.size, j) + np.linspace(-0.2, 0.2, x.size), s=12, alpha=0.7)
-            med = float(np.median(x))
-            if math.isfinite(med):
-                ax.plot([med, med], [j - 0.3, j + 0.3], color="black")
-        ax.axvline(r.steps, color="grey", linestyle="--", linewidth=1)
-        ax.set_yticks(range(len(r.steps_to_optimal)), list(r.steps_to_optimal))
-        ax.set_xscale("log")
-        ax.xaxis.set_minor_formatter(NullFormatter())
-        ax.set_xlabel("steps until the greedy policy is optimal (right of dashed: never)")
-        ax.set_title(f"{name} ({r.seeds} seeds; dashed: budget)")
-    finish(fig, path)

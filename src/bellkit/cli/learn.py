@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from bellkit.cli.output import atomic_output, check_output, console, emit_json, parse_kwargs, status
+from bellkit.cli.output import atomic_output, check_output, emit_json, parse_kwargs, print_table, status
 from bellkit.specs import check_number
 from bellkit.tabular.parsing import parse_alpha, parse_exploration
 
@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     if mdp is not None and args.backend != "python" and not kernels_loaded():
         message += " (compiling kernels, once per machine)"
     with status(args.progress, message):
-        res = learn(target, config, seed=args.seed, n_seeds=args.seeds, backend=args.backend)
+        res = learn(target, config, seed=args.seed, seeds=args.seeds, backend=args.backend)
     summary = _summary(res, mdp)
     if mdp is not None and goal_reward:
         # Reward 1 only on reaching the goal: the undiscounted value is the success probability.
@@ -198,19 +198,16 @@ def _success(mdp: Any, policies: np.ndarray) -> np.ndarray:
 
 
 def _print(summary: dict[str, list[float]], res: Any, name: str, algo: str) -> None:
-    from rich.table import Table
-
-    table = Table(
-        title=f"{algo} on {name}: {res.n_seeds} seeds x {res.config.steps:,} steps "
+    print_table(
+        f"{algo} on {name}: {res.n_seeds} seeds x {res.config.steps:,} steps "
         f"({res.backend}, {res.steps_per_second / 1e6:.2f} M steps/s)",
-        title_justify="left",
+        ("metric", "mean", "95% interval"),
+        (
+            (key, f"{m:.4g}", "-" if math.isnan(lo) or lo == hi else f"[{lo:.4g}, {hi:.4g}]")
+            for key, (m, lo, hi) in summary.items()
+        ),
+        left=("metric",),
     )
-    table.add_column("metric")
-    table.add_column("mean", justify="right")
-    table.add_column("95% interval", justify="right")
-    for key, (m, lo, hi) in summary.items():
-        table.add_row(key, f"{m:.4g}", "-" if math.isnan(lo) or lo == hi else f"[{lo:.4g}, {hi:.4g}]")
-    console().print(table)
 
 
 def _plot(res: Any, path: str | Path, title: str) -> None:

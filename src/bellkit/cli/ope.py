@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 
 from bellkit._files import check_input
-from bellkit.cli.output import console, emit_json, fmt_number
+from bellkit.cli.output import emit_json, fmt_number, print_table
+from bellkit.specs import check_count, check_number
 
 
 def add_parser(sub: Any) -> None:
@@ -45,7 +46,15 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--actions", type=int, default=None, help="|A| (default: from the policy)")
     p.add_argument("--folds", type=int, default=1, help="bandit log: cross-fitting folds of the reward model")
     p.add_argument(
-        "--interval", choices=["clt", "bootstrap"], default="clt", help="bandit log: interval rule"
+        "--interval",
+        choices=["clt", "bootstrap"],
+        default="clt",
+        help="the interval: the CLT of the per-unit terms (the models' estimates on episodes keep a "
+        "bootstrap that refits them), or a percentile bootstrap for every estimator",
+    )
+    p.add_argument("--confidence", type=float, default=0.95, help="coverage of the intervals")
+    p.add_argument(
+        "--bootstrap", type=int, default=200, metavar="N", dest="n_bootstrap", help="bootstrap resamples"
     )
     p.add_argument(
         "--true",
@@ -96,6 +105,8 @@ def _is_bandit_log(path: str) -> bool:
 
 def run_ope(args: argparse.Namespace) -> int:
     """Entry point of ``bellkit ope``."""
+    check_number("--confidence", args.confidence, low=0.0, high=1.0, low_open=True, high_open=True)
+    check_count("--bootstrap", args.n_bootstrap, low=0)
     truth: float | None = None
     if _is_bandit_log(args.data):
         if args.true is not None:
@@ -106,34 +117,38 @@ def run_ope(args: argparse.Namespace) -> int:
         rows, truth = _episodes(args)
         kind = "mdp"
     if args.format == "json":
-        doc: dict[str, Any] = {"data": args.data, "kind": kind, "estimates": rows}
+        doc: dict[str, Any] = {
+            "data": args.data,
+            "kind": kind,
+            "confidence": args.confidence,
+            "estimates": rows,
+        }
         if truth is not None:
             doc["truth"] = truth
         emit_json(doc)
         return 0
-    from rich.table import Table
 
     title = f"off-policy estimates from {args.data}"
     if truth is not None:
         title += f"; exact value {fmt_number(truth, 6)}"
-    table = Table(title=title, title_justify="left")
-    cols = ["estimator", "value", "95% low", "95% high"]
+    pct = f"{100 * args.confidence:g}%"
+    cols = ["estimator", "value", f"{pct} low", f"{pct} high"]
     cols += ["used"] if kind == "bandit" else (["error"] if truth is not None else [])
-    for col in cols:
-        table.add_column(col, justify="left" if col in ("estimator", "used") else "right")
+    cells = []
     for key, e in rows.items():
-        cells = [key, fmt_number(e["value"], 6), fmt_number(e["low"], 6), fmt_number(e["high"], 6)]
+        row = [key, fmt_number(e["value"], 6), fmt_number(e["low"], 6), fmt_number(e["high"], 6)]
         if kind == "bandit":
-            cells.append(e["used"])
+            row.append(e["used"])
         elif truth is not None:
-            cells.append(fmt_number(e["value"] - truth, 6))
-        table.add_row(*cells)
-    console().print(table)
+            row.append(fmt_number(e["value"] - truth, 6))
+        cells.append(row)
+    print_table(title, cols, cells, left=("estimator", "used"))
     return 0
 
 
 def _bandit(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
-    from bellkit.bandits.ope import ESTIMATORS, BanditLog, evaluate
+    from bellkit.ope import BanditLog
+    from bellkit.ope.bandit import ESTIMATORS, evaluate
 
     for option, value in (
         ("--behavior", args.behavior),
@@ -148,7 +163,16 @@ def _bandit(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
         raise ValueError(f"--actions {args.actions} but the log has {A} actions")
     pi = np.full((log.n_rounds, A), 1.0 / A) if args.policy == "uniform" else _array(args.policy, "--policy")
     specs = _specs(args.estimators) or [f.name for f in ESTIMATORS.forms]
-    out = evaluate(log, pi, specs, seed=args.seed, folds=args.folds, interval=args.interval)
+    out = evaluate(
+        log,
+        pi,
+        specs,
+        folds=args.folds,
+        interval=args.interval,
+        confidence=args.confidence,
+        n_bootstrap=args.n_bootstrap,
+        seed=args.seed,
+    )
     return {
         k: {
             "value": e.value,
@@ -163,7 +187,7 @@ def _bandit(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
 
 def _episodes(args: argparse.Namespace) -> tuple[dict[str, dict[str, Any]], float | None]:
     from bellkit.estimation import Transitions
-    from bellkit.estimation.ope import DEFAULT_ESTIMATORS, evaluate
+    from bellkit.ope.mdp import DEFAULT_ESTIMATORS, evaluate
 
     if args.folds != 1:
         raise ValueError("--folds is for bandit logs (the cross-fitting of their reward model)")
@@ -190,12 +214,14 @@ def _episodes(args: argparse.Namespace) -> tuple[dict[str, dict[str, Any]], floa
         n_actions=A,
         horizon=args.horizon,
         interval=args.interval,
+        confidence=args.confidence,
+        n_bootstrap=args.n_bootstrap,
         seed=args.seed,
     )
     truth = None
     if args.true is not None:
-        from bellkit.estimation.ope import true_value
         from bellkit.mdp.registry import resolve
+        from bellkit.ope import true_value
 
         mdp = resolve(args.true, gamma=args.gamma, seed=args.seed).mdp
         if (mdp.n_states, mdp.n_actions) != (S, np.shape(pi)[1] if np.ndim(pi) == 2 else mdp.n_actions):

@@ -19,7 +19,7 @@ from __future__ import annotations
 import codecs
 import contextlib
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -108,6 +108,36 @@ def console(stderr: bool = False) -> Any:
         width=None if tty else _PIPE_WIDTH,
         soft_wrap=not tty,
     )
+
+
+def print_table(
+    title: str,
+    columns: Sequence[str],
+    rows: Iterable[Sequence[str]],
+    *,
+    left: Iterable[str] = (),
+    header: bool = True,
+    out: Any = None,
+) -> None:
+    """Print one table of the CLI: every command's tables are this one helper's.
+
+    Args:
+        title: The caption, left-justified above the table.
+        columns: The column names.
+        rows: One sequence of cells per row.
+        left: The columns justified left (the others are numbers, justified right).
+        header: Whether to show the column names.
+        out: The console (default :func:`console`); a cell too wide for a terminal wraps, never cut.
+    """
+    from rich.table import Table
+
+    lefts = set(left)
+    table = Table(title=title, title_justify="left", show_header=header)
+    for col in columns:
+        table.add_column(col, justify="left" if col in lefts else "right", overflow="fold")
+    for row in rows:
+        table.add_row(*row)
+    (out or console()).print(table)
 
 
 def fmt_number(x: float, digits: int) -> str:

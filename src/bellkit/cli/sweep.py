@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from bellkit._files import read_text
-from bellkit.cli.output import atomic_output, check_output, console, emit_json, show_progress
+from bellkit.cli.output import atomic_output, check_output, console, emit_json, print_table, show_progress
 from bellkit.specs import check_number
 
 _KEYS = {"name", "algorithm", "env", "seeds", "root_seed", "metric", "grid", "fixed", "env_kwargs", "policy"}
@@ -89,8 +89,7 @@ def _metric(spec: dict[str, Any], records: Any) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``bellkit sweep``."""
-    from bellkit.experiments import aggregate, sweep
-    from bellkit.experiments.sweep import canonical_config
+    from bellkit.experiments import sweep
     from bellkit.experiments.tasks import make_task
 
     spec = load_spec(args.file)
@@ -129,25 +128,11 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         address=args.address,
         max_retries=args.max_retries,
-        root_seed=spec["root_seed"] if args.seed is None else args.seed,
+        seed=spec["root_seed"] if args.seed is None else args.seed,
         progress=show_progress(args.progress),
     )
     metric = _metric(spec, res.records)
-    rows = []
-    for cfg, (label, scores) in zip(res.configs, res.scores(metric).items(), strict=True):
-        shown = {k: v for k, v in cfg.items() if k in spec["grid"]}
-        n_failed = sum(
-            1 for r in res.records if canonical_config(r.config) == canonical_config(cfg) and r.status != "ok"
-        )
-        row: dict[str, Any] = {"config": shown, "label": label, "ok": int(scores.size), "failed": n_failed}
-        finite = scores[np.isfinite(scores)]
-        if finite.size >= 2:
-            for stat in ("mean", "iqm"):
-                iv = aggregate(finite, stat)
-                row[stat] = [iv.value, iv.low, iv.high]
-        elif finite.size == 1:
-            row["mean"] = row["iqm"] = [float(finite[0]), math.nan, math.nan]
-        rows.append(row)
+    rows = _rows(res, metric, spec)
     if args.export:
         from bellkit.experiments import ResultStore
 
@@ -174,6 +159,30 @@ def run(args: argparse.Namespace) -> int:
     return 0 if not failures else 1
 
 
+def _rows(res: Any, metric: str, spec: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per configuration: its grid values, how many runs went well or failed, the mean and IQM intervals."""
+    from bellkit.experiments import aggregate
+    from bellkit.experiments.grid import config_label
+
+    rows = []
+    scores_of = res.scores(metric)
+    for cfg, runs in res.by_config():
+        label = config_label(cfg)
+        scores = scores_of[label]
+        shown = {k: v for k, v in cfg.items() if k in spec["grid"]}
+        n_failed = sum(1 for r in runs if r.status != "ok")
+        row: dict[str, Any] = {"config": shown, "label": label, "ok": int(scores.size), "failed": n_failed}
+        finite = scores[np.isfinite(scores)]
+        if finite.size >= 2:
+            for stat in ("mean", "iqm"):
+                iv = aggregate(finite, stat)
+                row[stat] = [iv.value, iv.low, iv.high]
+        elif finite.size == 1:
+            row["mean"] = row["iqm"] = [float(finite[0]), math.nan, math.nan]
+        rows.append(row)
+    return rows
+
+
 def _overrides(items: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items:
@@ -188,7 +197,7 @@ def _overrides(items: list[str]) -> dict[str, Any]:
 
 
 def _product(grid: dict[str, Any]) -> list[dict[str, Any]]:
-    from bellkit.experiments.sweep import expand_grid
+    from bellkit.experiments.grid import expand_grid
 
     return expand_grid({k: v if isinstance(v, list) else [v] for k, v in grid.items()})
 
@@ -203,18 +212,26 @@ def _fmt(iv: list[float] | None) -> str:
 
 
 def _print(res: Any, rows: list[dict[str, Any]], metric: str, db: str, spec: dict[str, Any]) -> None:
-    from rich.table import Table
 
-    from bellkit.experiments.sweep import config_label
+    from bellkit.experiments.grid import config_label
 
     out = console()
-    table = Table(title=f"sweep {res.name}: {spec['algorithm']} on {spec['env']}, {metric} across seeds")
-    for col in ("config", "runs ok", "failed", "mean [95% CI]", "IQM [95% CI]"):
-        table.add_column(col, justify="right" if col != "config" else "left")
-    for row in rows:
-        label = config_label(row["config"])
-        table.add_row(label, str(row["ok"]), str(row["failed"]), _fmt(row.get("mean")), _fmt(row.get("iqm")))
-    out.print(table)
+    print_table(
+        f"sweep {res.name}: {spec['algorithm']} on {spec['env']}, {metric} across seeds",
+        ("config", "runs ok", "failed", "mean [95% CI]", "IQM [95% CI]"),
+        (
+            (
+                config_label(r["config"]),
+                str(r["ok"]),
+                str(r["failed"]),
+                _fmt(r.get("mean")),
+                _fmt(r.get("iqm")),
+            )
+            for r in rows
+        ),
+        left=("config",),
+        out=out,
+    )
     skipped = len(res.records) - res.ran
     out.print(
         f"{res.ran} runs in {res.seconds:.1f} s"
@@ -227,7 +244,7 @@ def _print(res: Any, rows: list[dict[str, Any]], metric: str, db: str, spec: dic
 
 
 def _plots(res: Any, rows: list[dict[str, Any]], metric: str, folder: Path, spec: dict[str, Any]) -> None:
-    from bellkit.experiments.sweep import config_label
+    from bellkit.experiments.grid import config_label
     from bellkit.plot import plot_curves, plot_interval_bars
 
     folder.mkdir(parents=True, exist_ok=True)

@@ -11,14 +11,16 @@ Variants (all else equal, see ``ABLATION_BASE``):
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from bellkit._types import Seed
 from bellkit.deep.compiled import ManyResult, train_many
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.envs import JAX_ENVS
+from bellkit.seeding import seed_list
 
 #: Shared settings of the three variants: a small network updated every 4 steps.
 ABLATION_BASE = DQNConfig(
@@ -68,14 +70,19 @@ class AblationResult:
 
 def ablation(
     env: str = "CartPole-v1",
-    seeds: int = 10,
+    seeds: int | Sequence[Seed] = 10,
     total_steps: int = 50_000,
     base: DQNConfig = ABLATION_BASE,
     points: int = 50,
     eval_episodes: int = 10,
     progress: Callable[[str, int, int], None] | None = None,
+    *,
+    seed: Seed = 0,
 ) -> AblationResult:
     """Train each variant on ``seeds`` seeds (compiled, all seeds in one call per variant).
+
+    ``seeds`` is a count (spawned from ``seed``) or the seeds themselves, as everywhere
+    (:func:`bellkit.seeding.seed_list`); every variant trains on the same seeds.
 
     ``progress(variant, index, total)``, when given, is called as each variant starts (index from 1).
 
@@ -86,15 +93,16 @@ def ablation(
         raise ValueError(
             f"the ablation runs on the compiled path; no JAX version of {env!r} ({sorted(JAX_ENVS)})"
         )
-    if seeds < 2:
-        raise ValueError(f"the ablation needs at least 2 seeds for intervals, got {seeds}")
+    run_seeds = seed_list(seeds, seed, bits=32)
+    if len(run_seeds) < 2:
+        raise ValueError(f"the ablation needs at least 2 seeds for intervals, got {seeds!r}")
     curves, final, runs = {}, {}, {}
     steps = np.zeros(points)
     variants = ablation_configs(base)
     for i, (name, cfg) in enumerate(variants.items()):
         if progress is not None:
             progress(name, i + 1, len(variants))
-        res = train_many(cfg, env, range(seeds), total_steps, eval_episodes=eval_episodes)
+        res = train_many(cfg, env, run_seeds, total_steps, eval_episodes=eval_episodes)
         steps, curves[name] = res.learning_curve(points=points)
         final[name] = res.eval_returns.mean(axis=1)
         runs[name] = res

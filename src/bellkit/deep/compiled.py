@@ -8,6 +8,7 @@ the same counters), only the environment differs.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,7 +22,7 @@ from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
 from bellkit.deep.envs import JaxEnv, make_jax_env
 from bellkit.deep.updates import DQNCore, Params, TrainState
-from bellkit.seeding import int_seed
+from bellkit.seeding import seed_list
 from bellkit.specs import check_number
 
 
@@ -172,30 +173,13 @@ def evaluate_jax(
     return returns
 
 
-def run_seeds(seeds: Seed | list[Seed] | tuple[Seed, ...] | range) -> list[int]:
-    """The integer seed of each run of :func:`train_many` (see its ``seeds``).
-
-    Raises:
-        ValueError: For no seeds, a negative one or one of ``2**32`` or more.
-        TypeError: For a seed of another type.
-    """
-    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
-        if seeds < 1:
-            raise ValueError(f"train_many needs at least one seed, got {seeds!r}")
-        return list(range(int(seeds)))
-    if isinstance(seeds, (list, tuple, range)):
-        if not seeds:
-            raise ValueError("train_many needs at least one seed")
-        return [int_seed(s) for s in seeds]
-    return [int_seed(seeds)]
-
-
 def train_many(
     config: DQNConfig,
     env: JaxEnv | str,
-    seeds: Seed | list[Seed] | tuple[Seed, ...] | range,
+    seeds: int | Sequence[Seed],
     total_steps: int,
     *,
+    seed: Seed = 0,
     eval_episodes: int = 20,
 ) -> ManyResult:
     """Train one DQN per seed, all in one compiled, vectorised call.
@@ -204,11 +188,13 @@ def train_many(
         config: Hyperparameters (the same meaning as for :class:`bellkit.deep.DQN`).
         env: A JAX env (:mod:`bellkit.deep.envs`: CartPole, Acrobot, MountainCar, DeepSea) or its
             Gymnasium id (``bellkit/DeepSea-v0`` is DeepSea of size 10; pass ``DeepSea(size)`` for others).
-        seeds: An int ``n`` means seeds ``0..n-1``; a list, tuple or range names the seeds (each
-            any :data:`~bellkit._types.Seed` form); a SeedSequence, Generator or ``None`` is one
-            run, seeded as ``DQN(..., seed=...)`` would be (:func:`bellkit.seeding.int_seed`).
+        seeds: An int ``n`` is ``n`` runs whose seeds are spawned from ``seed``; a list, tuple or
+            range names the seeds (each an int, used as ``DQN(..., seed=s)`` would use it, or
+            any other :data:`~bellkit._types.Seed` form, reduced to one): the meaning
+            :func:`bellkit.seeding.seed_list` gives ``seeds`` everywhere.
         total_steps: Environment steps per seed (summed over ``config.num_envs``). A last partial
             training phase is collected but not trained on.
+        seed: The entry seed an int ``seeds`` spawns from.
         eval_episodes: Greedy evaluation episodes per seed after training.
 
     Returns:
@@ -216,7 +202,7 @@ def train_many(
         on short runs; over long ones XLA's batched matmuls may round differently (docs/dqn.md).
     """
     jax_env = make_jax_env(env) if isinstance(env, str) else env
-    seed_list = run_seeds(seeds)
+    run_seeds = seed_list(seeds, seed, bits=32)
     total_steps = check_number(
         "total_steps",
         total_steps,
@@ -226,11 +212,11 @@ def train_many(
     )
     eval_episodes = check_number("eval_episodes", eval_episodes, low=1, integer=True)
     core = DQNCore(config, jax_env.obs_shape, jax_env.obs_dtype, jax_env.num_actions)
-    core.require_memory(len(seed_list))  # before anything is traced or allocated
+    core.require_memory(len(run_seeds))  # before anything is traced or allocated
 
     def compiled() -> Any:
         run = _run_fn(core, jax_env, total_steps, eval_episodes)
-        keys = jnp.stack([jax.random.key_data(jax.random.key(s)) for s in seed_list])
+        keys = jnp.stack([jax.random.key_data(jax.random.key(s)) for s in run_seeds])
         trainer = jax.jit(jax.vmap(lambda k: run(jax.random.wrap_key_data(k))))
         return jax.device_get(trainer(keys))
 
@@ -240,14 +226,14 @@ def train_many(
     done_np, ret_np = np.asarray(done), np.asarray(ret)
     n_envs = config.num_envs
     ends, returns = [], []
-    for i in range(len(seed_list)):
+    for i in range(len(run_seeds)):
         t_idx, e_idx = np.nonzero(done_np[i])
         order = np.lexsort((e_idx, t_idx))
         ends.append((t_idx[order] + 1) * n_envs)
         returns.append(ret_np[i][t_idx[order], e_idx[order]].astype(np.float64))
     return ManyResult(
         config=config,
-        seeds=tuple(seed_list),
+        seeds=tuple(run_seeds),
         total_steps=total_steps,
         params=params,
         episode_end=tuple(ends),

@@ -14,24 +14,47 @@ Distributional = Literal["none", "c51", "qr"]
 EnsembleEval = Literal["mean", "vote"]
 
 
-#: The real-valued fields, each checked to be a number before its range.
-_REALS = (
-    "learning_rate",
-    "gamma",
-    "tau",
-    "exploration_fraction",
-    "exploration_initial_eps",
-    "exploration_final_eps",
-    "max_grad_norm",
-    "adam_eps",
-    "v_min",
-    "v_max",
-    "priority_alpha",
-    "priority_beta",
-    "priority_eps",
-    "prior_scale",
-    "bootstrap_p",
-)
+#: Each count's least value and each other number's rule, declared once and checked in one loop
+#: by ``specs.check_count`` / ``check_number`` (a number, never a bool, a string or NaN; then its
+#: range), as scikit-learn's ``_parameter_constraints`` declares them. Only the rules that join
+#: fields stay code.
+_COUNTS: dict[str, int] = {
+    **dict.fromkeys(
+        (
+            "batch_size", "buffer_size", "target_update_interval", "train_freq", "n_step", "num_envs",
+            "n_atoms", "ensemble",
+        ),
+        1,
+    ),
+    "learning_starts": 0,
+}  # fmt: skip
+_NUMBERS: dict[str, dict[str, Any]] = {
+    "gradient_steps": {"integer": True, "low": -1, "allowed": "an integer >= 1, or -1"},
+    "learning_rate": {"low": 0.0, "low_open": True},
+    "gamma": {"low": 0.0, "high": 1.0},
+    "tau": {"low": 0.0, "high": 1.0, "low_open": True},
+    "exploration_fraction": {"low": 0.0, "high": 1.0},
+    "exploration_initial_eps": {"low": 0.0, "high": 1.0},
+    "exploration_final_eps": {"low": 0.0, "high": 1.0},
+    "max_grad_norm": {"low": 0.0, "low_open": True},
+    "adam_eps": {"low": 0.0, "low_open": True},
+    "v_min": {},
+    "v_max": {},
+    "priority_alpha": {"low": 0.0},
+    "priority_beta": {"low": 0.0, "high": 1.0},
+    "priority_eps": {"low": 0.0, "low_open": True},
+    "prior_scale": {"low": 0.0},
+    "bootstrap_p": {"low": 0.0, "high": 1.0, "low_open": True},
+}  # fmt: skip
+#: The fields that take one of a few words.
+_CHOICES: dict[str, tuple[str, ...]] = {
+    "activation": ("relu", "tanh"),
+    "loss": ("huber", "squared"),
+    "distributional": ("none", "c51", "qr"),
+    "ensemble_eval": ("mean", "vote"),
+}
+#: The fields that are true or false.
+_FLAGS = ("double_dqn", "dueling", "prioritized")
 
 
 @dataclass(frozen=True)
@@ -129,52 +152,23 @@ class DQNConfig:
     def __post_init__(self) -> None:
         """Reject values no run could use, naming the field and the value."""
         object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))
-        positive = (
-            "batch_size", "buffer_size", "target_update_interval", "train_freq", "n_step", "num_envs",
-            "n_atoms", "ensemble",
-        )  # fmt: skip
-        for name in positive:
-            object.__setattr__(self, name, check_count(f"DQNConfig.{name}", getattr(self, name)))
-        starts = check_number("DQNConfig.learning_starts", self.learning_starts, low=0, integer=True)
-        object.__setattr__(self, "learning_starts", starts)
-        steps = check_number("DQNConfig.gradient_steps", self.gradient_steps, integer=True)
-        object.__setattr__(self, "gradient_steps", steps)
-        for name in _REALS:  # numbers first (never True, a string or NaN), then each field's range
-            value = check_number(f"DQNConfig.{name}", getattr(self, name), finite=True)
+        for name, low in _COUNTS.items():
+            object.__setattr__(self, name, check_count(f"DQNConfig.{name}", getattr(self, name), low=low))
+        for name, rule in _NUMBERS.items():
+            value = check_number(f"DQNConfig.{name}", getattr(self, name), finite=True, **rule)
             object.__setattr__(self, name, value)
-        if self.gradient_steps != -1 and self.gradient_steps < 1:
-            raise ValueError(f"DQNConfig.gradient_steps must be >= 1 or -1, got {self.gradient_steps!r}")
-        if not self.learning_rate > 0:
-            raise ValueError(f"DQNConfig.learning_rate must be > 0, got {self.learning_rate!r}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"DQNConfig.gamma must lie in [0, 1], got {self.gamma!r}")
-        if not 0.0 < self.tau <= 1.0:
-            raise ValueError(f"DQNConfig.tau must lie in (0, 1], got {self.tau!r}")
-        if not 0.0 <= self.exploration_fraction <= 1.0:
-            raise ValueError(
-                f"DQNConfig.exploration_fraction must lie in [0, 1], got {self.exploration_fraction!r}"
-            )
-        for name in ("exploration_initial_eps", "exploration_final_eps"):
-            value = getattr(self, name)
-            if not 0.0 <= value <= 1.0:
-                raise ValueError(f"DQNConfig.{name} must lie in [0, 1], got {value!r}")
-        if not self.adam_eps > 0:
-            raise ValueError(f"DQNConfig.adam_eps must be > 0, got {self.adam_eps!r}")
-        if not self.max_grad_norm > 0:
-            raise ValueError(f"DQNConfig.max_grad_norm must be > 0, got {self.max_grad_norm!r}")
-        if not self.hidden_sizes or min(self.hidden_sizes) < 1:
-            raise ValueError(f"DQNConfig.hidden_sizes must be positive widths, got {self.hidden_sizes!r}")
-        if self.activation not in ("relu", "tanh"):
-            raise ValueError(f"DQNConfig.activation must be 'relu' or 'tanh', got {self.activation!r}")
-        if self.loss not in ("huber", "squared"):
-            raise ValueError(f"DQNConfig.loss must be 'huber' or 'squared', got {self.loss!r}")
-        for name in ("double_dqn", "dueling", "prioritized"):
+        for name, words in _CHOICES.items():
+            if getattr(self, name) not in words:
+                allowed = ", ".join(repr(w) for w in words[:-1]) + f" or {words[-1]!r}"
+                raise ValueError(f"DQNConfig.{name} must be {allowed}, got {getattr(self, name)!r}")
+        for name in _FLAGS:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"DQNConfig.{name} must be true or false, got {getattr(self, name)!r}")
-        if self.distributional not in ("none", "c51", "qr"):
-            raise ValueError(
-                f"DQNConfig.distributional must be 'none', 'c51' or 'qr', got {self.distributional!r}"
-            )
+        # the rules that join fields, or that a range cannot say
+        if self.gradient_steps == 0:
+            raise ValueError("DQNConfig.gradient_steps must be an integer >= 1, or -1, got 0")
+        if not self.hidden_sizes or min(self.hidden_sizes) < 1:
+            raise ValueError(f"DQNConfig.hidden_sizes must be positive widths, got {self.hidden_sizes!r}")
         if self.distributional == "c51" and not (self.n_atoms >= 2 and self.v_min < self.v_max):
             raise ValueError(
                 f"C51 needs n_atoms >= 2 and v_min < v_max, got n_atoms={self.n_atoms}, "
@@ -182,23 +176,11 @@ class DQNConfig:
             )
         if self.distributional == "qr" and self.n_atoms < 2:
             raise ValueError(f"QR-DQN needs n_atoms >= 2 quantiles, got n_atoms={self.n_atoms}")
-        if not self.priority_alpha >= 0:
-            raise ValueError(f"DQNConfig.priority_alpha must be >= 0, got {self.priority_alpha!r}")
-        if not 0.0 <= self.priority_beta <= 1.0:
-            raise ValueError(f"DQNConfig.priority_beta must lie in [0, 1], got {self.priority_beta!r}")
-        if not self.priority_eps > 0:
-            raise ValueError(f"DQNConfig.priority_eps must be > 0, got {self.priority_eps!r}")
-        if not self.prior_scale >= 0:
-            raise ValueError(f"DQNConfig.prior_scale must be >= 0, got {self.prior_scale!r}")
-        if not 0.0 < self.bootstrap_p <= 1.0:
-            raise ValueError(f"DQNConfig.bootstrap_p must lie in (0, 1], got {self.bootstrap_p!r}")
         if self.ensemble > 1 and self.distributional != "none":
             raise ValueError(
                 f"DQNConfig.ensemble = {self.ensemble} needs distributional = 'none' (an ensemble of "
                 f"distributional heads is not supported), got {self.distributional!r}"
             )
-        if self.ensemble_eval not in ("mean", "vote"):
-            raise ValueError(f"DQNConfig.ensemble_eval must be 'mean' or 'vote', got {self.ensemble_eval!r}")
         if self.buffer_size < self.num_envs:
             raise ValueError(
                 f"DQNConfig.buffer_size ({self.buffer_size}) must hold at least one transition per env "

@@ -1,4 +1,4 @@
-"""DQN's pure pieces: the Bellman target and loss, a gradient step, the target update, acting.
+"""DQN's pure pieces beside its losses: a gradient step, the target update, acting, ``DQNCore``.
 
 Each function takes and returns arrays or pytrees of arrays and is named after the math; the agent
 (:mod:`bellkit.deep.agent`) and the compiled trainer (:mod:`bellkit.deep.compiled`) are loops over
@@ -22,6 +22,7 @@ from jax.flatten_util import ravel_pytree
 from bellkit.choice import masked_greedy as masked_greedy  # the host's greedy choice, re-exported
 from bellkit.deep import replay as rb
 from bellkit.deep.config import DQNConfig
+from bellkit.deep.losses import LOSSES, next_action
 from bellkit.deep.networks import MLPWeights, QNetwork, batched_q
 
 Params = jax.Array  # a QNetwork's weights raveled into one float32 vector (``ravel_pytree`` order)
@@ -101,89 +102,6 @@ def allowed_action(mask: np.ndarray, uniform: np.ndarray) -> np.ndarray:
     return chosen
 
 
-def next_action(batch: rb.Batch, chooser: jax.Array) -> jax.Array:
-    """``a' = argmax_a chooser(s', a)``, over the actions allowed in ``s'`` when the batch has masks."""
-    if batch.next_mask is not None:
-        chooser = jnp.where(batch.next_mask, chooser, -jnp.inf)
-    return jnp.argmax(chooser, axis=-1)
-
-
-def _at(values: jax.Array, action: jax.Array) -> jax.Array:
-    """Row ``i``'s entry (or atoms) for ``action[i]``: ``(batch, actions[, atoms]) -> (batch[, atoms])``."""
-    index = action.reshape(action.shape + (1,) * (values.ndim - 1))
-    return jnp.take_along_axis(values, index, axis=1)[:, 0]
-
-
-def td_target(batch: rb.Batch, q_next_target: jax.Array, q_next_online: jax.Array | None = None) -> jax.Array:
-    """The (n-step) Bellman target ``y = R + discount * Q_target(s', a')``.
-
-    ``a' = argmax Q_target(s', .)`` (DQN), or ``argmax Q_online(s', .)`` when ``q_next_online`` is given
-    (Double DQN). ``batch.discount`` already holds ``gamma^m`` and the zero for terminal states. With
-    action masks (``batch.next_mask``) the argmax runs over the actions allowed in ``s'`` only.
-    """
-    a_next = next_action(batch, q_next_target if q_next_online is None else q_next_online)
-    return batch.reward + batch.discount * _at(q_next_target, a_next)
-
-
-def categorical_projection(
-    support: jax.Array, probs: jax.Array, reward: jax.Array, discount: jax.Array
-) -> jax.Array:
-    """C51's target: the distribution of ``reward + discount * Z`` projected onto ``support``.
-
-    Each shifted atom ``Tz_j = clip(r + discount z_j, v_min, v_max)`` lies between support points
-    ``l = floor(b_j)`` and ``u = ceil(b_j)``, ``b_j = (Tz_j - v_min) / dz``, and gives them
-    ``p_j (u - b_j)`` and ``p_j (b_j - l)`` (Bellemare et al. 2017, Algorithm 1); an atom exactly on
-    a point (``l = u``) gives it all of ``p_j``. That is ``m_i = sum_j p_j max(0, 1 - |Tz_j - z_i| / dz)``,
-    computed with two scatter-adds of ``batch x atoms`` entries rather than the ``atoms^2`` kernel.
-
-    Args:
-        support: The atoms ``z``, evenly spaced, ``(atoms,)``.
-        probs: ``p_j``, the next state's distribution for the chosen action, ``(batch, atoms)``.
-        reward: ``(batch,)``.
-        discount: ``(batch,)``, 0 where the episode terminated.
-
-    Returns:
-        ``(batch, atoms)`` probabilities.
-    """
-    n = support.shape[0]
-    dz = support[1] - support[0]
-    shifted = jnp.clip(reward[:, None] + discount[:, None] * support[None, :], support[0], support[-1])
-    b = jnp.clip((shifted - support[0]) / dz, 0.0, n - 1)
-    lower, upper = jnp.floor(b), jnp.ceil(b)
-    to_lower = probs * jnp.where(upper == lower, 1.0, upper - b)
-    to_upper = probs * (b - lower)
-    rows = jnp.broadcast_to(jnp.arange(probs.shape[0])[:, None], probs.shape)
-    m = jnp.zeros_like(probs).at[rows, lower.astype(jnp.int32)].add(to_lower)
-    projected: jax.Array = m.at[rows, upper.astype(jnp.int32)].add(to_upper)
-    return projected
-
-
-def categorical_loss(logits: jax.Array, target: jax.Array) -> jax.Array:
-    """Cross-entropy ``-sum_i m_i log p_i`` of the predicted atoms (logits) against the target ``m``."""
-    loss: jax.Array = -jnp.sum(target * jax.nn.log_softmax(logits, axis=-1), axis=-1)
-    return loss
-
-
-def quantile_huber_loss(quantiles: jax.Array, target: jax.Array, kappa: float = 1.0) -> jax.Array:
-    """QR-DQN's loss: ``sum_i mean_j |tau_i - 1{u_ij < 0}| L_kappa(u_ij) / kappa``, ``u_ij = T_j - theta_i``.
-
-    ``tau_i = (2i + 1) / (2N)`` are the quantile midpoints and ``L_kappa`` the Huber loss (Dabney et
-    al. 2018, eq. 10).
-
-    Args:
-        quantiles: ``theta_i(s, a)``, ``(batch, N)``.
-        target: ``T_j = r + discount theta_j(s', a')``, ``(batch, N')``.
-        kappa: The Huber threshold.
-    """
-    n = quantiles.shape[-1]
-    tau = (jnp.arange(n, dtype=jnp.float32) + 0.5) / n
-    u = target[:, None, :] - quantiles[:, :, None]  # (batch, i, j)
-    huber = optax.huber_loss(u, delta=kappa)
-    weight = jnp.abs(tau[None, :, None] - (u < 0).astype(jnp.float32))
-    loss: jax.Array = jnp.sum(jnp.mean(weight * huber / kappa, axis=-1), axis=-1)
-    return loss
-
-
 def action_values(config: DQNConfig, out: Any, support: Any, xp: Any) -> Any:
     """``Q(s, a)`` from the network's outputs.
 
@@ -203,12 +121,6 @@ def vote(q: jax.Array) -> jax.Array:
     """The action most heads' greedy choices agree on (lowest on ties), from ``(heads, batch, actions)``."""
     votes = jnp.sum(jax.nn.one_hot(jnp.argmax(q, axis=-1), q.shape[-1]), axis=0)
     return jnp.argmax(votes, axis=-1)
-
-
-def bellman_error(kind: str, td: jax.Array) -> jax.Array:
-    """Per-sample loss of the TD error ``td = Q(s, a) - y``: optax's Huber (delta 1) or half squared."""
-    loss: jax.Array = optax.huber_loss(td, delta=1.0) if kind == "huber" else optax.l2_loss(td)
-    return loss
 
 
 @dataclass(frozen=True)
@@ -425,21 +337,8 @@ class DQNCore:
         priority is the loss itself for both).
         """
         cfg = self.config
-        chooser = self.values(out_next if cfg.double_dqn else target_next)
-        if cfg.distributional == "none":
-            y = jax.lax.stop_gradient(td_target(batch, target_next, out_next if cfg.double_dqn else None))
-            td = _at(out, batch.action) - y
-            return bellman_error(cfg.loss, td), jnp.abs(td)
-        a_next = next_action(batch, chooser)
-        if cfg.distributional == "c51":
-            probs = jax.nn.softmax(_at(target_next, a_next), axis=-1)
-            m = categorical_projection(jnp.asarray(self.support), probs, batch.reward, batch.discount)
-            loss = categorical_loss(_at(out, batch.action), jax.lax.stop_gradient(m))
-            return loss, loss
-        theta_next = _at(target_next, a_next)
-        target = batch.reward[:, None] + batch.discount[:, None] * theta_next
-        loss = quantile_huber_loss(_at(out, batch.action), jax.lax.stop_gradient(target))
-        return loss, loss
+        a_next = next_action(batch, self.values(out_next if cfg.double_dqn else target_next))
+        return LOSSES[cfg.distributional](out, target_next, a_next, batch, self.support, cfg.loss)
 
     def loss(
         self, params: Params, target_params: Params, batch: rb.Batch, prior: Params | None = None

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from bellkit._types import FloatArray, Seed
+from bellkit.choice import epsilon_greedy_probabilities
 from bellkit.estimation.transitions import Transitions
 from bellkit.seeding import make_rng
 from bellkit.specs import check_count, check_number
@@ -34,9 +35,7 @@ class EpsilonGreedyPolicy:
 
     def probabilities(self) -> FloatArray:
         """``mu(a | s)`` for every state and action ``(S, A)``: ``epsilon / A`` plus the greedy share."""
-        best = self.Q.max(axis=1, keepdims=True) == self.Q
-        A = self.Q.shape[1]
-        return np.asarray(self.epsilon / A + (1 - self.epsilon) * best / best.sum(axis=1, keepdims=True))
+        return epsilon_greedy_probabilities(self.Q.max(axis=1, keepdims=True) == self.Q, self.epsilon)
 
     def __call__(self, s: int, rng: np.random.Generator) -> int:
         """The action in state ``s``."""

@@ -142,7 +142,7 @@ class TabularTask:
             q_init=q_init,
             max_episode_steps=named.max_episode_steps,
         )
-        res = learn(named.mdp, tc, run_seeds=seeds)
+        res = learn(named.mdp, tc, seeds=seeds)
         out = []
         for i in range(len(seeds)):
             rets = np.asarray(res.episode_returns[i], dtype=np.float64)

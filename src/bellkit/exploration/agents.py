@@ -9,6 +9,7 @@ messages.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from bellkit.exploration import kernels as k
 from bellkit.specs import Form, Param, Registry
@@ -25,8 +26,8 @@ class Agent:
         spec: The spec as given, normalised (``mbie-eb:0.5``).
         kind: The kernels' agent code.
         epsilon: Probability of a random action (``ce``, ``q-learning``).
-        p1: The first parameter (see :class:`~bellkit.exploration.kernels.Rule`).
-        p2: The second parameter.
+        params: The agent's own parameters by their :class:`~bellkit.exploration.kernels.Rule`
+            field names (``(("delta", 0.05), ("scale", 0.1))`` for MBIE).
         episodic_only: Whether the agent needs a horizon (UCBVI).
     """
 
@@ -34,20 +35,19 @@ class Agent:
     spec: str
     kind: int
     epsilon: float = 0.0
-    p1: float = 0.0
-    p2: float = 1.0
+    params: tuple[tuple[str, float | bool], ...] = ()
     episodic_only: bool = False
 
     def rule(self, r_max: float, gamma: float, horizon: int, tol: float, max_iter: int) -> k.Rule:
         """The numbers the kernels read, for a model with reward bound ``r_max`` and discount ``gamma``."""
-        return k.Rule(self.kind, self.epsilon, self.p1, self.p2, r_max, gamma, horizon, tol, max_iter)
+        named: dict[str, Any] = dict(self.params)
+        return k.Rule(self.kind, self.epsilon, r_max, gamma, horizon, tol, max_iter, **named)
 
 
-def _agent(name: str, kind: int, **fields: float | bool) -> Agent:
-    shown = ":".join(
-        f"{v:g}" for key, v in fields.items() if key in ("epsilon", "p1", "p2") and v is not None
-    )
-    return Agent(name, f"{name}:{shown}" if shown else name, kind, **fields)  # type: ignore[arg-type]
+def _agent(name: str, kind: int, epsilon: float | None = None, **params: float) -> Agent:
+    """An agent whose spec lists its values in order (``mbie:0.05:0.1``)."""
+    shown = ":".join(f"{v:g}" for v in ([epsilon] if epsilon is not None else []) + list(params.values()))
+    return Agent(name, f"{name}:{shown}" if shown else name, kind, epsilon or 0.0, tuple(params.items()))
 
 
 AGENTS = Registry(
@@ -56,7 +56,7 @@ AGENTS = Registry(
         Form(
             "rmax",
             (Param("m", "int", default=16, low=1),),
-            lambda m: _agent("rmax", k.RMAX, p1=float(m)),
+            lambda m: _agent("rmax", k.RMAX, m=float(m)),
             note="R-MAX: a pair is known after M visits",
         ),
         Form(
@@ -65,13 +65,13 @@ AGENTS = Registry(
                 Param("delta", default=0.05, low=0.0, high=1.0, low_open=True, high_open=True),
                 Param("scale", default=0.1, low=0.0, low_open=True),
             ),
-            lambda delta, scale: _agent("mbie", k.MBIE, p1=delta, p2=scale),
+            lambda delta, scale: _agent("mbie", k.MBIE, delta=delta, scale=scale),
             note="MBIE: confidence 1 - DELTA, widths times SCALE",
         ),
         Form(
             "mbie-eb",
             (Param("beta", default=0.1, low=0.0),),
-            lambda beta: _agent("mbie-eb", k.MBIE_EB, p1=beta),
+            lambda beta: _agent("mbie-eb", k.MBIE_EB, beta=beta),
             note="bonus BETA r_max / sqrt(n)",
         ),
         Form(
@@ -79,16 +79,16 @@ AGENTS = Registry(
             (
                 Param("bonus", "str", default="bernstein", choices=("bernstein", "hoeffding")),
                 Param("scale", default=1.0, low=0.0),
+                Param("delta", default=0.1, low=0.0, high=1.0, low_open=True, high_open=True),
             ),
-            lambda bonus, scale: Agent(
+            lambda bonus, scale, delta: Agent(
                 "ucbvi",
-                f"ucbvi:{bonus}:{scale:g}",
+                f"ucbvi:{bonus}:{scale:g}" + ("" if delta == 0.1 else f":{delta:g}"),
                 k.UCBVI,
-                p1=float(bonus == "bernstein"),
-                p2=scale,
+                params=(("bernstein", bonus == "bernstein"), ("scale", scale), ("delta", delta)),
                 episodic_only=True,
             ),
-            note="episodic; bonus times SCALE",
+            note="episodic; bonus times SCALE, confidence 1 - DELTA",
         ),
         Form(
             "psrl",
@@ -97,20 +97,23 @@ AGENTS = Registry(
                 Param("epochs", "str", default="doubling", choices=("doubling", "tsde")),
             ),
             lambda prior, epochs: Agent(
-                "psrl", f"psrl:{prior:g}:{epochs}", k.PSRL, p1=prior, p2=float(epochs == "tsde")
+                "psrl",
+                f"psrl:{prior:g}:{epochs}",
+                k.PSRL,
+                params=(("prior", prior), ("tsde", epochs == "tsde")),
             ),
             note="Dirichlet(PRIOR) on T; continuing epochs by the doubling rule or TSDE's",
         ),
         Form(
             "ucrl2",
             (Param("delta", default=0.05, low=0.0, high=1.0, low_open=True, high_open=True),),
-            lambda delta: _agent("ucrl2", k.UCRL2, p1=delta),
+            lambda delta: _agent("ucrl2", k.UCRL2, delta=delta),
             note="confidence 1 - DELTA",
         ),
         Form(
             "ce",
             (Param("epsilon", default=0.1, low=0.0, high=1.0), Param("laplace", default=1.0, low=0.0)),
-            lambda epsilon, laplace: _agent("ce", k.CE, epsilon=epsilon, p1=laplace),
+            lambda epsilon, laplace: _agent("ce", k.CE, epsilon=epsilon, laplace=laplace),
             note="certainty equivalence, epsilon-greedy on the Laplace estimate",
         ),
         Form(
@@ -119,13 +122,13 @@ AGENTS = Registry(
                 Param("epsilon", default=0.1, low=0.0, high=1.0),
                 Param("alpha", default=0.1, low=0.0, high=1.0, low_open=True),
             ),
-            lambda epsilon, alpha: _agent("q-learning", k.Q_LEARNING, epsilon=epsilon, p1=alpha),
+            lambda epsilon, alpha: _agent("q-learning", k.Q_LEARNING, epsilon=epsilon, alpha=alpha),
             note="epsilon-greedy Q-learning with step size ALPHA",
         ),
         Form(
             "optimistic-q",
             (Param("alpha", default=0.1, low=0.0, high=1.0, low_open=True),),
-            lambda alpha: _agent("optimistic-q", k.OPTIMISTIC_Q, p1=alpha),
+            lambda alpha: _agent("optimistic-q", k.OPTIMISTIC_Q, alpha=alpha),
             note="greedy Q-learning from Q = r_max / (1 - gamma)",
         ),
     ),

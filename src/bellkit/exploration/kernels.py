@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit, prange
 
 from bellkit._cache import numba_cache
-from bellkit.tabular.step import epsilon_greedy, q_learning_target, td_update, uniform
+from bellkit.tabular.step import epsilon_greedy, epsilon_greedy_weight, q_learning_target, td_update, uniform
 
 #: numba's on-disk cache, where a writable folder exists (bellkit._cache).
 CACHE = numba_cache()
@@ -49,16 +49,15 @@ def is_model_based(kind: int) -> bool:
 
 
 class Rule(NamedTuple):
-    """An agent as numbers the kernels read (built by :meth:`bellkit.exploration.agents.Agent.rule`)."""
+    """An agent as numbers the kernels read (built by :meth:`bellkit.exploration.agents.Agent.rule`).
+
+    Each parameter has its own field; an agent reads only its own (the others keep their defaults).
+    """
 
     kind: int
     """The agent code (``CE`` .. ``OPTIMISTIC_Q``)."""
     epsilon: float
     """Probability of a uniformly random action (``ce:eps``, ``q-learning:eps``; 0 for the others)."""
-    p1: float
-    """First parameter: Laplace pseudo-count, m, delta, beta, Bernstein (1) or Hoeffding (0), prior, alpha."""
-    p2: float
-    """Second parameter: the width scale of MBIE and UCBVI; PSRL's epochs (0 doubling, 1 TSDE)."""
     r_max: float
     """The reward bound the optimistic agents are told."""
     gamma: float
@@ -69,6 +68,24 @@ class Rule(NamedTuple):
     """Value iteration's tolerance (relative to ``r_max / (1 - gamma)``, or ``r_max`` for the average)."""
     max_iter: int
     """Value iteration's sweep cap per plan."""
+    laplace: float = 0.0
+    """CE: the estimate's pseudo-count."""
+    m: float = 1.0
+    """R-MAX: visits after which a pair is known."""
+    delta: float = 0.05
+    """MBIE, UCRL2, UCBVI: the confidence parameter (widths hold with probability ``1 - delta``)."""
+    scale: float = 1.0
+    """MBIE, UCBVI: what the widths or bonuses are multiplied by."""
+    beta: float = 0.0
+    """MBIE-EB: the bonus, in units of ``r_max``."""
+    bernstein: bool = True
+    """UCBVI: the Bernstein bonus (else Hoeffding's)."""
+    prior: float = 1.0
+    """PSRL: the Dirichlet prior's pseudo-count."""
+    tsde: bool = False
+    """PSRL: TSDE's epochs (else the doubling rule)."""
+    alpha: float = 0.1
+    """Q-learning, optimistic Q-learning: the step size."""
 
 
 class TrueModel(NamedTuple):
@@ -438,7 +455,7 @@ def record(N: Any, Nsas: Any, Rsum: Any, R2sum: Any, s: int, a: int, r: float, s
 def q_update(Q: Any, N: Any, s: int, a: int, r: float, s2: int, terminated: bool, rule: Any) -> None:
     """One Q-learning update with step size ``alpha`` (the tabular learners' target and TD step)."""
     target = q_learning_target(r, Q[s2], rule.gamma, terminated)
-    Q[s, a] = td_update(Q[s, a], target, rule.p1)
+    Q[s, a] = td_update(Q[s, a], target, rule.alpha)
 
 
 @njit(cache=CACHE)
@@ -488,9 +505,7 @@ def episode_value(model: Any, sets: Any, epsilon: float, A: int) -> float:
                     n_set += 1
             v = 0.0
             for a in range(A):
-                w = epsilon / A
-                if (bits >> np.int64(a)) & np.int64(1):
-                    w += (1.0 - epsilon) / n_set
+                w = epsilon_greedy_weight((bits >> np.int64(a)) & np.int64(1), 1, n_set, A, epsilon)
                 if w == 0.0:
                     continue
                 row = s * A + a
@@ -550,64 +565,127 @@ def new_counts(S: int, A: int, H: int, rule: Rule, terminal: Any) -> Counts:
     )
 
 
+# ---------------------------------------------------------------------- one planner per agent
 @njit(cache=CACHE)
 def plan(c: Any, rule: Any, t: int, total_steps: int, st: Any) -> None:
     """The agent's plan from its counts at time ``t``: fills ``c.Q`` (and ``c.V``)."""
-    S, A = c.N.shape
-    H = rule.horizon
     kind = rule.kind
-    vmax = rule.r_max / (1.0 - rule.gamma) if rule.gamma < 1.0 else rule.r_max
-    tol = rule.tol * vmax
-    if kind == PSRL:
-        prior = np.array([0.0, 1.0, 1.0, rule.r_max * rule.r_max])
-        sample_posterior(c.N, c.Nsas, c.Rsum, c.R2sum, rule.p1, prior, st, c.P_hat, c.r_hat)
-        c.eps[:] = 0.0
-    elif kind == CE:
-        empirical_model(c.N, c.Nsas, c.Rsum, rule.p1, c.P_hat, c.r_hat)
-        c.eps[:] = 0.0
-    else:
-        empirical_model(c.N, c.Nsas, c.Rsum, 0.0, c.P_hat, c.r_hat)
-        c.eps[:] = 0.0
-    if kind == UCBVI:
-        L = math.log(5.0 * S * A * max(total_steps, 1) / 0.1)
-        ucbvi_plan(c.P_hat, c.r_hat, c.N, c.terminal, rule.r_max, L, rule.p1 > 0.5, rule.p2, c.Q)
-        return
-    r = c.r_hat
-    if kind == MBIE or kind == UCRL2:  # noqa: SIM109 (numba)
-        if kind == MBIE:
-            mbie_widths(c.N, rule.p1, rule.p2, rule.r_max, c.eps, c.r_width)
-        else:
-            ucrl2_widths(c.N, float(t), rule.p1, rule.r_max, c.eps, c.r_width)
-        r = np.minimum(c.r_hat + c.r_width, rule.r_max)
+    if kind == CE:
+        plan_ce(c, rule)
+    elif kind == RMAX:
+        plan_rmax(c, rule)
+    elif kind == MBIE:
+        plan_mbie(c, rule)
     elif kind == MBIE_EB:
-        r = c.r_hat.copy()
+        plan_mbie_eb(c, rule)
+    elif kind == UCBVI:
+        plan_ucbvi(c, rule, total_steps)
+    elif kind == PSRL:
+        plan_psrl(c, rule, st)
+    elif kind == UCRL2:
+        plan_ucrl2(c, rule, t)
+
+
+@njit(cache=CACHE)
+def plan_ce(c: Any, rule: Any) -> None:
+    """Certainty equivalence: the Laplace-corrected estimate, planned as if it were the truth."""
+    empirical_model(c.N, c.Nsas, c.Rsum, rule.laplace, c.P_hat, c.r_hat)
+    c.eps[:] = 0.0
+    c.pinned[:] = False
+    _solve(c, rule, c.r_hat, np.inf, rule.gamma, rule.tol * _vmax(rule))
+
+
+@njit(cache=CACHE)
+def plan_rmax(c: Any, rule: Any) -> None:
+    """R-MAX: the empirical model, each pair tried fewer than ``m`` times worth ``r_max`` for ever."""
+    empirical_model(c.N, c.Nsas, c.Rsum, 0.0, c.P_hat, c.r_hat)
+    c.eps[:] = 0.0
+    unknown_pairs(c.N, rule.m, c.pinned)
+    _solve(c, rule, c.r_hat, rule.r_max, rule.gamma, rule.tol * _vmax(rule))
+
+
+@njit(cache=CACHE)
+def plan_mbie(c: Any, rule: Any) -> None:
+    """MBIE: the best model within ``mbie_widths`` of the estimate, rewards raised by theirs."""
+    empirical_model(c.N, c.Nsas, c.Rsum, 0.0, c.P_hat, c.r_hat)
+    c.eps[:] = 0.0
+    mbie_widths(c.N, rule.delta, rule.scale, rule.r_max, c.eps, c.r_width)
+    unknown_pairs(c.N, 1.0, c.pinned)  # an untried pair: r_max / (1 - gamma)
+    r = np.minimum(c.r_hat + c.r_width, rule.r_max)
+    _solve(c, rule, r, rule.r_max, rule.gamma, rule.tol * _vmax(rule))
+
+
+@njit(cache=CACHE)
+def plan_mbie_eb(c: Any, rule: Any) -> None:
+    """MBIE-EB: the empirical model with the bonus ``mbie_eb_bonus`` on every tried pair."""
+    empirical_model(c.N, c.Nsas, c.Rsum, 0.0, c.P_hat, c.r_hat)
+    c.eps[:] = 0.0
+    S, A = c.N.shape
+    r = c.r_hat.copy()
+    for s in range(S):
+        for a in range(A):
+            if c.N[s, a] > 0:
+                r[s, a] += mbie_eb_bonus(c.N[s, a], rule.beta * rule.r_max)
+    unknown_pairs(c.N, 1.0, c.pinned)  # an untried pair: r_max / (1 - gamma)
+    _solve(c, rule, r, rule.r_max, rule.gamma, rule.tol * _vmax(rule))
+
+
+@njit(cache=CACHE)
+def plan_ucbvi(c: Any, rule: Any, total_steps: int) -> None:
+    """UCBVI: backward induction on the empirical model with ``ucbvi_bonus`` (episodic)."""
+    empirical_model(c.N, c.Nsas, c.Rsum, 0.0, c.P_hat, c.r_hat)
+    c.eps[:] = 0.0
+    S, A = c.N.shape
+    L = math.log(5.0 * S * A * max(total_steps, 1) / rule.delta)
+    ucbvi_plan(c.P_hat, c.r_hat, c.N, c.terminal, rule.r_max, L, rule.bernstein, rule.scale, c.Q)
+
+
+@njit(cache=CACHE)
+def plan_psrl(c: Any, rule: Any, st: Any) -> None:
+    """PSRL: one model drawn from the posterior (``sample_posterior``), planned undiscounted."""
+    prior = np.array([0.0, 1.0, 1.0, rule.r_max * rule.r_max])
+    sample_posterior(c.N, c.Nsas, c.Rsum, c.R2sum, rule.prior, prior, st, c.P_hat, c.r_hat)
+    c.eps[:] = 0.0
+    c.pinned[:] = False
+    _solve(c, rule, c.r_hat, np.inf, 1.0, rule.tol * rule.r_max)
+
+
+@njit(cache=CACHE)
+def plan_ucrl2(c: Any, rule: Any, t: int) -> None:
+    """UCRL2: extended value iteration within ``ucrl2_widths``, to ``1 / sqrt(t)`` (Jaksch et al.)."""
+    empirical_model(c.N, c.Nsas, c.Rsum, 0.0, c.P_hat, c.r_hat)
+    c.eps[:] = 0.0
+    ucrl2_widths(c.N, float(t), rule.delta, rule.r_max, c.eps, c.r_width)
+    c.pinned[:] = False
+    r = np.minimum(c.r_hat + c.r_width, rule.r_max)
+    _solve(c, rule, r, rule.r_max, 1.0, max(rule.tol, 1.0 / math.sqrt(max(t, 1))) * rule.r_max)
+
+
+@njit(cache=CACHE)
+def _vmax(rule: Any) -> float:
+    """The value scale: ``r_max / (1 - gamma)``, or ``r_max`` undiscounted."""
+    return float(rule.r_max / (1.0 - rule.gamma) if rule.gamma < 1.0 else rule.r_max)
+
+
+@njit(cache=CACHE)
+def _solve(c: Any, rule: Any, r: Any, cap: float, gamma: float, tol: float) -> None:
+    """Plan on ``(c.P_hat, r)`` within ``c.eps``, the pinned pairs at their optimistic value.
+
+    Episodic: extended backward induction, values capped at ``cap (H - h)``; a pinned pair pays
+    ``r_max`` at every step left. Continuing: extended value iteration at ``gamma`` (1: average
+    reward) to ``tol``.
+    """
+    H = rule.horizon
+    if H > 0:
+        S, A = c.N.shape
         for s in range(S):
             for a in range(A):
-                if c.N[s, a] > 0:
-                    r[s, a] += mbie_eb_bonus(c.N[s, a], rule.p1 * rule.r_max)
-    if kind == RMAX:
-        unknown_pairs(c.N, rule.p1, c.pinned)
-    elif kind == MBIE or kind == MBIE_EB:  # noqa: SIM109 (numba)
-        unknown_pairs(c.N, 1.0, c.pinned)  # an untried pair: r_max / (1 - gamma)
-    else:
-        c.pinned[:] = False
-    if H > 0:
-        cap = rule.r_max if kind == UCRL2 or kind == MBIE or kind == MBIE_EB or kind == RMAX else np.inf  # noqa: SIM109 (numba)
-        if kind == RMAX or kind == MBIE or kind == MBIE_EB:  # noqa: SIM109 (numba)
-            for s in range(S):
-                for a in range(A):
-                    if c.pinned[s, a]:
-                        r[s, a] = rule.r_max * H  # capped to r_max (H - h) below
-                        c.eps[s, a] = 0.0
+                if c.pinned[s, a]:
+                    r[s, a] = rule.r_max * H  # capped to r_max (H - h) below
+                    c.eps[s, a] = 0.0
         extended_backward_induction(c.P_hat, r, c.eps, c.terminal, cap, c.Q)
         return
-    gamma = 1.0 if kind == UCRL2 or kind == PSRL else rule.gamma  # noqa: SIM109 (numba)
-    if gamma == 1.0:
-        # UCRL2 plans to accuracy 1 / sqrt(t) (Jaksch et al.); PSRL's sampled model to rule.tol.
-        tol = (
-            rule.tol * rule.r_max if kind == PSRL else max(rule.tol, 1.0 / math.sqrt(max(t, 1))) * rule.r_max
-        )
-    extended_value_iteration(c.P_hat, r, c.eps, c.pinned, vmax, gamma, c.V, c.Q[0], tol, rule.max_iter)
+    extended_value_iteration(c.P_hat, r, c.eps, c.pinned, _vmax(rule), gamma, c.V, c.Q[0], tol, rule.max_iter)
 
 
 @njit(cache=CACHE)
@@ -624,8 +702,8 @@ def replans(c: Any, rule: Any, t: int, s: int, a: int, t_epoch: int, last_epoch:
     if kind == CE or kind == MBIE or kind == MBIE_EB:  # noqa: SIM109 (numba)
         return True
     if kind == RMAX:
-        return bool(c.N[s, a] == rule.p1)
-    if kind == PSRL and rule.p2 > 0.5:  # TSDE
+        return bool(c.N[s, a] == rule.m)
+    if kind == PSRL and rule.tsde:
         return bool(t - t_epoch > last_epoch or c.N[s, a] > 2.0 * max(1.0, c.N_epoch[s, a]))
     if kind == UCRL2 or kind == PSRL:  # noqa: SIM109 (numba)
         return bool(c.N[s, a] - c.N_epoch[s, a] >= max(1.0, c.N_epoch[s, a]))

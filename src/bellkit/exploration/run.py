@@ -29,13 +29,29 @@ from bellkit._memory import require_memory
 from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.exploration import kernels as k
 from bellkit.exploration.agents import Agent, parse_agent
+from bellkit.exploration.scoring import (
+    gain_vector,
+    optimal_gain,
+    optimal_total_reward,
+    policy_chain,
+    policy_gains,
+    restart_model,
+)
 from bellkit.mdp.model import FiniteMDP
-from bellkit.seeding import spawn_seeds
+from bellkit.seeding import seed_count, seed_list
 from bellkit.specs import check_count, check_number
 from bellkit.stats import cut_to_support, mean_interval
 from bellkit.tabular.step import seed_state
 
-__all__ = ["ExplorationResult", "optimal_gain", "optimal_total_reward", "run", "run_python"]
+__all__ = [
+    "ExplorationResult",
+    "optimal_gain",
+    "optimal_total_reward",
+    "policy_gains",
+    "restart_model",
+    "run",
+    "run_python",
+]
 
 #: Memory the recorded policies may take (bytes): more seeds run in chunks.
 _EVENT_BUDGET = 2**28
@@ -120,138 +136,6 @@ class ExplorationResult:
         }
 
 
-def restart_model(mdp: FiniteMDP) -> FiniteMDP:
-    """The continuing chain an agent lives in: entering a terminal state restarts from ``mdp.initial``.
-
-    Sparse: a row that can enter a terminal state gets that probability spread as ``mdp.initial``.
-    """
-    term = mdp.terminal
-    if not term.any():
-        return mdp
-    T = sp.csr_array(mdp.to_dense().T_flat if mdp.uniform is not None else mdp.csr())
-    into = np.asarray(T[:, np.flatnonzero(term)].sum(axis=1)).ravel()
-    keep = sp.csr_array(T @ sp.diags_array((~term).astype(np.float64)))
-    restart = sp.csr_array(sp.csr_array(into[:, None]) @ sp.csr_array(mdp.initial[None, :]))
-    T2 = sp.csr_array(keep + restart)
-    T2.eliminate_zeros()
-    return FiniteMDP(T2, mdp.R, mdp.gamma, initial=mdp.initial, allowed=mdp.allowed)
-
-
-def _lu_solve(M: Any, b: FloatArray) -> FloatArray:
-    from scipy.sparse.linalg import splu
-
-    return np.asarray(splu(sp.csc_array(M)).solve(np.asarray(b, dtype=np.float64)), dtype=np.float64)
-
-
-def gain_vector(P: Any, r: FloatArray) -> FloatArray:
-    """The exact gain of the chain ``P`` with rewards ``r`` from each state, any number of closed classes.
-
-    Each closed class earns its stationary average; a transient state earns the average of the
-    classes it ends in, weighted by the probability of ending there. Dense solves up to 3000
-    states, sparse LU above.
-    """
-    from bellkit.planning.average_reward import closed_classes
-
-    P = sp.csr_array(P)
-    r = np.asarray(r, dtype=np.float64)
-    S = P.shape[0]
-    dense = P.toarray() if S <= 3000 else None
-    g = np.zeros(S)
-    recurrent = np.zeros(S, dtype=bool)
-    for C in closed_classes(P):
-        if len(C) == 1:
-            g[C] = r[C[0]]
-        else:  # pi (I - P_CC) = 0 with sum(pi) = 1 in place of the first equation
-            b = np.zeros(len(C))
-            b[0] = 1.0
-            if dense is not None:
-                M = (np.eye(len(C)) - dense[np.ix_(C, C)]).T
-                M[0, :] = 1.0
-                pi = np.linalg.solve(M, b)
-            else:
-                L = sp.lil_array(sp.csr_array(sp.eye_array(len(C)) - P[C][:, C]).T)
-                L[0, :] = np.ones((1, len(C)))
-                pi = _lu_solve(L, b)
-            g[C] = float(pi @ r[C])
-        recurrent[C] = True
-    trans = np.flatnonzero(~recurrent)
-    if trans.size:
-        rec = np.flatnonzero(recurrent)
-        if dense is not None:
-            M = np.eye(trans.size) - dense[np.ix_(trans, trans)]
-            g[trans] = np.linalg.solve(M, dense[np.ix_(trans, rec)] @ g[rec])
-        else:
-            g[trans] = _lu_solve(sp.eye_array(trans.size) - P[trans][:, trans], P[trans][:, rec] @ g[rec])
-    return g
-
-
-def _policy_chain(T_flat: Any, R: FloatArray, bits: IntArray, epsilon: float) -> tuple[Any, FloatArray]:
-    """``(P_pi, r_pi)`` of the policy in force: ``epsilon`` uniform, else uniform over the set ``bits``."""
-    S, A = R.shape
-    mask = ((bits[:, None] >> np.arange(A)[None, :]) & 1).astype(np.float64)
-    pi = epsilon / A + (1.0 - epsilon) * mask / mask.sum(axis=1, keepdims=True)
-    rows = np.repeat(np.arange(S), A)
-    weights = sp.csr_array((pi.ravel(), (rows, np.arange(S * A))), shape=(S, S * A))
-    return sp.csr_array(weights @ T_flat), np.einsum("sa,sa->s", pi, R)
-
-
-def optimal_gain(mdp: FiniteMDP) -> FloatArray:
-    """The optimal gain from each state of the restarting chain (:func:`restart_model`), exactly.
-
-    Relative value iteration finds an optimal policy; its gain vector is then computed exactly.
-
-    Raises:
-        ValueError: If relative value iteration does not settle (a periodic or multichain optimum).
-    """
-    from bellkit.planning.average_reward import relative_value_iteration
-
-    model = restart_model(mdp).replace(gamma=1.0)
-    try:
-        sol = relative_value_iteration(model, tol=1e-9)
-    except ValueError as exc:
-        raise ValueError(f"the optimal gain of this model is not known: {exc}") from None
-    bits = (np.int64(1) << np.asarray(sol.policy, dtype=np.int64)).astype(np.int64)
-    return gain_vector(*_policy_chain(sp.csr_array(model.csr()), np.asarray(model.R), bits, 0.0))
-
-
-def optimal_total_reward(mdp: FiniteMDP, steps: int, horizon: int | None = None) -> float:
-    """The expected total reward of an optimal (non-stationary) policy over ``steps`` steps: the ceiling.
-
-    Continuing: backward induction over ``steps`` undiscounted steps of the restarting chain, from
-    the initial distribution; once the increments ``V_{n+1} - V_n`` are the same in every state (to
-    1e-12 of the reward scale) each further step adds exactly that gain, and the rest is added at
-    once. Episodic: ``steps // horizon`` episodes of the optimal episode value (plus the optimum of
-    the last, partial episode).
-
-    Raises:
-        ValueError: For a step count or horizon that is not a positive integer.
-    """
-    from bellkit.planning import backward_induction
-
-    steps = int(check_count("steps", steps))
-    if horizon is not None:
-        horizon = int(check_count("horizon", horizon))
-        model = mdp.replace(gamma=1.0)
-        full, part = divmod(steps, horizon)
-        value = full * float(model.initial @ backward_induction(model, horizon).V)
-        if part:
-            value += float(model.initial @ backward_induction(model, part).V)
-        return value
-    model = restart_model(mdp)
-    T = sp.csr_array(model.to_dense().T_flat) if model.uniform is not None else sp.csr_array(model.csr())
-    R = np.asarray(model.R)
-    S, A = R.shape
-    scale = max(1.0, float(np.abs(R).max()))
-    V = np.zeros(S)
-    for n in range(steps):
-        V_next = (R + (T @ V).reshape(S, A)).max(axis=1)
-        step = V_next - V
-        V = V_next
-        if step.max() - step.min() <= 1e-12 * scale:
-            return float(model.initial @ V) + (steps - n - 1) * float(step.mean())
-    return float(model.initial @ V)
-
-
 def _true_model(mdp: FiniteMDP) -> k.TrueModel:
     mdp = mdp.to_dense() if mdp.uniform is not None else mdp
     T = mdp.csr()
@@ -334,7 +218,8 @@ def run(
         agent: A spec (``"mbie"``, ``"mbie-eb:0.5"``, ``"rmax:16"``, ``"ucbvi:bernstein"``, ``"psrl"``,
             ``"ucrl2:0.05"``, ``"ce:0.1"``, ``"q-learning:0.1"``, ``"optimistic-q"``) or an :class:`Agent`.
         steps: Steps per seed.
-        seeds: How many runs (their seeds spawned from ``seed``), or the integer seeds themselves.
+        seeds: How many runs (their seeds spawned from ``seed``), or the seeds themselves
+            (:func:`bellkit.seeding.seed_list`).
         seed: Root seed for ``seeds = n``.
         horizon: Episode length for an episodic run (Osband's RiverSwim: 20; ``deep-sea:N``: N);
             ``None``: continuing.
@@ -357,14 +242,14 @@ def run(
     spec, rule, steps, H = _setup(mdp, agent, steps, horizon, r_max, tol, max_iter)
     if driver not in ("compiled", "python"):
         raise ValueError(f"driver must be 'compiled' or 'python', got {driver!r}")
-    n_seeds = _seed_count(seeds)
+    n_seeds = seed_count(seeds)
     n_check = check_count("checkpoints", checkpoints)
     S, A = mdp.n_states, mdp.n_actions
     require_memory(  # before anything is spawned or built: ten million seeds are refused at once
         n_seeds * steps * 40 + min(n_seeds, 64) * (S * A * S * 16 + (H + 1) * S * (A + 1) * 8),
         f"{n_seeds} seeds x {steps:,} steps of {spec.spec} on {S} states",
     )
-    run_seeds = _seeds(seeds, seed)
+    run_seeds = seed_list(seeds, seed, bits=63)
     model = _true_model(mdp)
     start = time.perf_counter()
     n_ep = steps // H + 1 if H else 0
@@ -417,24 +302,6 @@ def _first_actions(ev_t: IntArray, ev_sets: IntArray, checkpoints: IntArray) -> 
     at = np.searchsorted(ev_t, checkpoints - 1, side="right") - 1
     low_bit = ev_sets[at] & -ev_sets[at]
     return np.asarray(np.log2(low_bit), dtype=np.int64)
-
-
-def _seed_count(seeds: int | Sequence[int]) -> int:
-    """How many runs ``seeds`` asks for (a count, or a non-empty list of seeds), checked."""
-    if isinstance(seeds, (int, np.integer)) and not isinstance(seeds, bool):
-        return int(check_count("seeds", seeds))
-    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence) or not seeds:
-        raise ValueError(
-            f"seeds must be a positive integer or a non-empty list of integer seeds, got {seeds!r}"
-        )
-    return len(seeds)
-
-
-def _seeds(seeds: int | Sequence[int], seed: Seed) -> list[int]:
-    n = _seed_count(seeds)
-    if isinstance(seeds, (int, np.integer)):
-        return spawn_seeds(seed, n, bits=63)
-    return [check_count("seed", s, low=0) for s in seeds]
 
 
 def _stacked(S: int, A: int, H: int, rule: k.Rule, terminal: Any, n: int) -> tuple[Any, ...]:
@@ -559,7 +426,7 @@ def _result(
             for e in range(len(ev_t)):
                 key = ev_sets[e].tobytes()
                 if key not in cache:
-                    cache[key] = gain_vector(*_policy_chain(T, R, ev_sets[e], rule.epsilon))
+                    cache[key] = gain_vector(*policy_chain(T, R, ev_sets[e], rule.epsilon))
                 gains[e] = cache[key]
             which = np.searchsorted(ev_t, np.arange(steps), side="right") - 1
             s_t = states[i]

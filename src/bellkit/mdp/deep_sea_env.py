@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 from bellkit._memory import require_memory
-from bellkit.mdp.examples import deep_sea_mapping as action_mapping
+from bellkit.mdp.testbeds import deep_sea_mapping as action_mapping
 from bellkit.specs import check_count, check_number
 
 ENV_ID = "bellkit/DeepSea-v0"

@@ -97,12 +97,14 @@ def layout_of(mdp: FiniteMDP, grid: tuple[int, int] | None = None) -> Layout:
     Args:
         mdp: The model.
         grid: ``(rows, cols)`` of a grid whose cells are the states in row-major order (FrozenLake
-            is ``(4, 4)``); ``None`` infers it from ``(row, col)`` state labels.
+            is ``(4, 4)``); ``None``: the model's own (``mdp.grid``, which the named models and
+            FrozenLake carry), else one inferred from ``(row, col)`` state labels.
 
     Raises:
         ValueError: If ``grid`` does not have exactly one cell per state.
     """
     S = mdp.n_states
+    grid = grid if grid is not None else mdp.grid
     if grid is not None:
         grid = check_grid(grid, S)
     small = S <= SMALL_STATES

@@ -87,10 +87,15 @@ def model_arrays_from_gymnasium(env_or_id: Any, **make_kwargs: Any) -> dict[str,
                     "next state to be a FiniteMDP terminal state"
                 )
     T_model: Any = T if S * A * S > _DENSE_LIMIT else T.toarray().reshape(S, A, S)
+    desc = getattr(base, "desc", None)  # a toy-text map: its states are its cells, row by row
+    grid = None
+    if desc is not None and getattr(desc, "ndim", 0) == 2 and desc.size == S:
+        grid = (int(desc.shape[0]), int(desc.shape[1]))
     return {
         "T": T_model,
         "R": R,
         "actions": ACTION_NAMES.get(type(base).__name__),
         "terminal": ends_episode,
         "initial": initial,
+        "grid": grid,
     }

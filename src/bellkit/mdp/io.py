@@ -88,6 +88,8 @@ def save_model(mdp: FiniteMDP, path: str | Path) -> None:
     if mdp.transition_rewards is not None:
         Rt = mdp.transition_rewards
         arrays.update(Rt_data=Rt.data, Rt_indices=Rt.indices, Rt_indptr=Rt.indptr)
+    if mdp.grid is not None:
+        arrays["grid"] = np.array(mdp.grid)
     for name, labels in (("states", mdp._states), ("actions", mdp._actions)):
         if labels is not None:
             try:
@@ -149,5 +151,6 @@ def load_model(path: str | Path) -> FiniteMDP:
         allowed=data.get("allowed"),
         uniform=data.get("uniform"),
         transition_rewards=transition_rewards,
+        grid=tuple(int(x) for x in data["grid"]) if "grid" in data else None,
         **labels,
     )

@@ -70,6 +70,7 @@ class FiniteMDP:
         "_actions",
         "_allowed",
         "_gamma",
+        "_grid",
         "_initial",
         "_n_actions",
         "_n_states",
@@ -90,6 +91,7 @@ class FiniteMDP:
     _allowed: BoolArray | None
     _initial: FloatArray
     _transition_rewards: sp.csr_array | None
+    _grid: tuple[int, int] | None
 
     def __init__(
         self,
@@ -103,6 +105,7 @@ class FiniteMDP:
         allowed: Any = None,
         uniform: Any = None,
         transition_rewards: Any = None,
+        grid: Any = None,
     ) -> None:
         set_ = object.__setattr__
         R_arr = v.as_float_array(R, "R")
@@ -125,10 +128,23 @@ class FiniteMDP:
         set_(self, "_allowed", v.frozen(v.check_allowed(self, allowed)))
         set_(self, "_initial", v.frozen(v.check_initial(self, initial)))
         set_(self, "_transition_rewards", v.check_transition_rewards(self, transition_rewards))
+        if grid is not None:
+            from bellkit.mdp.display import check_grid
+
+            grid = check_grid(grid, n_states)
+        set_(self, "_grid", grid)
 
     # ------------------------------------------------------------------ read-only attributes
     def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError(f"FiniteMDP is immutable; cannot set {name!r}")
+
+    @property
+    def grid(self) -> tuple[int, int] | None:
+        """``(rows, cols)`` when the states are a grid's cells in row-major order, for the views.
+
+        FrozenLake's is ``(4, 4)``; ``None`` where the labels say it or there is no grid.
+        """
+        return self._grid
 
     @property
     def T(self) -> FloatArray | sp.csr_array:
@@ -307,6 +323,7 @@ class FiniteMDP:
             "allowed": self._allowed,
             "uniform": self._uniform,
             "transition_rewards": self._transition_rewards,
+            "grid": self._grid,
         }
         unknown = set(changes) - set(fields)
         if unknown:

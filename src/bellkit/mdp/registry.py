@@ -418,6 +418,8 @@ def _named(
     marks = None
     if rec is not None and rec.marks is not None:
         marks = tuple(rec.marks(mdp, env))
+    if grid is not None and mdp.grid is None:
+        mdp = mdp.replace(grid=grid)  # the model carries its grid, so its views draw it
     return NamedMDP(mdp, name, grid, limit, rec, marks)
 
 

@@ -24,7 +24,7 @@ from bellkit.choice import greedy, row_max
 from bellkit.mdp.display import layout_of
 from bellkit.mdp.model import FiniteMDP
 from bellkit.planning._common import check_args, finite_mdp_only, uniform_or_empty
-from bellkit.planning.bellman import check_policy, masked_rewards
+from bellkit.planning.bellman import check_policy, initial_policy_of, masked_rewards
 from bellkit.planning.howard import howard, proper_policy
 from bellkit.planning.solution import Solution
 from bellkit.specs import check_count, check_number
@@ -153,10 +153,7 @@ def policy_iteration_average(
         # absorbing terminal states, which all earn 0, so its gain is one number.
         policy = proper_policy(mdp) if mdp.terminal.any() else greedy(masked_rewards(mdp))
     else:
-        det, _ = check_policy(mdp, initial_policy)
-        if det is None:
-            raise ValueError("initial_policy must be deterministic, shape (S,)")
-        policy = det
+        policy = initial_policy_of(mdp, initial_policy)
 
     backup = _average_backup(mdp)
 
@@ -270,6 +267,33 @@ def _class_gains(P: Any, r: FloatArray, classes: list[IntArray]) -> list[float]:
         pi = np.linalg.solve(M.toarray(), b) if len(C) <= 2000 else splu(sp.csc_array(M)).solve(b)
         gains.append(float(pi @ r[C]))
     return gains
+
+
+def gain_vector(P: Any, r: FloatArray) -> FloatArray:
+    """The exact gain of the chain ``P`` with rewards ``r`` from each state, any number of closed classes.
+
+    Each closed class earns its stationary average (:func:`_class_gains`); a transient state earns
+    the average of the classes it ends in, weighted by the probability of ending there (a dense
+    solve up to 3000 transient states, sparse LU above).
+    """
+    P = sp.csr_array(P)
+    r = np.asarray(r, dtype=np.float64)
+    S = P.shape[0]
+    g = np.zeros(S)
+    recurrent = np.zeros(S, dtype=bool)
+    classes = closed_classes(P)
+    for C, gain in zip(classes, _class_gains(P, r, classes), strict=True):
+        g[C] = gain
+        recurrent[C] = True
+    trans = np.flatnonzero(~recurrent)
+    if trans.size:
+        rec = np.flatnonzero(recurrent)
+        M = sp.csr_array(sp.eye_array(trans.size) - P[trans][:, trans])
+        rhs = P[trans][:, rec] @ g[rec]
+        g[trans] = (
+            np.linalg.solve(M.toarray(), rhs) if trans.size <= 3000 else splu(sp.csc_array(M)).solve(rhs)
+        )
+    return g
 
 
 def _require_one_gain(mdp: FiniteMDP, P: Any, r: FloatArray, what: str) -> tuple[list[IntArray], list[float]]:

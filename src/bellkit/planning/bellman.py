@@ -61,6 +61,18 @@ def bellman_optimality(mdp: FiniteMDP, V: FloatArray) -> FloatArray:
     return state_values(q_backup(mdp, V))
 
 
+def initial_policy_of(mdp: FiniteMDP, policy: Any) -> IntArray:
+    """A policy iteration's given starting policy, which must be deterministic ``(S,)``.
+
+    Raises:
+        ValueError: For a stochastic one or one :func:`check_policy` refuses.
+    """
+    det, _ = check_policy(mdp, policy)
+    if det is None:
+        raise ValueError("initial_policy must be deterministic, shape (S,)")
+    return det
+
+
 def check_policy(mdp: FiniteMDP, policy: Any) -> tuple[IntArray | None, FloatArray | None]:
     """Validate a deterministic ``(S,)`` or stochastic ``(S, A)`` policy.
 

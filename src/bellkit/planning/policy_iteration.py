@@ -20,7 +20,7 @@ from bellkit.planning._common import (
     uniform_or_empty,
 )
 from bellkit.planning.bellman import (
-    check_policy,
+    initial_policy_of,
     masked_rewards,
     policy_model,
     policy_uniform,
@@ -86,10 +86,7 @@ def policy_iteration(
     if initial_policy is None:
         policy = proper_policy(mdp) if mdp.gamma == 1 else greedy(masked_rewards(mdp))
     else:
-        det, _ = check_policy(mdp, initial_policy)
-        if det is None:
-            raise ValueError("initial_policy must be deterministic, shape (S,)")
-        policy = det
+        policy = initial_policy_of(mdp, initial_policy)
     evaluate = PolicyEvaluator(mdp)
     V, policy, k, converged, changes = howard(
         evaluate, lambda V: q_backup(mdp, V), policy, max_iterations, callback

@@ -35,6 +35,10 @@ class Planner:
     ``address`` it takes."""
     criteria: tuple[str, ...] = ("discounted",)
     """The optimality criteria it solves (``discounted``, ``average``); the first is its own."""
+    work: str = "sweep"
+    """What one iteration does, for whoever estimates a run's cost (the explorer): ``sweep`` (a
+    backup of every pair), ``evaluation`` (an exact policy evaluation and a sweep), ``partial``
+    (partial evaluations and a sweep) or ``solve`` (the whole plan in one solve)."""
 
     @property
     def function(self) -> Callable[..., Solution]:
@@ -61,15 +65,15 @@ PLANNERS: dict[str, Planner] = {
         Planner(
             "pi", "policy_iteration", "policy iteration (Howard, exact evaluation)",
             "bellkit.planning.policy_iteration:policy_iteration", ("max_iterations", "callback"),
-            ("discounted", "average"),
+            ("discounted", "average"), "evaluation",
         ),
         Planner(
             "ipi", "inexact_policy_iteration", "inexact policy iteration (evaluations as accurate as needed)",
-            "bellkit.planning.policy_iteration:inexact_policy_iteration", _ITERATIVE,
+            "bellkit.planning.policy_iteration:inexact_policy_iteration", _ITERATIVE, work="partial",
         ),
         Planner(
             "mpi", "modified_policy_iteration", "modified policy iteration",
-            "bellkit.planning.policy_iteration:modified_policy_iteration", _ITERATIVE,
+            "bellkit.planning.policy_iteration:modified_policy_iteration", _ITERATIVE, work="partial",
         ),
         Planner(
             "rvi", "relative_value_iteration", "relative value iteration (average reward)",
@@ -77,7 +81,7 @@ PLANNERS: dict[str, Planner] = {
         ),
         Planner(
             "lp", "linear_programming", "linear programming (HiGHS)",
-            "bellkit.planning.linear_programming:linear_programming", (),
+            "bellkit.planning.linear_programming:linear_programming", (), work="solve",
         ),
     )
 }  # fmt: skip

@@ -13,7 +13,7 @@ from bellkit._files import atomic_output
 from bellkit._types import FloatArray, IntArray
 from bellkit.mdp.io import read_npz
 from bellkit.tabular.parsing import spec_text
-from bellkit.tabular.q_learning import TabularResult
+from bellkit.tabular.result import TabularResult
 
 _FORMAT, _VERSION = "bellkit.QTable", 1
 

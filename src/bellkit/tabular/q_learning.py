@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -31,10 +30,10 @@ import numpy as np
 from bellkit._types import FloatArray, IntArray, Seed
 from bellkit.choice import greedy, masked
 from bellkit.mdp.model import FiniteMDP
-from bellkit.seeding import int_seed, spawn_seeds
-from bellkit.specs import check_count
+from bellkit.seeding import seed_list
 from bellkit.tabular.config import ALGORITHMS, TabularConfig
 from bellkit.tabular.exploration import Exploration
+from bellkit.tabular.result import TabularResult
 from bellkit.tabular.schedules import Schedule
 from bellkit.tabular.step_sizes import StepSize
 
@@ -53,117 +52,16 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True, eq=False)
-class TabularResult:
-    """What a tabular learner produced, for one or many seeds (leading axis ``n_seeds``).
-
-    Attributes:
-        config: The configuration used.
-        Q_seeds: Learned action values ``(n_seeds, S, A)``.
-        episode_returns: Per seed, the undiscounted return of each finished episode.
-        episode_lengths: Per seed, the length of each finished episode.
-        checkpoints: Steps at which Q was snapshotted ``(n_checkpoints,)``.
-        snapshots: Q at each checkpoint ``(n_seeds, n_checkpoints, S, A)``.
-        visits: The visit counts ``N(s, a)`` at each checkpoint ``(n_seeds, n_checkpoints, S, A)``.
-        q_error: ``||Q_t - Q*||_inf`` at the checkpoints ``(n_seeds, n_checkpoints)`` when the env's
-            model is known, else ``None``.
-        greedy_value: Exact value of the greedy policy from the initial distribution at the
-            checkpoints ``(n_seeds, n_checkpoints)``, when the model is known.
-        optimal_value: The optimal value from the initial distribution, when the model is known.
-        seeds: The integer seed of each run (spawned from the entry seed).
-        backend: ``"python"`` (Gymnasium env.step loop) or ``"numba"`` (compiled, sampling from T).
-        seconds: Wall time of the learning loop (compilation excluded).
-    """
-
-    config: TabularConfig
-    Q_seeds: FloatArray
-    episode_returns: tuple[FloatArray, ...]
-    episode_lengths: tuple[IntArray, ...]
-    checkpoints: IntArray
-    snapshots: FloatArray = field(repr=False)
-    visits: IntArray = field(repr=False)
-    q_error: FloatArray | None
-    greedy_value: FloatArray | None
-    optimal_value: float | None
-    seeds: tuple[int, ...]
-    backend: str
-    seconds: float
-
-    @property
-    def n_seeds(self) -> int:
-        """Number of independent runs."""
-        return int(self.Q_seeds.shape[0])
-
-    @property
-    def Q(self) -> FloatArray:
-        """``(S, A)`` for one seed, ``(n_seeds, S, A)`` for many."""
-        return self.Q_seeds[0] if self.n_seeds == 1 else self.Q_seeds
-
-    @property
-    def policy(self) -> IntArray:
-        """Greedy policy ``(S,)`` (or ``(n_seeds, S)``), ties (within round-off) to the lowest index."""
-        pol: IntArray = greedy(self.Q_seeds)
-        return pol[0] if self.n_seeds == 1 else pol
-
-    @property
-    def returns(self) -> FloatArray | tuple[FloatArray, ...]:
-        """Episode returns: an array for one seed, a tuple of arrays for many."""
-        return self.episode_returns[0] if self.n_seeds == 1 else self.episode_returns
-
-    @property
-    def steps_per_second(self) -> float:
-        """Environment steps per second over all seeds."""
-        return self.config.steps * self.n_seeds / self.seconds if self.seconds > 0 else float("inf")
-
-    def __repr__(self) -> str:
-        from bellkit._display import short_repr
-
-        return short_repr(self, ("backend", "seeds", "Q_seeds", "checkpoints", "optimal_value", "seconds"))
-
-    def _repr_html_(self) -> str:
-        """The notebook view: what ran, the last returns, the error to ``Q*``, and the greedy policy."""
-        from bellkit._display import MAX_ROWS, card, mean_pm, num, table
-
-        last = [r[-100:].mean() if r.size else np.nan for r in self.episode_returns]
-        facts = [
-            ("algorithm", self.config.algorithm),
-            ("steps per seed", num(self.config.steps)),
-            ("seeds", num(self.n_seeds)),
-            ("backend", self.backend),
-            ("seconds", f"{num(self.seconds)} ({num(self.steps_per_second)} steps/s)"),
-            ("episodes per seed", mean_pm([r.size for r in self.episode_returns])),
-            ("mean return, last 100 episodes", mean_pm(last)),
-        ]
-        if self.q_error is not None:
-            facts.append(("||Q - Q*|| at the end", mean_pm(self.q_error[:, -1], support=(0.0, np.inf))))
-        if self.greedy_value is not None and self.optimal_value is not None:
-            final = self.greedy_value[:, -1]  # no policy is worth more than the optimal one
-            best = max(self.optimal_value, float(np.nanmax(final, initial=self.optimal_value)))
-            facts.append(
-                (
-                    "greedy policy's value",
-                    f"{mean_pm(final, support=(-np.inf, best))} (optimal {num(self.optimal_value)})",
-                )
-            )
-        Q = self.Q_seeds[0]
-        policy = greedy(Q)
-        rows = [
-            [num(s), *(num(q) for q in Q[s]), num(int(policy[s]))] for s in range(min(Q.shape[0], MAX_ROWS))
-        ]
-        header = ["state", *(f"Q(s, {a})" for a in range(Q.shape[1])), "greedy"]
-        caption = "Q and the greedy policy" + (" (the first seed)" if self.n_seeds > 1 else "")
-        parts = [table(header, rows, caption, total=Q.shape[0])] if Q.shape[1] <= 8 else []
-        return card("TabularResult", facts, *parts)
-
-
 # ---------------------------------------------------------------------- public entry points
 def learn(
     env_or_mdp: Any,
     config: TabularConfig,
     seed: Seed = None,
-    n_seeds: int = 1,
+    seeds: int | Sequence[Seed] = 1,
     backend: Literal["auto", "python", "numba"] = "auto",
     evaluate: bool = True,
+    *,
+    n_seeds: int | None = None,
     run_seeds: Sequence[int] | None = None,
 ) -> TabularResult:
     """Run a tabular learner on a Gymnasium env with Discrete spaces or on a FiniteMDP.
@@ -172,14 +70,16 @@ def learn(
         env_or_mdp: A :class:`~bellkit.mdp.FiniteMDP`, an env from ``mdp.to_env()``, any Gymnasium
             env with ``Discrete`` observation and action spaces, or a registered id.
         config: The learner's configuration.
-        seed: Entry seed; run ``i`` uses ``SeedSequence(seed).spawn(n_seeds)[i]``.
-        n_seeds: Independent runs.
+        seed: Entry seed; run ``i`` of ``seeds = n`` uses ``SeedSequence(seed).spawn(n)[i]``.
+        seeds: How many independent runs (their seeds spawned from ``seed``), or the seeds
+            themselves (:func:`bellkit.seeding.seed_list`); run ``i`` of a list gives the same
+            numbers whatever other seeds run beside it (sweeps use this).
         backend: ``"numba"`` samples from the model in a compiled loop (needs a FiniteMDP or an
             env that wraps one), ``"python"`` drives ``env.step``; ``"auto"`` picks numba when a
             model is available.
         evaluate: When the model is known, compute ``q_error`` and ``greedy_value`` curves.
-        run_seeds: Explicit integer seeds, one per run (instead of ``seed`` and ``n_seeds``); run
-            ``i`` then gives the same numbers whatever other seeds run beside it (sweeps use this).
+        n_seeds: The old name of a count of ``seeds`` (until 0.3.0, with a ``DeprecationWarning``).
+        run_seeds: The old name of a list of ``seeds`` (until 0.3.0, with a ``DeprecationWarning``).
 
     Returns:
         A :class:`TabularResult`.
@@ -187,7 +87,8 @@ def learn(
     Raises:
         ValueError: For a bad configuration, an env without Discrete spaces, or a missing gamma.
     """
-    n_seeds = check_count("n_seeds", n_seeds)
+    seeds = _renamed_seeds(seeds, n_seeds, run_seeds)
+    run_list = seed_list(seeds, seed)
     if backend not in ("auto", "python", "numba"):
         raise ValueError(f"backend must be 'auto', 'python' or 'numba', got {backend!r}")
     env, mdp = _resolve(env_or_mdp)
@@ -197,12 +98,6 @@ def learn(
     use_numba = backend == "numba" or (backend == "auto" and mdp is not None)
     if use_numba and mdp is None:
         raise ValueError("backend='numba' needs a FiniteMDP (or an env made by FiniteMDP.to_env())")
-    if run_seeds is not None:
-        seeds = [int_seed(x, bits=64) for x in run_seeds]
-        if not seeds:
-            raise ValueError(f"run_seeds must be a non-empty list of non-negative ints, got {run_seeds!r}")
-    else:
-        seeds = spawn_seeds(seed, n_seeds)
     checkpoints = np.unique(np.linspace(0, config.steps, config.n_checkpoints + 1).round().astype(np.int64))[
         1:
     ]
@@ -210,13 +105,13 @@ def learn(
         from bellkit.tabular.fast import learn_compiled
 
         assert mdp is not None
-        raw = learn_compiled(mdp.replace(gamma=gamma), config, seeds, checkpoints)
+        raw = learn_compiled(mdp.replace(gamma=gamma), config, run_list, checkpoints)
         backend_used = "numba"
     else:
         # A FiniteMDP given as such is sampled by the driver itself, as the compiled one does.
         model = env_or_mdp.replace(gamma=gamma) if isinstance(env_or_mdp, FiniteMDP) else None
         raw = _learn_python(
-            env, model, config, gamma, seeds, checkpoints, None if mdp is None else mdp.allowed
+            env, model, config, gamma, run_list, checkpoints, None if mdp is None else mdp.allowed
         )
         backend_used = "python"
     Q_seeds, snapshots, visits, rets, lens, seconds = raw
@@ -234,10 +129,29 @@ def learn(
         q_error=q_error,
         greedy_value=greedy_value,
         optimal_value=optimal,
-        seeds=tuple(seeds),
+        seeds=tuple(run_list),
         backend=backend_used,
         seconds=seconds,
     )
+
+
+def _renamed_seeds(seeds: Any, n_seeds: int | None, run_seeds: Sequence[int] | None) -> Any:
+    """``seeds``, or what the old names ``n_seeds`` / ``run_seeds`` gave (with a warning), not both."""
+    import warnings
+
+    old = {"n_seeds": n_seeds, "run_seeds": run_seeds}
+    given = [name for name, value in old.items() if value is not None]
+    if not given:
+        return seeds
+    if len(given) > 1 or not (isinstance(seeds, int) and seeds == 1):
+        raise ValueError(f"give seeds= alone ({', '.join(given)} is its old name)")
+    warnings.warn(
+        f"learn({given[0]}=...) is now learn(seeds=...): a count or a list of seeds; "
+        "the old name goes in bellkit 0.3.0",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    return old[given[0]]
 
 
 def q_learning(
@@ -257,7 +171,7 @@ def q_learning(
         epsilon: Epsilon-greedy rate (number or schedule) or another exploration strategy.
         seed: Seed; same seed, same Q bit for bit.
         **kwargs: ``gamma``, ``q_init``, ``max_episode_steps``, ``n_checkpoints`` (see
-            :class:`TabularConfig`), and ``n_seeds``, ``backend``, ``evaluate`` (see :func:`learn`).
+            :class:`TabularConfig`), and ``seeds``, ``backend``, ``evaluate`` (see :func:`learn`).
 
     Returns:
         A :class:`TabularResult` with ``.Q``, ``.policy``, ``.returns`` and learning curves.
@@ -324,7 +238,7 @@ def double_q_learning(
 def _run(
     algorithm: str, env_or_mdp: Any, steps: int, alpha: Any, epsilon: Any, seed: Seed, kwargs: dict[str, Any]
 ) -> TabularResult:
-    run_keys = {"n_seeds", "backend", "evaluate"}
+    run_keys = {"seeds", "n_seeds", "run_seeds", "backend", "evaluate"}
     run_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in run_keys}
     config = TabularConfig(algorithm=algorithm, steps=steps, alpha=alpha, epsilon=epsilon, **kwargs)  # type: ignore[arg-type]
     return learn(env_or_mdp, config, seed=seed, **run_kwargs)

@@ -30,6 +30,7 @@ from numba import njit, prange
 from numba.extending import overload, register_jitable
 
 from bellkit._cache import numba_cache
+from bellkit.choice import epsilon_greedy_weight as _epsilon_greedy_weight
 
 #: numba's on-disk cache, where a writable folder exists (bellkit._cache).
 CACHE = numba_cache()
@@ -398,6 +399,10 @@ def softmax_draw(q: Row, temperature: float, stream: Any, tmp: Row) -> int:
     return len(q) - 1
 
 
+epsilon_greedy_weight = register_jitable(_epsilon_greedy_weight)
+"""``bellkit.choice.epsilon_greedy_weight``, the one epsilon-greedy rule, for the compiled kernels."""
+
+
 @register_jitable
 def action_probabilities(q: Row, explore: int, value: float, counts: Row, out: Row, tmp: Row) -> Row:
     """The probabilities with which :func:`select_action` picks each action, into ``out``."""
@@ -416,13 +421,10 @@ def action_probabilities(q: Row, explore: int, value: float, counts: Row, out: R
             n_tied += 1
         if q[a] != NEG_INF:
             n_allowed += 1
+    epsilon = value if explore == EPSILON_GREEDY else 0.0  # UCB: all on its greedy set
+    n_allowed = max(n_allowed, 1)  # a state with no allowed action: its ties take it all, as before
     for a in range(A):
-        greedy = (1.0 / n_tied) if vals[a] == best else 0.0
-        if explore == EPSILON_GREEDY:
-            spread = value / n_allowed if q[a] != NEG_INF else 0.0
-            out[a] = spread + (1.0 - value) * greedy
-        else:
-            out[a] = greedy
+        out[a] = epsilon_greedy_weight(vals[a] == best, q[a] != NEG_INF, n_tied, n_allowed, epsilon)
     return out
 
 

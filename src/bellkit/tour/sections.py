@@ -354,7 +354,7 @@ def q_learning(quick: bool, tick: Tick) -> Section:
     mdp = examples.robot_line()
     steps, seeds = (20_000, 4) if quick else (200_000, 16)
     tick("convergence to Q*")
-    res = q_learning(mdp, steps=steps, alpha=CountStep(0.6), epsilon=0.3, seed=0, n_seeds=seeds)
+    res = q_learning(mdp, steps=steps, alpha=CountStep(0.6), epsilon=0.3, seed=0, seeds=seeds)
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.0, 3.4))
     assert res.q_error is not None  # the model is known
@@ -379,7 +379,7 @@ def q_learning(quick: bool, tick: Tick) -> Section:
     tick("FrozenLake")
     lake = resolve("FrozenLake-v1").mdp  # the named record, gamma 0.99
     steps, seeds = (100_000, 4) if quick else (1_000_000, 8)
-    res = q_learning(lake, steps=steps, alpha=CountStep(0.6), epsilon=0.5, seed=0, n_seeds=seeds)
+    res = q_learning(lake, steps=steps, alpha=CountStep(0.6), epsilon=0.5, seed=0, seeds=seeds)
     gv, best = res.greedy_value, res.optimal_value
     assert gv is not None and best is not None  # the model is known
     fig, ax = plt.subplots(figsize=(6.0, 3.4))

@@ -24,6 +24,20 @@ from bellkit.mdp.model import FiniteMDP
 from bellkit.mdp.registry import MODELS as REGISTERED
 from bellkit.mdp.registry import NamedMDP, resolve, slip_default, title
 from bellkit.specs import Param, Registry, check_options
+from bellkit.view.costs import (
+    CURVE_POINTS,
+    HISTORY_LIMIT,
+    MAX_PAIRS,
+    MAX_PULLS,
+    PYTHON_STEPS,
+    RequestError,
+    Size,
+    bandit_cost,
+    check_budget,
+    learn_cost,
+    plan_cost,
+    record_limit,
+)
 
 __all__ = [
     "HISTORY_LIMIT",
@@ -35,23 +49,6 @@ __all__ = [
     "models",
     "plan",
 ]
-
-#: At most this many value-iteration iterates ``Q^0, Q^1, ...`` are sent with ``record``.
-HISTORY_LIMIT = 500
-#: The largest model the explorer plans on (states times actions).
-MAX_PAIRS = 20_000
-#: Iteration limit of the planners the explorer runs.
-MAX_ITERATIONS = 100_000
-#: The most pulls a bandit request may simulate (runs x steps x policies).
-MAX_PULLS = 20_000_000
-
-
-class RequestError(ValueError):
-    """A bad request: ``field`` names the offending field (``None`` for the body as a whole)."""
-
-    def __init__(self, field: str | None, message: str) -> None:
-        super().__init__(message)
-        self.field = field
 
 
 @dataclass(frozen=True)
@@ -70,16 +67,9 @@ class ViewModel:
     arrows: tuple[str, ...] | None = None
 
 
-_COMPASS = {
-    "north": "N",
-    "up": "N",
-    "south": "S",
-    "down": "S",
-    "east": "E",
-    "right": "E",
-    "west": "W",
-    "left": "W",
-}
+#: The page's compass letter for each of the one table of arrows (``_display.ARROWS``).
+_LETTERS = {"↑": "N", "↓": "S", "→": "E", "←": "W"}
+
 
 #: The explorer's menu: the named models whose record lists them (:data:`bellkit.mdp.registry.MODELS`).
 MODELS: tuple[ViewModel, ...] = tuple(
@@ -177,21 +167,6 @@ def _check_pairs(name: str, n_states: int, n_actions: int) -> None:
         )
 
 
-@dataclass(frozen=True)
-class Size:
-    """A model's size, known from its name: states, actions and stored transition probabilities."""
-
-    n_states: int
-    n_actions: int
-    nnz: int
-    build_seconds: float = 0.0
-
-    @property
-    def pairs(self) -> int:
-        """States times actions."""
-        return self.n_states * self.n_actions
-
-
 def model_size(name: str, slip: float | None = None) -> Size:
     """The size of the model ``name`` names, without building a large one.
 
@@ -271,10 +246,10 @@ def _short(value: Any) -> str:
 def _arrows(named: NamedMDP) -> list[str | None] | None:
     if named.record is not None and named.record.arrows is not None:
         return list(named.record.arrows)
-    labels = [str(a) for a in named.mdp.actions]
-    if not any(label in _COMPASS for label in labels):
-        return None
-    return [_COMPASS.get(label) for label in labels]
+    from bellkit._display import arrow
+
+    letters = [_LETTERS.get(arrow(a)) for a in named.mdp.actions]
+    return letters if any(letters) else None
 
 
 def layout(named: NamedMDP) -> dict[str, Any]:
@@ -289,8 +264,8 @@ def layout(named: NamedMDP) -> dict[str, Any]:
     if named.record is not None and named.record.layout == "line":
         kind, rows, cols = "line", 1, S
         cells = [[0, s] for s in range(S)]
-    elif named.grid is not None:
-        kind, (rows, cols) = "grid", named.grid
+    elif mdp.grid is not None:  # the model's own grid (a named one's record gave it)
+        kind, (rows, cols) = "grid", mdp.grid
         if all(isinstance(x, tuple) for x in mdp.states):
             cells = [[int(x[0]), int(x[1])] for x in mdp.states]  # type: ignore[index]
         else:
@@ -363,146 +338,6 @@ def _greedy(mdp: FiniteMDP, Q: FloatArray) -> tuple[FloatArray, IntArray]:
 
 def _policy_labels(mdp: FiniteMDP, policy: IntArray) -> list[str | None]:
     return [None if mdp.terminal[s] else str(mdp.actions[a]) for s, a in enumerate(policy)]
-
-
-# ---------------------------------------------------------------------- what a request costs
-#: The most work one request may ask for: seconds of one core of a laptop, estimated from the
-#: request alone before anything is built (docs/view.md states it).
-WORK_BUDGET_S = 10.0
-#: The largest answer one request may produce (JSON bytes, estimated the same way).
-MAX_ANSWER_BYTES = 50_000_000
-#: The most memory one request's model and planner may take.
-MAX_REQUEST_MEMORY = 2_000_000_000
-#: Bytes of one number in an answer (JSON text, with its comma).
-_NUMBER_BYTES = 20
-
-
-@dataclass(frozen=True)
-class Cost:
-    """A request's estimated work: ``seconds`` of one core, ``answer_bytes`` and ``memory_bytes``."""
-
-    seconds: float
-    answer_bytes: int
-    memory_bytes: int = 0
-
-    def __add__(self, other: Cost) -> Cost:
-        return Cost(
-            self.seconds + other.seconds,
-            self.answer_bytes + other.answer_bytes,
-            max(self.memory_bytes, other.memory_bytes),
-        )
-
-
-def _sweep_seconds(size: Size) -> float:
-    """One Bellman backup of every pair (numpy sparse products)."""
-    return 2e-5 + 1e-8 * size.nnz + 3e-8 * size.pairs
-
-
-def _solve_seconds(size: Size) -> float:
-    """One exact policy evaluation: dense LAPACK up to 2000 states, a sparse LU beyond."""
-    S = size.n_states
-    return 1e-4 + (2e-10 * S**3 / 3 if S <= 2000 else 1e-6 * size.nnz)
-
-
-def _step_seconds(size: Size, method: str) -> float:
-    """One iteration of the planner ``method``: a sweep, or an evaluation and a sweep."""
-    if method in ("vi", "gs"):
-        return _sweep_seconds(size)
-    if method == "pi":
-        return _solve_seconds(size) + _sweep_seconds(size)
-    return 5 * _sweep_seconds(size) + _solve_seconds(size) / 5  # mpi, ipi: partial evaluations
-
-
-#: Fewer affordable iterations than this and a plan is refused rather than cut short.
-MIN_ITERATIONS = 20
-
-
-def plan_cost(size: Size, method: str, record: bool) -> tuple[Cost, int]:
-    """The work of ``/api/plan`` on a model of ``size``, and the iteration limit that keeps it in budget.
-
-    An iterative planner gets as many iterations as :data:`WORK_BUDGET_S` pays for (at most
-    :data:`MAX_ITERATIONS`), so its work is bounded by construction and an unfinished plan says
-    ``converged: false``; the estimate is the cost of those iterations (at least
-    :data:`MIN_ITERATIONS`). Linear programming (HiGHS) is one solve, estimated from the number of
-    stored probabilities.
-    """
-    from bellkit._memory import model_bytes
-
-    memory = model_bytes(size.n_states, size.n_actions, size.nnz) * (20 if method == "lp" else 2)
-    build = size.build_seconds
-    if method == "lp":
-        seconds, limit = 1e-3 + 1e-6 * size.nnz**1.5, MAX_ITERATIONS
-    else:
-        step = _step_seconds(size, method)
-        limit = int(min(MAX_ITERATIONS, max(WORK_BUDGET_S - build, 0.0) // step))
-        seconds = max(limit, MIN_ITERATIONS) * step
-    numbers = 5 * size.pairs + (record_limit(size) * (size.pairs + 2 * size.n_states) if record else 0)
-    return Cost(build + seconds, numbers * _NUMBER_BYTES, memory), max(limit, 1)
-
-
-def record_limit(size: Size) -> int:
-    """How many iterates ``record`` sends: :data:`HISTORY_LIMIT`, fewer where they would not fit the answer.
-
-    Each iterate is ``Q`` and its greedy ``V`` and policy; ``history_complete`` tells the page whether
-    the last one sent is the converged plan.
-    """
-    room = MAX_ANSWER_BYTES // _NUMBER_BYTES - 5 * size.pairs
-    return int(max(2, min(HISTORY_LIMIT, room // (size.pairs + 2 * size.n_states))))
-
-
-def learn_cost(size: Size, steps: int, frames: int, evaluate: bool) -> Cost:
-    """The work of ``/api/learn``: the steps, each frame (and its exact evaluation), and Q*."""
-    per_step = 4e-6 if steps <= PYTHON_STEPS else 2e-7
-    frame = 5e-7 * size.pairs + (_solve_seconds(size) if evaluate else 0.0)
-    star = Cost(30 * _step_seconds(size, "pi"), 0) if evaluate else Cost(0.0, 0)
-    return star + Cost(
-        size.build_seconds + steps * per_step + frames * frame, frames * 4 * size.pairs * _NUMBER_BYTES
-    )
-
-
-#: Seconds per pull of a bandit policy: a fixed part and a part per arm (measured on one core of
-#: this project's machine, rounded up; KL-UCB solves a root per arm).
-_PULL_SECONDS = {"klucb": (2.5e-5, 4.5e-7)}
-_PULL_SECONDS_DEFAULT = (1e-6, 5e-8)
-
-
-def bandit_cost(k: int, runs: int, steps: int, policies: list[str]) -> Cost:
-    """The work of ``/api/bandit``: every policy on ``runs`` x ``steps`` pulls of ``k`` arms."""
-    seconds = 0.0
-    for spec in policies:
-        fixed, per_arm = _PULL_SECONDS.get(spec.split(":")[0], _PULL_SECONDS_DEFAULT)
-        seconds += steps * (5e-5 + runs * (fixed + k * per_arm))
-    points = min(steps, CURVE_POINTS)
-    return Cost(seconds, len(policies) * 3 * points * _NUMBER_BYTES + points * _NUMBER_BYTES)
-
-
-def check_budget(cost: Cost, field: str, what: str) -> None:
-    """Refuse a request whose estimate is over the budget, naming the estimate, the budget and ``field``.
-
-    Raises:
-        RequestError: Over :data:`WORK_BUDGET_S`, :data:`MAX_ANSWER_BYTES` or the memory limit.
-    """
-    from bellkit._memory import available_bytes, fmt_bytes
-
-    if cost.seconds > WORK_BUDGET_S:
-        raise RequestError(
-            field,
-            f"{what} is estimated at {cost.seconds:.3g} s of work; the explorer does at most "
-            f"{WORK_BUDGET_S:g} s per request (docs/view.md; the bellkit command line has no such limit)",
-        )
-    if cost.answer_bytes > MAX_ANSWER_BYTES:
-        raise RequestError(
-            field,
-            f"{what} would answer about {fmt_bytes(cost.answer_bytes)}; the explorer sends at most "
-            f"{fmt_bytes(MAX_ANSWER_BYTES)} per request",
-        )
-    room = min(MAX_REQUEST_MEMORY, available_bytes())
-    if cost.memory_bytes > room:
-        raise RequestError(
-            field,
-            f"{what} needs about {fmt_bytes(cost.memory_bytes)} of memory; the explorer allows "
-            f"{fmt_bytes(room)} per request",
-        )
 
 
 # ---------------------------------------------------------------------- the endpoints
@@ -636,11 +471,6 @@ def _learn_table() -> dict[str, Param | Registry]:
     return {**_LEARN_FIELDS, "alpha": ALPHA, "epsilon": EXPLORATION}
 
 
-#: Up to this many steps the explorer runs the Python driver (no compilation wait); the compiled
-#: driver gives the same numbers bit for bit.
-PYTHON_STEPS = 50_000
-
-
 def learn(body: Any) -> dict[str, Any]:
     """``POST /api/learn``: run a tabular learner on the model and return evenly spaced frames.
 
@@ -766,9 +596,6 @@ _BANDIT_FIELDS: dict[str, Param | Registry] = {
     "runs": Param("runs", "int", low=1, high=10_000, default=200),
     "seed": Param("seed", "int", low=0, high=2**63 - 1, default=0),
 }
-
-#: Curves longer than this are sent as block means of equal windows.
-CURVE_POINTS = 1000
 
 
 def bandit(body: Any) -> dict[str, Any]:

@@ -27,8 +27,8 @@ import numpy as np
 
 from bellkit._extras import import_extra
 from bellkit._types import FloatArray, IntArray, Seed
-from bellkit.bandits.ope import BanditLog
 from bellkit.choice import sample_rows
+from bellkit.ope.logs import BanditLog
 from bellkit.seeding import children, make_rng
 from bellkit.specs import check_count, check_number
 

@@ -1,4 +1,4 @@
-"""MDP off-policy evaluation (``bk.estimation.ope``) against the exact truth."""
+"""MDP off-policy evaluation (``bk.ope`` on episodes) against the exact truth."""
 
 import itertools
 import warnings
@@ -7,9 +7,12 @@ import numpy as np
 import pytest
 
 import bellkit as bk
-from bellkit.estimation import Transitions, ope
+from bellkit import ope
+from bellkit.estimation import Transitions
 from bellkit.mdp.model import FiniteMDP
 from bellkit.mdp.registry import resolve
+from bellkit.ope import action_values
+from bellkit.ope import mdp as ope_mdp
 
 # A two-step example: 2 states, 2 actions, stochastic moves and rewards that depend on both.
 T = np.array(
@@ -280,15 +283,15 @@ def test_magic_blends_the_model_and_wdr():
     # the j-step returns: j = -1 is the model's estimate, the last WDR
     pim = np.eye(4)[pi_star]
     ep = ope.Episodes.from_transitions(data, pim, mu, 40)
-    Q = ope._fqe(data, pim, 16, 4, 0.95, 40, ep.horizon)
-    q_sa = np.where(ep.mask, ope._at_steps(Q, ep.s, ep.a, pim), 0.0)
-    v_s = np.where(ep.mask, ope._at_steps(Q, ep.s, None, pim), 0.0)
+    Q = action_values.fqe_q(data, pim, 16, 4, 0.95, 40, ep.horizon)
+    q_sa = np.where(ep.mask, action_values.at_steps(Q, ep.s, ep.a, pim), 0.0)
+    v_s = np.where(ep.mask, action_values.at_steps(Q, ep.s, None, pim), 0.0)
     w = np.cumprod(ep.rho, axis=1)
     w_prev = np.hstack([np.ones((w.shape[0], 1)), w[:, :-1]])
     disc = 0.95 ** np.arange(ep.horizon)
     with np.errstate(divide="ignore"):
-        W, W_prev = ope._normalise(np.log(w)), ope._normalise(np.log(w_prev))
-    G = ope.partial_returns(disc, W, W_prev, np.where(ep.mask, ep.r, 0.0), q_sa, v_s).sum(axis=0)
+        W, W_prev = ope_mdp._normalise(np.log(w)), ope_mdp._normalise(np.log(w_prev))
+    G = ope_mdp.partial_returns(disc, W, W_prev, np.where(ep.mask, ep.r, 0.0), q_sa, v_s).sum(axis=0)
     assert G[0] == pytest.approx(out["fqe"].value, rel=1e-12)
     assert G[-1] == pytest.approx(out["wdr"].value, rel=1e-12)
     assert G.min() - 1e-12 <= out["magic"].value <= G.max() + 1e-12  # a convex blend

@@ -1,10 +1,13 @@
-"""The bandit estimators of ``bk.bandits.ope``: hand-computed cases, their known properties, SLOPE."""
+"""The bandit estimators of ``bk.ope``: hand-computed cases, their known properties, SLOPE."""
+
+import warnings
 
 import numpy as np
 import pytest
 
 from bellkit import bandits as b
-from bellkit.bandits import ope
+from bellkit import ope
+from bellkit.ope import bandit
 
 # ---------------------------------------------------------------- a case computed by hand
 # Four rounds, two actions. w = pi_e(a_i|x_i) / pscore_i = [0.4, 0.8, 4, 2/3].
@@ -31,7 +34,7 @@ HAND = {
 
 
 def test_every_estimator_matches_the_hand_computed_case():
-    log = b.BanditLog(ACTION, REWARD, PSCORE, n_actions=2)
+    log = ope.BanditLog(ACTION, REWARD, PSCORE, n_actions=2)
     out = ope.evaluate(log, PI, list(HAND), reward_model=Q)
     for spec, value in HAND.items():
         assert out[spec].value == pytest.approx(value, rel=1e-12), spec
@@ -39,21 +42,102 @@ def test_every_estimator_matches_the_hand_computed_case():
     assert out["ipw:2"].parameter == 2.0 and out["dm"].parameter is None
 
 
-def test_the_first_interface_is_the_same_rule():
-    log = b.LoggedBandit(ACTION, REWARD, PSCORE)
-    assert b.ips(log, PI).value == pytest.approx(HAND["ipw"])
-    assert b.snips(log, PI).value == pytest.approx(HAND["snipw"])
-    assert b.doubly_robust(log, PI, Q).value == pytest.approx(HAND["dr"])
-    # OBP's dictionary of columns is read too
+def test_obps_dictionary_of_columns_is_read_too():
     feedback = {"action": ACTION, "reward": REWARD, "pscore": PSCORE, "n_actions": 2}
     assert ope.evaluate(feedback, PI, ["ipw"])["ipw"].value == pytest.approx(HAND["ipw"])
+
+
+def test_the_old_paths_forward_for_one_release_and_the_retired_names_say_what_replaces_them():
+    with pytest.warns(
+        DeprecationWarning, match=r"bellkit.bandits.ope.evaluate has moved to bellkit.ope.bandit"
+    ):
+        old = b.ope.evaluate
+    assert old is bandit.evaluate
+    with pytest.warns(
+        DeprecationWarning, match=r"bellkit.bandits.BanditLog has moved to bellkit.ope.BanditLog"
+    ):
+        assert b.BanditLog is ope.BanditLog
+    import bellkit as bk
+
+    with pytest.warns(DeprecationWarning, match=r"bellkit.estimation.ope.sample_episodes has moved"):
+        assert bk.estimation.ope.sample_episodes is ope.sample_episodes
+    with pytest.warns(DeprecationWarning, match=r"MDPEstimate has moved to bellkit.ope.Estimate"):
+        assert bk.estimation.ope.MDPEstimate is ope.Estimate
+    for name in ("LoggedBandit", "ips", "snips", "doubly_robust"):
+        with pytest.raises(
+            AttributeError, match=rf"bellkit.bandits.ope.{name} was retired in bellkit 0.2.0: use"
+        ):
+            getattr(b.ope, name)
+        with pytest.raises(AttributeError, match=rf"bellkit.bandits.{name} was retired"):
+            getattr(b, name)
+    with pytest.raises(AttributeError, match="has no attribute 'nope'"):
+        _ = b.ope.nope
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert "evaluate" in dir(ope) and ope.bandit.DEFAULT_ESTIMATORS  # the new home never warns
+
+
+def test_a_log_with_no_action_the_policy_takes_is_refused_by_the_ratio_estimators():
+    log = ope.BanditLog(ACTION, REWARD, PSCORE, n_actions=2)
+    never = np.eye(2)[1 - ACTION]  # puts all its mass on the action not logged
+    assert ope.evaluate(log, never, ["ipw"])["ipw"].value == 0.0
+    with pytest.raises(
+        ValueError, match=r"'snipw': the evaluation policy gives every logged action probability 0"
+    ):
+        ope.evaluate(log, never, ["snipw"])
+
+
+def test_bandit_log_validation_names_the_column_and_row():
+    with pytest.raises(ValueError, match=r"row 1: propensity 0.0 is outside \(0, 1\]"):
+        ope.BanditLog([0, 1], [1.0, 0.0], [0.5, 0.0])
+    with pytest.raises(ValueError, match=r"row 0: propensity 1.5 is outside"):
+        ope.BanditLog([0], [1.0], [1.5])
+    with pytest.raises(ValueError, match="missing the column 'pscore'"):
+        ope.BanditLog([0], [1.0], None)
+    with pytest.raises(ValueError, match="column 'reward' has shape"):
+        ope.BanditLog([0, 1], [1.0], [0.5, 0.5])
+    with pytest.raises(ValueError, match="context has 1 rows, action 2"):
+        ope.BanditLog([0, 1], [1.0, 0.0], [0.5, 0.5], [[1.0]])
+    assert ope.BanditLog([0, 1], [1.0, 0.0], [0.5, 0.5], [1.0, 2.0]).context.shape == (2, 1)
+
+
+def _synthetic_log(n, rng):
+    k = 3
+    x = rng.random(n)
+    true_mean = np.stack([x, 1 - x, np.full(n, 0.4)], axis=1)
+    logging = np.full((n, k), 1 / k)
+    a = rng.integers(0, k, n)
+    r = (rng.random(n) < true_mean[np.arange(n), a]).astype(float)
+    target = np.zeros((n, k))
+    target[np.arange(n), np.argmax(true_mean, axis=1)] = 1.0  # the greedy policy on the true means
+    value = float(true_mean.max(axis=1).mean())
+    return ope.BanditLog(a, r, logging[np.arange(n), a], n_actions=k), target, true_mean, value
+
+
+def test_ope_estimators_cover_the_truth():
+    rng = np.random.default_rng(0)
+    covered = {"ipw": 0, "snipw": 0, "dr": 0}
+    errors = {k: [] for k in covered}
+    trials = 60
+    for _ in range(trials):
+        log, target, true_mean, value = _synthetic_log(2000, rng)
+        model = true_mean + rng.normal(0, 0.1, true_mean.shape)  # an imperfect reward model
+        out = ope.evaluate(log, target, ["ipw", "snipw", "dr"], reward_model=model)
+        for est in out.values():
+            covered[est.method] += est.low <= value <= est.high
+            errors[est.method].append(est.value - value)
+    for name, hits in covered.items():
+        assert hits >= 0.85 * trials, (name, hits)  # nominal 95%
+        bias = np.mean(errors[name])
+        assert abs(bias) < 3 * np.std(errors[name]) / np.sqrt(trials), (name, bias)
+    assert np.std(errors["dr"]) < np.std(errors["ipw"])  # the model helps
 
 
 # ---------------------------------------------------------------- properties
 @pytest.fixture(scope="module")
 def synthetic():
-    data = b.synthetic_logged_data(20_000, 10, 5, beta=-1.0, seed=3)
-    pi = b.synthetic.softmax(2.0 * data.expected_reward)  # a better policy than the logger
+    data = ope.synthetic_logged_data(20_000, 10, 5, beta=-1.0, seed=3)
+    pi = ope.synthetic.softmax(2.0 * data.expected_reward)  # a better policy than the logger
     return data, pi, data.truth(pi)
 
 
@@ -62,10 +146,10 @@ def test_synthetic_data_is_what_it_says(synthetic):
     n = data.n_rounds
     assert data.context.shape == (n, 5) and data.action_dist.shape == (n, 10)
     assert np.allclose(data.pscore, data.action_dist[np.arange(n), data.action])
-    assert np.allclose(data.action_dist, b.synthetic.softmax(-1.0 * data.expected_reward))
+    assert np.allclose(data.action_dist, ope.synthetic.softmax(-1.0 * data.expected_reward))
     # the logger's own value is the mean reward, within sampling error
     assert data.truth(data.action_dist) == pytest.approx(data.reward.mean(), abs=4 * 0.5 / np.sqrt(n))
-    again = b.synthetic_logged_data(20_000, 10, 5, beta=-1.0, seed=3)
+    again = ope.synthetic_logged_data(20_000, 10, 5, beta=-1.0, seed=3)
     assert np.array_equal(again.action, data.action) and np.array_equal(again.reward, data.reward)
 
 
@@ -83,8 +167,8 @@ def test_limits_of_the_hyperparameters(synthetic):
 
 def test_dr_is_exact_when_the_model_is_exact():
     # Rewards equal to their expectation and the true q as the model: every correction is 0.
-    data = b.synthetic_logged_data(500, 4, 3, beta=1.0, seed=0)
-    exact = b.BanditLog(
+    data = ope.synthetic_logged_data(500, 4, 3, beta=1.0, seed=0)
+    exact = ope.BanditLog(
         data.action,
         data.expected_reward[np.arange(500), data.action],
         data.pscore,
@@ -99,7 +183,7 @@ def test_dr_is_exact_when_the_model_is_exact():
 
 
 def test_ipw_and_dr_are_unbiased_and_snipw_is_bounded():
-    problem = b.SyntheticBanditProblem(5, 3, beta=1.0, seed=7)
+    problem = ope.SyntheticBanditProblem(5, 3, beta=1.0, seed=7)
     errors = {"ipw": [], "dr": [], "snipw": []}
     rng = np.random.default_rng(0)
     for i in range(200):
@@ -117,18 +201,18 @@ def test_ipw_and_dr_are_unbiased_and_snipw_is_bounded():
 
 
 def test_intervals_cover_the_truth_and_bootstrap_agrees():
-    problem = b.SyntheticBanditProblem(5, 3, beta=0.5, seed=1)
+    problem = ope.SyntheticBanditProblem(5, 3, beta=0.5, seed=1)
     specs = ["ipw", "snipw", "dr", "sndr"]
     hits = dict.fromkeys(specs, 0)
     for i in range(60):
         data = problem.sample(1000, seed=100 + i)
-        pi = b.synthetic.softmax(3 * data.expected_reward)
+        pi = ope.synthetic.softmax(3 * data.expected_reward)
         out = ope.evaluate(data, pi, specs)
         for k in specs:
             hits[k] += out[k].low <= data.truth(pi) <= out[k].high
     assert all(h >= 0.85 * 60 for h in hits.values()), hits
     data = problem.sample(2000, seed=5)
-    pi = b.synthetic.softmax(3 * data.expected_reward)
+    pi = ope.synthetic.softmax(3 * data.expected_reward)
     clt = ope.evaluate(data, pi, specs)
     boot = ope.evaluate(data, pi, specs, interval="bootstrap", n_bootstrap=400, seed=1)
     for k in specs:
@@ -150,9 +234,9 @@ def test_slope_keeps_the_last_consistent_candidate():
 def test_slope_tunes_on_real_data(synthetic):
     data, pi, truth = synthetic
     out = ope.evaluate(data, pi, ["ipw:slope", "switch-dr", "dros"], seed=0)
-    assert out["switch-dr"].parameter in ope._GRID and out["dros"].parameter in ope._GRID
+    assert out["switch-dr"].parameter in bandit._GRID and out["dros"].parameter in bandit._GRID
     for e in out.values():
-        assert b.relative_error(e, truth) < 0.05
+        assert ope.relative_error(e, truth) < 0.05
 
 
 def test_reward_models_cross_fitting_and_sklearn(synthetic):
@@ -171,11 +255,11 @@ def test_reward_models_cross_fitting_and_sklearn(synthetic):
 
 
 def test_balanced_ipw_needs_no_propensities():
-    problem = b.SyntheticBanditProblem(4, 2, beta=1.0, seed=2)
+    problem = ope.SyntheticBanditProblem(4, 2, beta=1.0, seed=2)
     data = problem.sample(20_000, seed=0)
-    pi = b.synthetic.softmax(-1.0 * data.expected_reward)
+    pi = ope.synthetic.softmax(-1.0 * data.expected_reward)
     est = ope.evaluate(data, pi, ["bipw"], seed=0)["bipw"]
-    assert b.relative_error(est, data.truth(pi)) < 0.05
+    assert ope.relative_error(est, data.truth(pi)) < 0.05
     # the same policy as the logger: the classifier cannot tell them apart, weights ~ 1
     same = ope.evaluate(data, data.action_dist, ["bipw", "ipw"], seed=0)
     assert same["bipw"].value == pytest.approx(same["ipw"].value, rel=0.02)
@@ -184,7 +268,7 @@ def test_balanced_ipw_needs_no_propensities():
 def test_save_load_round_trip(tmp_path, synthetic):
     data, pi, _ = synthetic
     data.save(tmp_path / "log.npz")
-    back = b.BanditLog.load(tmp_path / "log.npz")
+    back = ope.BanditLog.load(tmp_path / "log.npz")
     assert np.array_equal(back.context, data.context) and back.n_actions == 10
     assert ope.evaluate(back, pi, ["dr"])["dr"] == ope.evaluate(data, pi, ["dr"])["dr"]
     with pytest.raises(ValueError, match="saved as .npz"):
@@ -194,10 +278,10 @@ def test_save_load_round_trip(tmp_path, synthetic):
 def test_multiclass_reduction():
     pytest.importorskip("sklearn", reason="scikit-learn (the datasets extra) is not installed")
     digits = b.digits_bandit()
-    log, pi_e, truth = b.multiclass_logged_data(digits.X, digits.y, seed=0)
+    log, pi_e, truth = ope.multiclass_logged_data(digits.X, digits.y, seed=0)
     assert log.n_actions == 10 and 0.5 < truth < 1
     out = ope.evaluate(log, pi_e, ["dm", "ipw", "snipw", "dr"], seed=0)
-    assert b.relative_error(out["dr"], truth) < 0.1
+    assert ope.relative_error(out["dr"], truth) < 0.1
     assert all(e.low <= e.high for e in out.values())
 
 
@@ -225,24 +309,24 @@ def test_multiclass_reduction():
         (lambda d, pi: ope.evaluate([1, 2], pi), r"must be a BanditLog"),
         (lambda d, pi: ope.evaluate({"action": [0]}, pi), r"missing \['reward', 'pscore'\]"),
         (
-            lambda d, pi: b.BanditLog([0, 5], [1.0, 1.0], [0.5, 0.5], n_actions=3),
+            lambda d, pi: ope.BanditLog([0, 5], [1.0, 1.0], [0.5, 0.5], n_actions=3),
             r"row 1: action 5 is out of range",
         ),
-        (lambda d, pi: b.BanditLog([0], [1.0], [0.5], [[np.nan]]), r"context must be a finite"),
-        (lambda d, pi: b.relative_error(1.0, 0.0), r"undefined"),
-        (lambda d, pi: b.synthetic_logged_data(10, 1), r"n_actions"),
-        (lambda d, pi: b.BanditLog([0, 1], [1.0, 0.0], [0.5, 0.5]).truth(pi), r"no expected_reward"),
+        (lambda d, pi: ope.BanditLog([0], [1.0], [0.5], [[np.nan]]), r"context must be a finite"),
+        (lambda d, pi: ope.relative_error(1.0, 0.0), r"undefined"),
+        (lambda d, pi: ope.synthetic_logged_data(10, 1), r"n_actions"),
+        (lambda d, pi: ope.BanditLog([0, 1], [1.0, 0.0], [0.5, 0.5]).truth(pi), r"no expected_reward"),
     ],
 )
 def test_bad_input_is_named(call, message):
-    data = b.synthetic_logged_data(50, 3, 2, seed=0)
+    data = ope.synthetic_logged_data(50, 3, 2, seed=0)
     pi = np.full((50, 3), 1 / 3)
     with pytest.raises(ValueError, match=message):
         call(data, pi)
 
 
 def test_an_overflowing_estimate_is_refused_naming_the_weights():
-    log = b.BanditLog([0, 1], [1e300, 1.0], [1e-300, 0.5], n_actions=2)
+    log = ope.BanditLog([0, 1], [1e300, 1.0], [1e-300, 0.5], n_actions=2)
     pi = np.array([[1.0, 0.0], [0.0, 1.0]])
     with pytest.raises(ValueError, match=r"estimator 'ipw' overflowed: the importance weights reach 1e\+300"):
         ope.evaluate(log, pi, ["ipw"])
