@@ -117,6 +117,8 @@ def print_table(
     *,
     left: Iterable[str] = (),
     header: bool = True,
+    edge: bool = True,
+    names_rows: bool = False,
     out: Any = None,
 ) -> None:
     """Print one table of the CLI: every command's tables are this one helper's.
@@ -127,14 +129,17 @@ def print_table(
         rows: One sequence of cells per row.
         left: The columns justified left (the others are numbers, justified right).
         header: Whether to show the column names.
+        edge: Whether to draw the table's outer border.
+        names_rows: The first column names the rows (shown bold).
         out: The console (default :func:`console`); a cell too wide for a terminal wraps, never cut.
     """
     from rich.table import Table
 
     lefts = set(left)
-    table = Table(title=title, title_justify="left", show_header=header)
-    for col in columns:
-        table.add_column(col, justify="left" if col in lefts else "right", overflow="fold")
+    table = Table(title=title, title_justify="left", show_header=header, show_edge=edge)
+    for i, col in enumerate(columns):
+        style = "bold" if names_rows and i == 0 else None
+        table.add_column(col, justify="left" if col in lefts else "right", overflow="fold", style=style)
     for row in rows:
         table.add_row(*row)
     (out or console()).print(table)

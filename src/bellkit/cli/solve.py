@@ -20,6 +20,7 @@ from bellkit.cli.output import (
     emit_json,
     fmt_number,
     parse_kwargs,
+    print_table,
     show_progress,
 )
 from bellkit.mdp.model import FiniteMDP
@@ -216,32 +217,23 @@ def _print_tables(
     decimals: int,
     seconds: float,
 ) -> None:
-    from rich.table import Table
-
     out = console()
     states, actions = _labels(mdp)
     shown = list(range(min(mdp.n_states, 30)))
     more = mdp.n_states - len(shown)
     wide = mdp.n_states <= 8  # the lecture's layout: one column per state
 
-    def table(title: str, rows: dict[str, list[str]]) -> Table:
+    def table(title: str, rows: dict[str, list[str]]) -> None:
         """``rows`` maps a row name (an action, V*, pi*) to one cell per shown state."""
-        t = Table(title=title, title_justify="left", show_edge=False)
         if wide:
-            t.add_column("", style="bold")
-            for s in shown:
-                t.add_column(states[s], justify="right")
-            for key, cells in rows.items():
-                t.add_row(key, *cells)
+            columns = ["", *(states[s] for s in shown)]
+            body = [[key, *cells] for key, cells in rows.items()]
         else:
-            t.add_column("state", style="bold")
-            for key in rows:
-                t.add_column(key, justify="right")
-            for i, s in enumerate(shown):
-                t.add_row(states[s], *(cells[i] for cells in rows.values()))
+            columns = ["state", *rows]
+            body = [[states[s], *(cells[i] for cells in rows.values())] for i, s in enumerate(shown)]
             if more:
-                t.add_row(f"... {more} more", *([""] * len(rows)), style="dim")
-        return t
+                body.append([f"[dim]... {more} more[/dim]", *([""] * len(rows))])
+        print_table(title, columns, body, left=columns[:1], edge=False, names_rows=True, out=out)
 
     def q_rows(Q: np.ndarray, number: Callable[[float], str]) -> dict[str, list[str]]:
         return {
@@ -254,7 +246,7 @@ def _print_tables(
     if iterates is not None:
         for t, Q in enumerate(iterates, start=1):
             title = f"Q^{t}" + (" (initial)" if t == 1 else f" (after {t - 1} sweep{'s' if t > 2 else ''})")
-            out.print(table(title, q_rows(Q, lambda x: fmt_number(x, 4))))
+            table(title, q_rows(Q, lambda x: fmt_number(x, 4)))
     rows = q_rows(sol.Q, lambda x: f"{x:.{decimals}f}") if mdp.n_actions <= 6 else {}
     average = sol.criterion == "average"
     value = "h (bias)" if average else "V*"
@@ -267,7 +259,7 @@ def _print_tables(
         out.print(
             f"gain (average reward per step) = {sol.gain:.{max(decimals, 6)}g} +/- {sol.gain_bound:.2g}"
         )
-    out.print(table(title + ("" if sol.converged else " (NOT converged)"), rows))
+    table(title + ("" if sol.converged else " (NOT converged)"), rows)
     bound = "" if math.isnan(sol.error_bound) else f", |V - V*| <= {sol.error_bound:.2g}"
     out.print(
         f"{METHODS.get(planner_code(sol.method), sol.method)}: {sol.iterations} iterations, "

@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit, prange
 
 from bellkit._cache import numba_cache
+from bellkit.planning._kernels import finite_horizon_policy_q
 from bellkit.tabular.step import epsilon_greedy, epsilon_greedy_weight, q_learning_target, td_update, uniform
 
 #: numba's on-disk cache, where a writable folder exists (bellkit._cache).
@@ -488,33 +489,23 @@ def episode_value(model: Any, sets: Any, epsilon: float, A: int) -> float:
     """The exact expected return of one episode under the policy in force, from the initial distribution.
 
     ``sets`` is ``(H, S)``: at step ``h`` in ``s`` the policy picks uniformly among the actions
-    of ``sets[h, s]`` with probability ``1 - epsilon``, and any action with ``epsilon``.
+    of ``sets[h, s]`` with probability ``1 - epsilon``, and any action with ``epsilon``; its value
+    is the one finite-horizon value of a policy, ``finite_horizon_policy_q``.
     """
     H, S = sets.shape
-    V = np.zeros(S)
-    V_new = np.zeros(S)
-    for h in range(H - 1, -1, -1):
+    pi = np.zeros((H, S, A))
+    for h in range(H):
         for s in range(S):
-            if model.terminal[s]:
-                V_new[s] = 0.0
-                continue
             bits = sets[h, s]
             n_set = 0
             for a in range(A):
-                if (bits >> np.int64(a)) & np.int64(1):
-                    n_set += 1
-            v = 0.0
+                n_set += (bits >> np.int64(a)) & np.int64(1)
             for a in range(A):
-                w = epsilon_greedy_weight((bits >> np.int64(a)) & np.int64(1), 1, n_set, A, epsilon)
-                if w == 0.0:
-                    continue
-                row = s * A + a
-                q = model.R[s, a]
-                for k in range(model.indptr[row], model.indptr[row + 1]):
-                    q += model.prob[k] * V[model.indices[k]]
-                v += w * q
-            V_new[s] = v
-        V[:] = V_new
+                pi[h, s, a] = epsilon_greedy_weight((bits >> np.int64(a)) & np.int64(1), 1, n_set, A, epsilon)
+    V = finite_horizon_policy_q(
+        model.indptr, model.indices, model.prob, model.R.ravel(), 1.0, model.terminal, pi, 0,
+        np.zeros((0, S, A)), np.zeros(0),
+    )  # fmt: skip
     total = 0.0
     for s in range(S):
         total += model.initial[s] * V[s]

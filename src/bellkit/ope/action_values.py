@@ -19,25 +19,32 @@ __all__ = ["at_steps", "fqe_q", "laplace_model_q", "model_q"]
 
 
 def _finite_horizon(
-    backup: Any, terminal: Any, pi: FloatArray, H: int, keep: int | None = None
+    T: Any,
+    R: FloatArray,
+    gamma: float,
+    terminal: Any,
+    pi: FloatArray,
+    H: int,
+    keep: int | None,
+    uniform: FloatArray | None = None,
 ) -> FloatArray:
-    """``Q_t`` for ``t = 0..keep-1`` (``H - t`` steps to go), terminal states worth 0: ``(keep, S, A)``.
+    """``Q_t`` for ``t = 0..keep-1`` (``H - t`` steps to go) of ``(T, R)``: ``(keep, S, A)``.
 
-    ``H`` backups from ``Q = 0``; only the first ``keep`` (default ``H``) are stored.
+    ``T`` a ``csr_array`` ``(S*A, S)`` (rows may sum below 1), ``R`` ``(S, A)``; the one
+    finite-horizon value of a policy, :func:`~bellkit.planning._kernels.finite_horizon_policy_q`.
     """
     from bellkit._memory import require_memory
+    from bellkit.planning._kernels import finite_horizon_policy_q
 
     S, A = pi.shape
     keep = H if keep is None else min(keep, H)
     require_memory(keep * S * A * 8, f"action values for {keep} steps of {S} states x {A} actions")
     Qs = np.zeros((keep, S, A))
-    V = np.zeros(S)
-    for t in range(H - 1, -1, -1):
-        Q = backup(V)
-        Q[terminal] = 0.0
-        if t < keep:
-            Qs[t] = Q
-        V = (pi * Q).sum(axis=1)
+    finite_horizon_policy_q(
+        T.indptr, T.indices, T.data, np.ascontiguousarray(R, dtype=np.float64).ravel(), gamma,
+        np.ascontiguousarray(terminal, dtype=np.bool_), np.broadcast_to(pi, (H, S, A)), keep, Qs,
+        np.zeros(0) if uniform is None else np.ascontiguousarray(uniform),
+    )  # fmt: skip
     return Qs
 
 
@@ -67,8 +74,7 @@ def fqe_q(
         return np.asarray(spsolve(sp.identity(S * A, format="csc") - gamma * sp.csc_array(M), r_hat)).reshape(
             S, A
         )
-    no_terminal = np.zeros(S, dtype=bool)
-    return _finite_horizon(lambda V: (r_hat + gamma * (P @ V)).reshape(S, A), no_terminal, pi, H, keep)
+    return _finite_horizon(P, r_hat.reshape(S, A), gamma, np.zeros(S, dtype=bool), pi, H, keep)
 
 
 def _refuse_endless(M: Any, A: int) -> None:
@@ -118,7 +124,7 @@ def model_q(model: FiniteMDP, pi: FloatArray, H: int | None, keep: int | None = 
         Q = model.R + gamma * model.expected_next(V)
         Q[model.terminal] = 0.0
         return np.asarray(Q)
-    return _finite_horizon(lambda V: model.R + gamma * model.expected_next(V), model.terminal, pi, H, keep)
+    return _finite_horizon(model.csr(), model.R, gamma, model.terminal, pi, H, keep, model.uniform)
 
 
 def at_steps(Q: FloatArray, s: IntArray, a: IntArray | None, pi: FloatArray) -> FloatArray:

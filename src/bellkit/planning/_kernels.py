@@ -102,6 +102,36 @@ def policy_sweep_csr(  # type: ignore[no-untyped-def]
 
 
 @njit(cache=CACHE, nogil=True)
+def finite_horizon_policy_q(indptr, indices, data, R_flat, gamma, terminal, pi, keep, out, uniform):  # type: ignore[no-untyped-def]
+    """The finite-horizon value of a policy: ``Q_t`` with ``H - t`` steps to go, ``H = pi.shape[0]``.
+
+    ``Q_t(s, a) = R(s, a) + gamma sum_s' T(s' | s, a) V_{t+1}(s')`` (:func:`row_backup`),
+    ``V_t(s) = sum_a pi[t, s, a] Q_t(s, a)``, ``V_H = 0``, terminal states worth 0. ``out[t]``
+    receives ``Q_t`` for ``t < keep`` (``out`` zeroed by the caller, ``(keep, S, A)``). Returns
+    ``V_0``.
+    """
+    H, S, A = pi.shape
+    V = np.zeros(S)
+    V_next = np.zeros(S)
+    for t in range(H - 1, -1, -1):
+        mass = 0.0
+        if uniform.shape[0] > 0:
+            for s in range(S):
+                mass += V[s]
+        for s in range(S):
+            v = 0.0
+            if not terminal[s]:
+                for a in range(A):
+                    q = row_backup(indptr, indices, data, R_flat, gamma, V, s * A + a, uniform, mass, S)
+                    if t < keep:
+                        out[t, s, a] = q
+                    v += pi[t, s, a] * q
+            V_next[s] = v
+        V, V_next = V_next, V
+    return V
+
+
+@njit(cache=CACHE, nogil=True)
 def acyclic_policy_solve(indptr, indices, data, rows, b, gamma, fixed, out):  # type: ignore[no-untyped-def]
     """Solve ``(I - gamma T) x = b`` by substitution when ``T``'s graph has no cycle but self-loops.
 
