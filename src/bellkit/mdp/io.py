@@ -68,6 +68,35 @@ def save_model(mdp: FiniteMDP, path: str | Path) -> None:
     Raises:
         TypeError: If a label cannot be written as JSON.
     """
+    write_npz(path, model_arrays(mdp))
+
+
+def write_npz(path: str | Path, arrays: dict[str, Any]) -> None:
+    """Write ``arrays`` as a compressed ``.npz``, atomically (``_files.atomic_output``)."""
+    with atomic_output(path) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+
+
+def labels_array(name: str, labels: Any) -> np.ndarray:
+    """Labels as one JSON string array (``TypeError`` naming ``name`` if they are not JSON)."""
+    try:
+        return np.array(json.dumps(list(labels)))
+    except TypeError as exc:
+        raise TypeError(f"{name} labels must be JSON-serialisable to save: {exc}") from None
+
+
+def read_labels(data: dict[str, np.ndarray], name: str, path: str | Path) -> list[Any] | None:
+    """The labels :func:`labels_array` wrote under ``name``, or ``None`` where there are none."""
+    if name not in data:
+        return None
+    try:
+        return [hashable(x) for x in json.loads(str(data[name]))]
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: field {name!r} is not valid JSON: {exc}") from None
+
+
+def model_arrays(mdp: FiniteMDP) -> dict[str, Any]:
+    """The arrays of ``mdp``'s file (``format`` and ``version`` included)."""
     arrays: dict[str, Any] = {
         "format": np.array(MODEL_FORMAT),
         "version": np.array(MODEL_FORMAT_VERSION),
@@ -92,12 +121,8 @@ def save_model(mdp: FiniteMDP, path: str | Path) -> None:
         arrays["grid"] = np.array(mdp.grid)
     for name, labels in (("states", mdp._states), ("actions", mdp._actions)):
         if labels is not None:
-            try:
-                arrays[name] = np.array(json.dumps(list(labels)))
-            except TypeError as exc:
-                raise TypeError(f"{name} labels must be JSON-serialisable to save: {exc}") from None
-    with atomic_output(path) as tmp, open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **arrays)
+            arrays[name] = labels_array(name, labels)
+    return arrays
 
 
 def load_model(path: str | Path) -> FiniteMDP:
@@ -106,9 +131,12 @@ def load_model(path: str | Path) -> FiniteMDP:
     Raises:
         ValueError: If the file is not a bellkit model or a field is missing or malformed.
     """
-    from bellkit.mdp.model import FiniteMDP
+    return model_from_arrays(read_npz(path, MODEL_FORMAT, MODEL_FORMAT_VERSION), path)
 
-    data = read_npz(path, MODEL_FORMAT, MODEL_FORMAT_VERSION)
+
+def model_from_arrays(data: dict[str, np.ndarray], path: str | Path) -> FiniteMDP:
+    """The :class:`FiniteMDP` of a file's arrays (:func:`model_arrays`'); errors name ``path``."""
+    from bellkit.mdp.model import FiniteMDP
 
     def need(key: str) -> np.ndarray:
         if key not in data:
@@ -135,13 +163,7 @@ def load_model(path: str | Path) -> FiniteMDP:
             )
         except (ValueError, IndexError) as exc:
             raise ValueError(f"{path}: malformed transition rewards: {exc}") from None
-    labels: dict[str, Any] = {}
-    for name in ("states", "actions"):
-        if name in data:
-            try:
-                labels[name] = [hashable(x) for x in json.loads(str(data[name]))]
-            except json.JSONDecodeError as exc:
-                raise ValueError(f"{path}: field {name!r} is not valid JSON: {exc}") from None
+    labels = {name: read_labels(data, name, path) for name in ("states", "actions")}
     return FiniteMDP(
         T,
         R,
