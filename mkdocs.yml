@@ -48,6 +48,7 @@ nav:
       - Tabular Q-learning: tabular.md
       - Bandits: bandits.md
       - Off-policy evaluation: ope.md
+      - POMDPs (a hidden state): pomdp.md
       - DQN: dqn.md
       - Sweeps and statistics: sweeps.md
   - Notebooks (the lecture, run):
@@ -75,5 +76,6 @@ nav:
       - bellkit.tabular: reference/tabular.md
       - bellkit.bandits: reference/bandits.md
       - bellkit.ope: reference/ope.md
+      - bellkit.pomdp: reference/pomdp.md
       - bellkit.deep: reference/deep.md
       - bellkit.experiments: reference/experiments.md

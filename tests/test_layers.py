@@ -35,7 +35,7 @@ FLOORS: list[set[str]] = [
     {"_display"},
     {"mdp"},
     {"planning", "bandits", "deep"},
-    {"tabular"},
+    {"tabular", "pomdp"},
     {"exploration"},
     {"estimation"},
     {"ope"},

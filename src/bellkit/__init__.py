@@ -50,6 +50,7 @@ _SUBMODULES = {
     "exploration": "bellkit.exploration",
     "bandits": "bellkit.bandits",
     "ope": "bellkit.ope",
+    "pomdp": "bellkit.pomdp",
     "experiments": "bellkit.experiments",
     "deep": "bellkit.deep",
     "stats": "bellkit.stats",
@@ -67,6 +68,7 @@ if TYPE_CHECKING:
     from bellkit import ope as ope
     from bellkit import planning as planning
     from bellkit import plot as plot
+    from bellkit import pomdp as pomdp
     from bellkit import stats as stats
     from bellkit import tabular as tabular
     from bellkit.deep import DQN as DQN

@@ -1,0 +1,31 @@
+"""Partially observable MDPs: the model, the ``.pomdp`` format, beliefs, bounds and exact solvers.
+
+The state is hidden; the agent acts on a belief. :class:`FinitePOMDP` is built on
+:class:`~bellkit.mdp.FiniteMDP` (its hidden dynamics), so every planner solves
+:meth:`FinitePOMDP.underlying_mdp`.
+"""
+
+from bellkit.pomdp.bounds import blind, fast_informed_bound, qmdp
+from bellkit.pomdp.exact import incremental_pruning, prune
+from bellkit.pomdp.examples import baby, tiger
+from bellkit.pomdp.fileformat import parse_pomdp, read_pomdp, write_pomdp
+from bellkit.pomdp.model import FinitePOMDP
+from bellkit.pomdp.policy import AlphaVectorPolicy
+from bellkit.pomdp.simulate import Simulation, simulate
+
+__all__ = [
+    "AlphaVectorPolicy",
+    "FinitePOMDP",
+    "Simulation",
+    "baby",
+    "blind",
+    "fast_informed_bound",
+    "incremental_pruning",
+    "parse_pomdp",
+    "prune",
+    "qmdp",
+    "read_pomdp",
+    "simulate",
+    "tiger",
+    "write_pomdp",
+]

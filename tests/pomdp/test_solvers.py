@@ -1,0 +1,95 @@
+"""The POMDP solvers against published values, against each other, and against simulation."""
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from bellkit import pomdp
+from bellkit.pomdp.exact import advantage, prune
+
+from .test_model import random_pomdp
+
+
+def test_tiger_at_095_is_pomdp_solves_nine_vectors_and_value():
+    # pomdp-solve on tiger.95.POMDP (incremental pruning): 9 vectors, V(b0) = 19.3714, 477 epochs
+    pol = pomdp.incremental_pruning(pomdp.tiger(0.95), tol=1e-9)
+    assert pol.n_vectors == 9
+    assert round(pol.lower, 4) == 19.3714 and round(pol.upper, 4) == 19.3714
+    assert pol.lower <= pol.upper <= pol.lower + 1e-9
+    assert pol.converged and pol.iterations == 477
+    assert pol.action([0.5, 0.5]) == 0  # listen while unsure
+    assert pol.action([0.02, 0.98]) == 1  # open the left door when the tiger is surely right
+
+
+def test_tiger_at_075_is_r_pomdps_value():
+    # R's pomdp package (Hahsler and Cassandra): the Tiger problem at gamma 0.75, V(b0) = 1.933439
+    pol = pomdp.incremental_pruning(pomdp.tiger(0.75), tol=1e-9)
+    assert abs(pol.lower - 1.933439) < 1e-6 and abs(pol.upper - 1.933439) < 1e-6
+
+
+def test_the_pruning_program_is_highs_on_random_games():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        S, J = int(rng.integers(2, 7)), int(rng.integers(1, 9))
+        alpha, others = rng.normal(size=S) * 10, rng.normal(size=(J, S)) * 10
+        gain, b = advantage(alpha, others)
+        c = np.r_[np.zeros(S), -1.0]
+        res = linprog(
+            c, A_ub=np.hstack([others - alpha, np.ones((J, 1))]), b_ub=np.zeros(J),
+            A_eq=np.r_[np.ones(S), 0.0][None], b_eq=[1.0], bounds=[(0, None)] * S + [(None, None)],
+            method="highs",
+        )  # fmt: skip
+        assert gain == pytest.approx(-res.fun, abs=1e-9)
+        assert b.min() >= 0 and b.sum() == pytest.approx(1.0)
+        assert ((alpha - others) @ b).min() == pytest.approx(gain, abs=1e-9)
+
+
+def test_prune_keeps_exactly_the_upper_surface():
+    rng = np.random.default_rng(1)
+    grid = np.linspace(0, 1, 20001)
+    beliefs = np.stack([grid, 1 - grid], axis=1)
+    for _ in range(30):
+        V = rng.normal(size=(int(rng.integers(2, 30)), 2))
+        V = np.vstack([V, V[:2]])  # duplicates go too
+        kept = prune(V)
+        np.testing.assert_allclose((beliefs @ V[kept].T).max(axis=1), (beliefs @ V.T).max(axis=1))
+        # minimal: each kept vector is the best somewhere on the grid
+        winners = set(np.argmax(beliefs @ V[kept].T, axis=1).tolist())
+        assert winners == set(range(len(kept)))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_bounds_are_ordered_on_random_pomdps(seed):
+    m = random_pomdp(seed, S=3, A=2, O=2, gamma=0.8)
+    blind, exact = pomdp.blind(m), pomdp.incremental_pruning(m, tol=1e-7)
+    fib, qmdp = pomdp.fast_informed_bound(m), pomdp.qmdp(m)
+    assert blind.lower <= exact.lower + 1e-9 <= exact.upper + 1e-9 <= fib.upper + 2e-9 <= qmdp.upper + 3e-9
+    B = np.random.default_rng(seed).dirichlet(np.ones(3), size=200)
+    assert np.all(blind.values(B) <= exact.values(B) + 1e-9)
+    assert np.all(exact.values(B) + exact.bound <= fib.values(B) + 1e-7)
+    assert np.all(fib.values(B) <= qmdp.values(B) + 1e-9)
+
+
+def test_the_bounds_hold_what_the_policy_earns():
+    for model in (pomdp.tiger(0.95), pomdp.baby()):
+        pol = pomdp.incremental_pruning(model)
+        sim = pomdp.simulate(model, pol, 4000, seed=0)
+        # the truncated return misses at most sim.truncation
+        assert sim.value.low - sim.truncation <= pol.lower <= pol.upper <= sim.value.high + sim.truncation
+        again = pomdp.simulate(model, pol, 4000, seed=0)
+        np.testing.assert_array_equal(sim.returns, again.returns)
+
+
+def test_a_time_limit_keeps_the_last_complete_epoch():
+    pol = pomdp.incremental_pruning(pomdp.tiger(0.95), tol=1e-12, time_limit=0.0)
+    assert not pol.converged and pol.iterations <= 1
+    assert pol.lower <= 19.3714 <= pol.upper
+
+
+def test_undiscounted_models_are_refused_by_the_solvers_that_need_discounting():
+    m = pomdp.tiger().replace(gamma=1.0)
+    for solve in (pomdp.blind, pomdp.qmdp, pomdp.fast_informed_bound, pomdp.incremental_pruning):
+        with pytest.raises(ValueError, match="needs gamma < 1"):
+            solve(m)
+    with pytest.raises(ValueError, match="tol"):
+        pomdp.incremental_pruning(pomdp.tiger(), tol=0.0)
