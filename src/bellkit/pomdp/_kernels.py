@@ -99,6 +99,15 @@ def _best_at(V, candidates, n_candidates, b, tol):  # type: ignore[no-untyped-de
     return pick
 
 
+@njit(cache=CACHE, nogil=True, inline="always")
+def _covers(V, j, k, tol):  # type: ignore[no-untyped-def]
+    """Whether vector ``j`` is at least vector ``k`` everywhere (within ``tol``): pointwise domination."""
+    for s in range(V.shape[1]):  # noqa: SIM110 (a loop numba compiles; all() of a generator it does not)
+        if V[j, s] < V[k, s] - tol:
+            return False
+    return True
+
+
 @njit(cache=CACHE, nogil=True)
 def prune_sorted(V, tol):  # type: ignore[no-untyped-def]
     """Lark's filter on ``V`` sorted lexicographically largest first: a mask of the vectors kept.
@@ -114,13 +123,7 @@ def prune_sorted(V, tol):  # type: ignore[no-untyped-def]
     for k in range(n):
         dominated = False
         for i in range(n_alive):
-            j = alive[i]
-            ok = True
-            for s in range(S):
-                if V[j, s] < V[k, s] - tol:
-                    ok = False
-                    break
-            if ok:
+            if _covers(V, alive[i], k, tol):
                 dominated = True
                 break
         if dominated:
@@ -128,12 +131,7 @@ def prune_sorted(V, tol):  # type: ignore[no-untyped-def]
         m = 0
         for i in range(n_alive):  # drop the earlier ones k beats everywhere
             j = alive[i]
-            beaten = True
-            for s in range(S):
-                if V[k, s] < V[j, s] - tol:
-                    beaten = False
-                    break
-            if not beaten:
+            if not _covers(V, k, j, tol):
                 alive[m] = j
                 m += 1
         n_alive = m
