@@ -67,7 +67,7 @@ def _parsers(parser: argparse.ArgumentParser) -> Iterator[tuple[argparse.Argumen
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser for every subcommand."""
-    from bellkit.cli import bandit, dqn, estimate, learn, ope, solve, sweep, tour, view
+    from bellkit.cli import bandit, dqn, estimate, learn, ope, pomdp, solve, sweep, tour, view
 
     parser = argparse.ArgumentParser(
         prog="bellkit",
@@ -80,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_parser(sub)
     estimate.add_parsers(sub)
     ope.add_parser(sub)
+    pomdp.add_parser(sub)
     bandit.add_parser(sub)
     dqn.add_parser(sub)
     sweep.add_parser(sub)
@@ -114,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _command(args: argparse.Namespace) -> str:
-    sub = getattr(args, "dqn_command", None)
+    sub = getattr(args, "dqn_command", None) or getattr(args, "pomdp_command", None)
     return f"{args.command} {sub}" if sub else str(args.command)
 
 

@@ -7,13 +7,16 @@ The state is hidden; the agent acts on a belief. :class:`FinitePOMDP` is built o
 
 from bellkit.pomdp.bounds import blind, fast_informed_bound, qmdp
 from bellkit.pomdp.exact import incremental_pruning, prune
-from bellkit.pomdp.examples import baby, tiger
+from bellkit.pomdp.examples import MODELS, baby, resolve, tiger
 from bellkit.pomdp.fileformat import parse_pomdp, read_pomdp, write_pomdp
 from bellkit.pomdp.model import FinitePOMDP
 from bellkit.pomdp.policy import AlphaVectorPolicy
 from bellkit.pomdp.simulate import Simulation, simulate
+from bellkit.pomdp.solve import SOLVERS, solve
 
 __all__ = [
+    "MODELS",
+    "SOLVERS",
     "AlphaVectorPolicy",
     "FinitePOMDP",
     "Simulation",
@@ -25,7 +28,9 @@ __all__ = [
     "prune",
     "qmdp",
     "read_pomdp",
+    "resolve",
     "simulate",
+    "solve",
     "tiger",
     "write_pomdp",
 ]

@@ -6,11 +6,13 @@ licences, and the tests read them only where they are fetched).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from bellkit.pomdp.model import FinitePOMDP
 
-__all__ = ["baby", "tiger"]
+__all__ = ["MODELS", "baby", "resolve", "tiger"]
 
 
 def tiger(gamma: float = 0.95, listen_accuracy: float = 0.85) -> FinitePOMDP:
@@ -68,3 +70,35 @@ def baby(
         T, Z, R, gamma, [1.0, 0.0],
         states=("full", "hungry"), actions=("feed", "ignore"), observations=("quiet", "crying"),
     )  # fmt: skip
+
+
+MODELS: dict[str, Callable[[], FinitePOMDP]] = {"tiger": tiger, "baby": baby}
+"""The named models, by the name ``resolve`` and ``bellkit pomdp`` take."""
+
+
+def resolve(spec: str, gamma: float | None = None) -> FinitePOMDP:
+    """A model by name (``tiger``, ``baby``), or read from a ``.pomdp`` or ``.npz`` file.
+
+    Args:
+        spec: The name or the file.
+        gamma: A discount replacing the model's own (``None``: keep it).
+
+    Raises:
+        ValueError: For an unknown name (listing the known ones) or a file that cannot be read.
+    """
+    from pathlib import Path
+
+    if spec in MODELS:
+        model = MODELS[spec]()
+    elif spec.lower().endswith(".pomdp"):
+        from bellkit.pomdp.fileformat import read_pomdp
+
+        model = read_pomdp(spec)
+    elif spec.lower().endswith(".npz"):
+        model = FinitePOMDP.load(spec)
+    else:
+        hint = " (no such file)" if not Path(spec).exists() else ""
+        raise ValueError(
+            f"unknown POMDP {spec!r}{hint}; known: {', '.join(MODELS)}, a .pomdp file or a saved .npz"
+        )
+    return model if gamma is None else model.replace(gamma=gamma)

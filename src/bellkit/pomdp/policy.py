@@ -8,6 +8,7 @@ each vector carries the action whose value it is, so the policy acts ``argmax``'
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -16,6 +17,9 @@ from bellkit._types import FloatArray, IntArray
 from bellkit.choice import greedy
 
 __all__ = ["AlphaVectorPolicy"]
+
+POLICY_FORMAT = "bellkit.AlphaVectorPolicy"
+POLICY_FORMAT_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -87,6 +91,39 @@ class AlphaVectorPolicy:
     def action(self, belief: Any) -> int:
         """The action of the maximising vector at ``belief``."""
         return int(self.actions[self.best(belief)])
+
+    def save(self, path: str | Path) -> None:
+        """Write the vectors, actions and bounds to ``.npz`` (no pickle; the log is not kept)."""
+        from bellkit.mdp.io import write_npz
+
+        write_npz(
+            path,
+            {
+                "format": np.array(POLICY_FORMAT),
+                "version": np.array(POLICY_FORMAT_VERSION),
+                "vectors": self.vectors,
+                "actions": self.actions,
+                "method": np.array(self.method),
+                "bounds": np.array([self.lower, self.upper, self.bound]),
+                "iterations": np.array(self.iterations),
+                "converged": np.array(self.converged),
+            },
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> AlphaVectorPolicy:
+        """Read a policy written by :meth:`save`; never executes code from the file."""
+        from bellkit.mdp.io import read_npz
+
+        data = read_npz(path, POLICY_FORMAT, POLICY_FORMAT_VERSION)
+        missing = [k for k in ("vectors", "actions", "method", "bounds") if k not in data]
+        if missing:
+            raise ValueError(f"{path}: missing field {missing[0]!r} in the saved AlphaVectorPolicy")
+        lower, upper, bound = (float(x) for x in data["bounds"])
+        return cls(
+            data["vectors"], data["actions"], str(data["method"]), lower=lower, upper=upper, bound=bound,
+            iterations=int(data.get("iterations", np.array(0))), converged=bool(data.get("converged", True)),
+        )  # fmt: skip
 
     def __repr__(self) -> str:
         return (

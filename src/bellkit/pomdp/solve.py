@@ -1,0 +1,45 @@
+"""The POMDP solvers by name, as ``bellkit pomdp solve --method`` takes them."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from bellkit.pomdp.bounds import blind, fast_informed_bound, qmdp
+from bellkit.pomdp.exact import incremental_pruning
+from bellkit.pomdp.model import FinitePOMDP
+from bellkit.pomdp.policy import AlphaVectorPolicy
+
+__all__ = ["SOLVERS", "solve"]
+
+SOLVERS: dict[str, tuple[str, Callable[..., AlphaVectorPolicy]]] = {
+    "ip": ("exact value iteration by incremental pruning (lower and upper bounds)", incremental_pruning),
+    "fib": ("the fast informed bound (an upper bound)", fast_informed_bound),
+    "qmdp": ("QMDP (an upper bound)", qmdp),
+    "blind": ("the blind policies (a lower bound)", blind),
+}
+"""``name -> (description, solver)``."""
+
+
+def solve(
+    pomdp: FinitePOMDP,
+    method: str = "ip",
+    tol: float | None = None,
+    time_limit: float | None = None,
+    callback: Callable[[int, float, float, float, int], None] | None = None,
+) -> AlphaVectorPolicy:
+    """Solve ``pomdp`` with the solver named ``method`` (a key of :data:`SOLVERS`).
+
+    ``tol`` is the solver's own (the certified gap of ``ip``, the change at which ``fib`` and
+    ``qmdp`` stop; ``None``: its default); ``time_limit`` and ``callback`` are ``ip``'s.
+
+    Raises:
+        ValueError: For an unknown method, naming the known ones.
+    """
+    if method not in SOLVERS:
+        raise ValueError(f"unknown POMDP method {method!r}; known: {', '.join(SOLVERS)}")
+    solver = SOLVERS[method][1]
+    kwargs: dict[str, Any] = {} if tol is None or method == "blind" else {"tol": tol}
+    if method == "ip":
+        kwargs.update(time_limit=time_limit, callback=callback)
+    return solver(pomdp, **kwargs)
