@@ -93,3 +93,23 @@ def test_undiscounted_models_are_refused_by_the_solvers_that_need_discounting():
             solve(m)
     with pytest.raises(ValueError, match="tol"):
         pomdp.incremental_pruning(pomdp.tiger(), tol=0.0)
+
+
+def test_point_based_value_iteration_proves_a_lower_bound_that_reaches_the_exact_value():
+    tiger = pomdp.tiger(0.95)
+    pb = pomdp.point_based(tiger, n_beliefs=200, seed=0)
+    exact = pomdp.incremental_pruning(tiger, tol=1e-9)
+    assert pb.lower <= exact.upper + 1e-9 and pb.lower == pytest.approx(exact.lower, abs=1e-4)
+    assert pb.upper == pomdp.fast_informed_bound(tiger).upper
+    again = pomdp.point_based(tiger, n_beliefs=200, seed=0)
+    np.testing.assert_array_equal(again.vectors, pb.vectors)  # same seed, same beliefs, same vectors
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_point_based_stays_below_the_exact_value_on_random_pomdps(seed):
+    m = random_pomdp(seed, S=3, A=2, O=2, gamma=0.8)
+    exact = pomdp.incremental_pruning(m, tol=1e-8)
+    pb = pomdp.point_based(m, n_beliefs=50, seed=seed)
+    B = pomdp.reachable_beliefs(m, 100, seed=seed + 1)
+    assert np.all(pb.values(B) <= exact.values(B) + exact.bound + 1e-9)
+    assert pomdp.blind(m).lower <= pb.lower + 1e-12

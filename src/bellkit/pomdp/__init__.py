@@ -10,6 +10,7 @@ from bellkit.pomdp.exact import incremental_pruning, prune
 from bellkit.pomdp.examples import MODELS, baby, resolve, tiger
 from bellkit.pomdp.fileformat import parse_pomdp, read_pomdp, write_pomdp
 from bellkit.pomdp.model import FinitePOMDP
+from bellkit.pomdp.point_based import point_based, reachable_beliefs
 from bellkit.pomdp.policy import AlphaVectorPolicy
 from bellkit.pomdp.simulate import Simulation, simulate
 from bellkit.pomdp.solve import SOLVERS, solve
@@ -25,8 +26,10 @@ __all__ = [
     "fast_informed_bound",
     "incremental_pruning",
     "parse_pomdp",
+    "point_based",
     "prune",
     "qmdp",
+    "reachable_beliefs",
     "read_pomdp",
     "resolve",
     "simulate",

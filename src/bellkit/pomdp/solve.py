@@ -8,12 +8,14 @@ from typing import Any
 from bellkit.pomdp.bounds import blind, fast_informed_bound, qmdp
 from bellkit.pomdp.exact import incremental_pruning
 from bellkit.pomdp.model import FinitePOMDP
+from bellkit.pomdp.point_based import point_based
 from bellkit.pomdp.policy import AlphaVectorPolicy
 
 __all__ = ["SOLVERS", "solve"]
 
 SOLVERS: dict[str, tuple[str, Callable[..., AlphaVectorPolicy]]] = {
     "ip": ("exact value iteration by incremental pruning (lower and upper bounds)", incremental_pruning),
+    "pbvi": ("point-based value iteration at reachable beliefs (a lower bound; FIB's upper)", point_based),
     "fib": ("the fast informed bound (an upper bound)", fast_informed_bound),
     "qmdp": ("QMDP (an upper bound)", qmdp),
     "blind": ("the blind policies (a lower bound)", blind),
@@ -31,7 +33,7 @@ def solve(
     """Solve ``pomdp`` with the solver named ``method`` (a key of :data:`SOLVERS`).
 
     ``tol`` is the solver's own (the certified gap of ``ip``, the change at which ``fib`` and
-    ``qmdp`` stop; ``None``: its default); ``time_limit`` and ``callback`` are ``ip``'s.
+    ``qmdp`` stop; ``None``: its default); ``time_limit`` and ``callback`` are ``ip``'s and ``pbvi``'s.
 
     Raises:
         ValueError: For an unknown method, naming the known ones.
@@ -40,6 +42,6 @@ def solve(
         raise ValueError(f"unknown POMDP method {method!r}; known: {', '.join(SOLVERS)}")
     solver = SOLVERS[method][1]
     kwargs: dict[str, Any] = {} if tol is None or method == "blind" else {"tol": tol}
-    if method == "ip":
+    if method in ("ip", "pbvi"):
         kwargs.update(time_limit=time_limit, callback=callback)
     return solver(pomdp, **kwargs)

@@ -1,0 +1,142 @@
+"""Point-based value iteration: exact backups at a set of reachable beliefs (Pineau, Gordon and Thrun 2003).
+
+The beliefs are gathered as Perseus does (Spaan and Vlassis 2005): random walks from ``b0``,
+each step a uniformly random action and the observation drawn from the model. At a belief ``b``
+the backup is exact:
+
+``alpha_b = max_a [R_a + gamma sum_o argmax_{alpha in Gamma} b . (M_ao alpha)]``, ``M_ao[s, s']
+= T(s'|s, a) Z(o|s', a)``,
+
+and each such vector is the value of a policy tree, so from the blind vectors every ``Gamma`` stays
+below ``V*``: ``lower = max_alpha alpha . b0`` is proven. The upper bound is the fast informed
+bound's, so ``upper - lower`` is a gap both ends of which are certificates.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from bellkit._types import FloatArray, Seed
+from bellkit.pomdp.bounds import blind, dynamics, fast_informed_bound
+from bellkit.pomdp.model import FinitePOMDP
+from bellkit.pomdp.policy import AlphaVectorPolicy
+from bellkit.seeding import make_rng
+from bellkit.specs import check_count, check_number
+
+__all__ = ["point_based", "reachable_beliefs"]
+
+
+def reachable_beliefs(pomdp: FinitePOMDP, n: int = 500, depth: int = 30, seed: Seed = None) -> FloatArray:
+    """``n`` beliefs met on random walks from ``b0`` (Perseus's belief set): ``(n, S)``, ``b0`` first.
+
+    Each walk restarts from ``b0`` after ``depth`` steps or at a terminal state.
+    """
+    n = check_count("n", n)
+    depth = check_count("depth", depth)
+    rng = make_rng(seed)
+    Ts, _ = dynamics(pomdp)
+    out = [pomdp.initial]
+    b, s, steps = pomdp.initial, int(rng.choice(pomdp.n_states, p=pomdp.initial)), 0
+    while len(out) < n:
+        if steps >= depth or pomdp.terminal[s]:
+            b, s, steps = pomdp.initial, int(rng.choice(pomdp.n_states, p=pomdp.initial)), 0
+        a = int(rng.integers(pomdp.n_actions))
+        s = int(rng.choice(pomdp.n_states, p=Ts[a][s] / Ts[a][s].sum())) if Ts[a][s].sum() > 0 else s
+        o = int(rng.choice(pomdp.n_observations, p=pomdp.Z[a, s]))
+        b = pomdp.belief_update(b, a, o)
+        out.append(b)
+        steps += 1
+    return np.array(out)
+
+
+def point_based(
+    pomdp: FinitePOMDP,
+    beliefs: FloatArray | None = None,
+    n_beliefs: int = 500,
+    tol: float = 1e-6,
+    max_iterations: int = 1000,
+    time_limit: float | None = None,
+    seed: Seed = None,
+    callback: Callable[[int, float, float, float, int], None] | None = None,
+) -> AlphaVectorPolicy:
+    """Point-based value iteration at ``beliefs`` (default :func:`reachable_beliefs`), from the blind vectors.
+
+    Args:
+        pomdp: The model (``gamma < 1``).
+        beliefs: The belief points ``(n, S)``; ``None``: ``n_beliefs`` gathered from ``b0``.
+        n_beliefs: How many to gather when ``beliefs`` is ``None``.
+        tol: Stop when no point's value rises by more than this in an iteration.
+        max_iterations: Iterations at most.
+        time_limit: Seconds at most (checked between iterations).
+        seed: Seed of the belief walks.
+        callback: Called after each iteration with ``(iteration, seconds, lower, upper, vectors)``.
+
+    Returns:
+        The vectors (each the best at some point), ``lower`` their value at ``b0`` (proven),
+        ``upper`` the fast informed bound's at ``b0``.
+    """
+    check_number("tol", tol, low=0.0, low_open=True, finite=True, allowed="a positive number")
+    check_count("max_iterations", max_iterations)
+    start = time.perf_counter()
+    floor = blind(pomdp)
+    upper = fast_informed_bound(pomdp).upper
+    B = reachable_beliefs(pomdp, n_beliefs, seed=seed) if beliefs is None else np.atleast_2d(beliefs)
+    if B.shape[1] != pomdp.n_states:
+        raise ValueError(f"beliefs must have {pomdp.n_states} columns (one per state), got {B.shape[1]}")
+    Ts, R = dynamics(pomdp)
+    g = pomdp.gamma
+    M = [[Ta * pomdp.Z[a][:, o][None, :] for o in range(pomdp.n_observations)] for a, Ta in enumerate(Ts)]
+    Gamma, acts = floor.vectors, floor.actions
+    values = (B @ Gamma.T).max(axis=1)
+    log: list[tuple[float, ...]] = []
+    converged, it = False, 0
+    while it < max_iterations:
+        it += 1
+        cand, cand_acts = _backup(B, Gamma, M, R, g)
+        # keep an old vector where it is still the better one (values never fall)
+        old_best = (B @ Gamma.T).argmax(axis=1)
+        better = (np.einsum("ns,ns->n", B, cand) >= values - 1e-12)[:, None]
+        chosen = np.where(better, cand, Gamma[old_best])
+        chosen_acts = np.where(better[:, 0], cand_acts, acts[old_best])
+        unique, idx = np.unique(chosen, axis=0, return_index=True)
+        Gamma, acts = unique, chosen_acts[idx]
+        new_values = (B @ Gamma.T).max(axis=1)
+        change = float((new_values - values).max())
+        values = new_values
+        lower = float((Gamma @ pomdp.initial).max())
+        seconds = time.perf_counter() - start
+        log.append((float(it), seconds, lower, upper, float(len(Gamma))))
+        if callback is not None:
+            callback(it, seconds, lower, upper, len(Gamma))
+        if change <= tol:
+            converged = True
+            break
+        if time_limit is not None and seconds >= time_limit:
+            break
+    lower = float((Gamma @ pomdp.initial).max())
+    return AlphaVectorPolicy(
+        Gamma, acts, "pbvi", lower=lower, upper=upper, iterations=it, converged=converged, log=tuple(log)
+    )
+
+
+def _backup(
+    B: FloatArray, Gamma: FloatArray, M: list[list[FloatArray]], R: FloatArray, g: float
+) -> tuple[FloatArray, np.ndarray]:
+    """The exact backup at every point of ``B``: one vector and its action per point."""
+    n, S = B.shape
+    best_value = np.full(n, -np.inf)
+    best_vec = np.zeros((n, S))
+    best_act = np.zeros(n, dtype=np.int64)
+    for a, per_o in enumerate(M):
+        vec = np.tile(R[:, a], (n, 1))
+        for Mo in per_o:
+            G = Gamma @ Mo.T  # (K, S): each old vector seen through (a, o)
+            k = (B @ G.T).argmax(axis=1)
+            vec += g * G[k]
+        value = np.einsum("ns,ns->n", B, vec)
+        take = value > best_value
+        best_value[take], best_vec[take], best_act[take] = value[take], vec[take], a
+    return best_vec, best_act
