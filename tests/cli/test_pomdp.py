@@ -19,7 +19,7 @@ def test_solve_json_is_the_librarys_policy(cli):
 def test_solve_prints_its_log_on_stderr_and_the_table_on_stdout(cli):
     code, out, err = cli("pomdp", "solve", "baby", "--progress")
     assert code == 0
-    assert "epoch" in err.splitlines()[0] and "gap" in err.splitlines()[0]
+    assert "iter" in err.splitlines()[0] and "gap" in err.splitlines()[0]
     assert "-16.3055" in out and "bounds on V*(b0)" in out
 
 

@@ -113,3 +113,21 @@ def test_point_based_stays_below_the_exact_value_on_random_pomdps(seed):
     B = pomdp.reachable_beliefs(m, 100, seed=seed + 1)
     assert np.all(pb.values(B) <= exact.values(B) + exact.bound + 1e-9)
     assert pomdp.blind(m).lower <= pb.lower + 1e-12
+
+
+@pytest.mark.parametrize("model", [pomdp.tiger(0.75), pomdp.baby()], ids=["tiger-0.75", "baby"])
+def test_hsvi_proves_a_gap_that_holds_the_exact_value(model):
+    exact = pomdp.incremental_pruning(model, tol=1e-9)
+    h = pomdp.hsvi(model, gap=0.05, time_limit=60)
+    assert h.converged and h.gap <= 0.05
+    assert h.lower <= exact.lower + 1e-9 and exact.upper <= h.upper + 1e-9
+    cut = pomdp.hsvi(model, gap=1e-6, time_limit=0.0)  # no trial: the blind and FIB bounds, still proven
+    assert not cut.converged and cut.lower <= exact.lower <= exact.upper <= cut.upper
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_hsvi_brackets_the_exact_value_on_random_pomdps(seed):
+    m = random_pomdp(seed, S=3, A=2, O=2, gamma=0.8)
+    exact = pomdp.incremental_pruning(m, tol=1e-8)
+    h = pomdp.hsvi(m, gap=1e-2, time_limit=30)
+    assert h.lower <= exact.lower + 1e-9 and exact.lower <= h.upper + 1e-9

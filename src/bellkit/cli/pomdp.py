@@ -25,7 +25,10 @@ def add_parser(sub: Any) -> None:
     s.add_argument("model", metavar="MODEL", help=MODEL_HELP)
     s.add_argument("--method", default="ip", choices=list(SOLVERS), help=f"the solver: {methods}")
     s.add_argument("--tol", type=float, default=None, help="ip: the certified gap to stop at (default 1e-6)")
-    s.add_argument("--time", type=float, default=None, metavar="S", help="ip: seconds at most")
+    s.add_argument(
+        "--gap", type=float, default=None, help="hsvi: the proven gap at b0 to stop at (default 1e-3)"
+    )
+    s.add_argument("--time", type=float, default=None, metavar="S", help="ip, pbvi, hsvi: seconds at most")
     s.add_argument("--gamma", type=float, default=None, help="replace the model's discount")
     s.add_argument("--out", default=None, metavar="POLICY.npz", help="save the alpha-vectors")
     s.add_argument("--format", choices=["table", "json"], default="table")
@@ -50,10 +53,10 @@ def add_parser(sub: Any) -> None:
 
 
 def _progress(requested: bool | None) -> Any:
-    """SARSOP's log, on stderr: time, epochs, lower, upper, gap, vectors (one line an epoch, while shown)."""
+    """SARSOP's log on stderr: time, iteration (epoch or trial), lower, upper, gap, vectors."""
     if not show_progress(requested):
         return None
-    print(f"{'time':>9} {'epoch':>6} {'lower':>12} {'upper':>12} {'gap':>10} {'vectors':>8}", file=sys.stderr)
+    print(f"{'time':>9} {'iter':>6} {'lower':>12} {'upper':>12} {'gap':>10} {'vectors':>8}", file=sys.stderr)
 
     def line(epoch: int, seconds: float, lower: float, upper: float, vectors: int) -> None:
         print(
@@ -77,9 +80,11 @@ def run_solve(args: argparse.Namespace) -> int:
         check_number("--tol", args.tol, low=0.0, low_open=True, finite=True, allowed="a positive number")
     if args.time is not None:
         check_number("--time", args.time, low=0.0, finite=True)
+    if args.gap is not None:
+        check_number("--gap", args.gap, low=0.0, low_open=True, finite=True, allowed="a positive number")
     model = resolve(args.model, args.gamma)
     start = time.perf_counter()
-    pol = solve(model, args.method, args.tol, args.time, _progress(args.progress))
+    pol = solve(model, args.method, args.tol, args.time, _progress(args.progress), gap=args.gap)
     seconds = time.perf_counter() - start
     if args.out is not None:
         pol.save(args.out)

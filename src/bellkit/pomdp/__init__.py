@@ -9,6 +9,7 @@ from bellkit.pomdp.bounds import blind, fast_informed_bound, qmdp
 from bellkit.pomdp.exact import incremental_pruning, prune
 from bellkit.pomdp.examples import MODELS, baby, resolve, tiger
 from bellkit.pomdp.fileformat import parse_pomdp, read_pomdp, write_pomdp
+from bellkit.pomdp.hsvi import hsvi
 from bellkit.pomdp.model import FinitePOMDP
 from bellkit.pomdp.point_based import point_based, reachable_beliefs
 from bellkit.pomdp.policy import AlphaVectorPolicy
@@ -24,6 +25,7 @@ __all__ = [
     "baby",
     "blind",
     "fast_informed_bound",
+    "hsvi",
     "incremental_pruning",
     "parse_pomdp",
     "point_based",
