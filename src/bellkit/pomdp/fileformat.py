@@ -322,11 +322,17 @@ def _fields(toks: _Tokens, spaces: list[_Space]) -> list[list[int]]:
     return out
 
 
-def _values(toks: _Tokens, count: int, what: str, allow: tuple[str, ...] = ()) -> list[float] | str:
+def _keyword(toks: _Tokens, allow: tuple[str, ...]) -> str | None:
+    """The next token if it is one of ``allow`` (consumed), else ``None``."""
     tok = toks.peek()
-    if tok in allow:
+    if tok is not None and tok in allow:
         toks.i += 1
-        return str(tok)
+        return tok
+    return None
+
+
+def _numbers(toks: _Tokens, count: int, what: str, allow: tuple[str, ...] = ()) -> list[float]:
+    """Exactly ``count`` numbers (the message names the keywords ``allow`` offered instead)."""
     values = toks.numbers()
     if len(values) != count:
         word = f" or {' / '.join(allow)}" if allow else ""
@@ -353,27 +359,33 @@ def _transition(toks: _Tokens, m: _Model) -> None:
                     m.T.setdefault((a, s), {})[t] = p
                     m.T_line[(a, s)] = line
         return
-    if len(f) == 2:
-        row = _values(toks, S, "a row of T", ("uniform", "reset"))
-        rows = {s: row for s in f[1]}
+    forms = ("uniform", "reset") if len(f) == 2 else ("uniform", "identity")
+    keyword = _keyword(toks, forms)
+    if keyword is not None:
+        rows = {s: _keyword_row(keyword, s, S, m.start) for s in (f[1] if len(f) == 2 else range(S))}
+    elif len(f) == 2:
+        row = _row(toks, _numbers(toks, S, "a row of T", forms))
+        rows = dict.fromkeys(f[1], row)
     else:
-        full = _values(toks, S * S, "a matrix of T", ("uniform", "identity"))
-        rows = {s: (full if isinstance(full, str) else full[s * S : (s + 1) * S]) for s in range(S)}
+        full = _numbers(toks, S * S, "a matrix of T", forms)
+        rows = {s: _row(toks, full[s * S : (s + 1) * S]) for s in range(S)}
     for a in f[0]:
         for s, r in rows.items():
-            m.T[(a, s)] = _row(toks, r, s, S, m.start)
+            m.T[(a, s)] = dict(r)
             m.T_line[(a, s)] = line
 
 
-def _row(toks: _Tokens, row: list[float] | str, s: int, n: int, start: FloatArray | None) -> dict[int, float]:
-    if row == "uniform":
+def _keyword_row(keyword: str, s: int, n: int, start: FloatArray | None) -> dict[int, float]:
+    """The row a keyword means: ``uniform``, ``identity`` (row ``s``), ``reset`` (the start belief)."""
+    if keyword == "uniform":
         return dict.fromkeys(range(n), 1.0 / n)
-    if row == "identity":
+    if keyword == "identity":
         return {s: 1.0}
-    if row == "reset":
-        b = start if start is not None else np.full(n, 1.0 / n)
-        return {int(t): float(b[t]) for t in np.flatnonzero(b)}
-    assert not isinstance(row, str)
+    b = start if start is not None else np.full(n, 1.0 / n)
+    return {int(t): float(b[t]) for t in np.flatnonzero(b)}
+
+
+def _row(toks: _Tokens, row: list[float]) -> dict[int, float]:
     for x in row:
         _probability(toks, x)
     return {t: x for t, x in enumerate(row) if x != 0.0}
@@ -394,13 +406,14 @@ def _observation(toks: _Tokens, m: _Model) -> None:
         return
     targets = f[1] if len(f) == 2 else list(range(S))
     count = n_obs if len(f) == 2 else S * n_obs
-    values = _values(toks, count, "a row of O" if len(f) == 2 else "a matrix of O", ("uniform",))
+    uniform = _keyword(toks, ("uniform",)) is not None
+    what = "a row of O" if len(f) == 2 else "a matrix of O"
+    values = [] if uniform else _numbers(toks, count, what, ("uniform",))
     for a in f[0]:
         for i, t in enumerate(targets):
-            if values == "uniform":
+            if uniform:
                 m.Z[a, t] = 1.0 / n_obs
             else:
-                assert not isinstance(values, str)
                 chunk = values if len(f) == 2 else values[i * n_obs : (i + 1) * n_obs]
                 m.Z[a, t] = [_probability(toks, x) for x in chunk]
             m.Z_line[(a, t)] = line
@@ -420,16 +433,14 @@ def _reward(toks: _Tokens, m: _Model) -> None:
                 _set_reward(m, a, s, f[2], f[3], value)
         return
     if len(f) == 3:
-        row = _values(toks, n_obs, "a row of rewards (one per observation)")
-        assert not isinstance(row, str)
+        row = _numbers(toks, n_obs, "a row of rewards (one per observation)")
         for a in f[0]:
             for s in f[1]:
                 for t in f[2]:
                     for o, v in enumerate(row):
                         m.R.set(a, s, t, o, v, S)
         return
-    matrix = _values(toks, S * n_obs, "a matrix of rewards (next states x observations)")
-    assert not isinstance(matrix, str)
+    matrix = _numbers(toks, S * n_obs, "a matrix of rewards (next states x observations)")
     for a in f[0]:
         for s in f[1]:
             for t in range(S):
