@@ -20,12 +20,12 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from bellkit._types import FloatArray
+from bellkit._types import FloatArray, IntArray
 from bellkit.pomdp.model import FinitePOMDP
 from bellkit.pomdp.policy import AlphaVectorPolicy
 from bellkit.specs import check_count, check_number
 
-__all__ = ["blind", "dynamics", "fast_informed_bound", "qmdp"]
+__all__ = ["blind", "dynamics", "fast_informed_bound", "observation_matrices", "qmdp"]
 
 
 def dynamics(pomdp: FinitePOMDP) -> tuple[list[FloatArray], FloatArray]:
@@ -45,6 +45,38 @@ def dynamics(pomdp: FinitePOMDP) -> tuple[list[FloatArray], FloatArray]:
         dense = Ta.toarray() if sp.issparse(Ta) else np.array(Ta)
         Ts.append(dense * go[:, None])
     return Ts, pomdp.R * go[:, None]
+
+
+def observation_matrices(pomdp: FinitePOMDP, Ts: list[FloatArray]) -> list[list[FloatArray]]:
+    """``M[a][o][s, s'] = T(s'|s, a) Z(o|s', a)``: what ``alpha(s')`` contributes after ``(a, o)``.
+
+    Every backup over beliefs reads these: the fast informed bound, incremental pruning's
+    projections, the point backups of PBVI and HSVI.
+    """
+    return [[Ta * pomdp.Z[a][:, o][None, :] for o in range(pomdp.n_observations)] for a, Ta in enumerate(Ts)]
+
+
+def point_backup(
+    B: FloatArray, Gamma: FloatArray, M: list[list[FloatArray]], R: FloatArray, gamma: float
+) -> tuple[FloatArray, IntArray]:
+    """The exact backup of the vectors ``Gamma`` at every row of ``B``: one vector and its action per row.
+
+    ``alpha_b = max_a [R_a + gamma sum_o argmax_{alpha in Gamma} b . (M_ao alpha)]`` (ties in the
+    inner argmax to the lowest index, in the outer to the lowest action).
+    """
+    n, S = B.shape
+    best_value = np.full(n, -np.inf)
+    best_vec = np.zeros((n, S))
+    best_act = np.zeros(n, dtype=np.int64)
+    for a, per_o in enumerate(M):
+        vec = np.tile(R[:, a], (n, 1))
+        for Mo in per_o:
+            G = Gamma @ Mo.T  # (K, S): each vector seen through (a, o)
+            vec += gamma * G[(B @ G.T).argmax(axis=1)]
+        value = np.einsum("ns,ns->n", B, vec)
+        take = value > best_value
+        best_value[take], best_vec[take], best_act[take] = value[take], vec[take], a
+    return best_vec, best_act
 
 
 def _need_discount(pomdp: FinitePOMDP, method: str) -> None:
@@ -107,8 +139,7 @@ def fast_informed_bound(
     alpha = qmdp(pomdp, tol).vectors.copy()
     Ts, R = dynamics(pomdp)
     g = pomdp.gamma
-    # M[a][o][s, s'] = T(s'|s, a) Z(o|s', a): what alpha(s') contributes after (a, o).
-    M = [[Ta * pomdp.Z[a][:, o][None, :] for o in range(pomdp.n_observations)] for a, Ta in enumerate(Ts)]
+    M = observation_matrices(pomdp, Ts)
     converged, it = False, 0
     log: list[tuple[float, ...]] = []
     while it < max_iterations:

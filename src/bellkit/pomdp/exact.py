@@ -20,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 
 from bellkit._types import FloatArray, IntArray
-from bellkit.pomdp.bounds import blind, dynamics
+from bellkit.pomdp.bounds import blind, dynamics, observation_matrices
 from bellkit.pomdp.model import FinitePOMDP
 from bellkit.pomdp.policy import AlphaVectorPolicy
 from bellkit.specs import check_count, check_number
@@ -146,8 +146,10 @@ def incremental_pruning(
     Ts, R = dynamics(pomdp)
     g, n_obs = pomdp.gamma, pomdp.n_observations
 
+    M_all = observation_matrices(pomdp, Ts)
+
     def projection(a: int, o: int) -> Callable[[FloatArray], FloatArray]:
-        M = Ts[a] * pomdp.Z[a][:, o][None, :]
+        M = M_all[a][o]
         r = R[:, a] / n_obs
         return lambda Gamma: r[None, :] + g * Gamma @ M.T
 

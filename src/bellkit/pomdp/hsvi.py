@@ -25,7 +25,8 @@ from collections.abc import Callable
 import numpy as np
 
 from bellkit._types import FloatArray
-from bellkit.pomdp.bounds import blind, dynamics, fast_informed_bound
+from bellkit.pomdp.bounds import blind, dynamics, fast_informed_bound, observation_matrices, point_backup
+from bellkit.pomdp.exact import prune
 from bellkit.pomdp.model import FinitePOMDP
 from bellkit.pomdp.policy import AlphaVectorPolicy
 from bellkit.specs import check_count, check_number
@@ -69,7 +70,7 @@ class _Model:
         self.Z = pomdp.Z
         self.g = pomdp.gamma
         self.A, self.O = pomdp.n_actions, pomdp.n_observations
-        self.M = [[Ta * self.Z[a][:, o][None, :] for o in range(self.O)] for a, Ta in enumerate(self.Ts)]
+        self.M = observation_matrices(pomdp, self.Ts)
 
     def successors(self, b: FloatArray, a: int) -> tuple[FloatArray, FloatArray]:
         """``P(o | b, a)`` ``(O,)`` and the belief after each observation ``(O, S)`` (0 where ``P = 0``)."""
@@ -87,16 +88,8 @@ class _Model:
 
     def lower_backup(self, b: FloatArray, Gamma: FloatArray) -> tuple[FloatArray, int]:
         """The exact point backup of the vectors ``Gamma`` at ``b``: a vector and its action."""
-        best, best_a, best_v = -np.inf, 0, np.zeros(b.shape[0])
-        for a in range(self.A):
-            vec = self.R[:, a].copy()
-            for Mo in self.M[a]:
-                G = Gamma @ Mo.T
-                vec += self.g * G[int(np.argmax(G @ b))]
-            value = float(b @ vec)
-            if value > best:
-                best, best_a, best_v = value, a, vec
-        return best_v, best_a
+        vec, act = point_backup(b[None], Gamma, self.M, self.R, self.g)
+        return vec[0], int(act[0])
 
 
 def hsvi(
@@ -121,8 +114,6 @@ def hsvi(
     """
     check_number("gap", gap, low=0.0, low_open=True, finite=True, allowed="a positive number")
     check_count("max_trials", max_trials)
-    from bellkit.pomdp.exact import prune
-
     start = time.perf_counter()
     deadline = math.inf if time_limit is None else start + check_number("time_limit", time_limit, low=0.0)
     floor = blind(pomdp)
@@ -171,8 +162,6 @@ def hsvi(
         log.append((float(trials), seconds, lo, hi, float(len(Gamma))))
         if callback is not None:
             callback(trials, seconds, lo, hi, len(Gamma))
-    from bellkit.pomdp.exact import prune
-
     keep = prune(Gamma)
     Gamma, acts = Gamma[keep], acts[keep]
     lo, hi = lower_at(b0), float(upper(b0[None])[0])

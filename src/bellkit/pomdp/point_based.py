@@ -20,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 
 from bellkit._types import FloatArray, Seed
-from bellkit.pomdp.bounds import blind, dynamics, fast_informed_bound
+from bellkit.pomdp.bounds import blind, dynamics, fast_informed_bound, observation_matrices, point_backup
 from bellkit.pomdp.model import FinitePOMDP
 from bellkit.pomdp.policy import AlphaVectorPolicy
 from bellkit.seeding import make_rng
@@ -88,14 +88,14 @@ def point_based(
         raise ValueError(f"beliefs must have {pomdp.n_states} columns (one per state), got {B.shape[1]}")
     Ts, R = dynamics(pomdp)
     g = pomdp.gamma
-    M = [[Ta * pomdp.Z[a][:, o][None, :] for o in range(pomdp.n_observations)] for a, Ta in enumerate(Ts)]
+    M = observation_matrices(pomdp, Ts)
     Gamma, acts = floor.vectors, floor.actions
     values = (B @ Gamma.T).max(axis=1)
     log: list[tuple[float, ...]] = []
     converged, it = False, 0
     while it < max_iterations:
         it += 1
-        cand, cand_acts = _backup(B, Gamma, M, R, g)
+        cand, cand_acts = point_backup(B, Gamma, M, R, g)
         # keep an old vector where it is still the better one (values never fall)
         old_best = (B @ Gamma.T).argmax(axis=1)
         better = (np.einsum("ns,ns->n", B, cand) >= values - 1e-12)[:, None]
@@ -120,23 +120,3 @@ def point_based(
     return AlphaVectorPolicy(
         Gamma, acts, "pbvi", lower=lower, upper=upper, iterations=it, converged=converged, log=tuple(log)
     )
-
-
-def _backup(
-    B: FloatArray, Gamma: FloatArray, M: list[list[FloatArray]], R: FloatArray, g: float
-) -> tuple[FloatArray, np.ndarray]:
-    """The exact backup at every point of ``B``: one vector and its action per point."""
-    n, S = B.shape
-    best_value = np.full(n, -np.inf)
-    best_vec = np.zeros((n, S))
-    best_act = np.zeros(n, dtype=np.int64)
-    for a, per_o in enumerate(M):
-        vec = np.tile(R[:, a], (n, 1))
-        for Mo in per_o:
-            G = Gamma @ Mo.T  # (K, S): each old vector seen through (a, o)
-            k = (B @ G.T).argmax(axis=1)
-            vec += g * G[k]
-        value = np.einsum("ns,ns->n", B, vec)
-        take = value > best_value
-        best_value[take], best_vec[take], best_act[take] = value[take], vec[take], a
-    return best_vec, best_act

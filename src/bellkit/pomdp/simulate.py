@@ -79,7 +79,11 @@ def simulate(
         returns += np.where(alive, discount * pomdp.R[s, a], 0.0)
         s = _draw(T_cum[a, s], rng.random(n))
         o = _draw(Z_cum[a, s], rng.random(n))
-        joint = np.einsum("ns,nst->nt", B, T_all[a]) * pomdp.Z[a, :, o]
+        predicted = np.empty_like(B)
+        for act in np.unique(a):  # B @ T_a per action taken: no (n, S, S) gather per step
+            rows = a == act
+            predicted[rows] = B[rows] @ T_all[act]
+        joint = predicted * pomdp.Z[a, :, o]
         total = joint.sum(axis=1, keepdims=True)
         B = np.where(total > 0, joint / np.where(total > 0, total, 1.0), B)  # finished episodes keep theirs
         alive &= ~pomdp.terminal[s]
