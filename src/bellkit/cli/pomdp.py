@@ -10,7 +10,10 @@ from typing import Any
 from bellkit.cli.output import check_output, emit_json, print_table, show_progress
 from bellkit.specs import check_number
 
-MODEL_HELP = "tiger, baby, a .pomdp file (Cassandra's format) or a saved .npz model"
+MODEL_HELP = (
+    "tiger, baby, 4x3, tag, rock-sample:zmdp-4-4 (also zmdp-5-5, zmdp-5-7, zmdp-7-8, zmdp-10-10), "
+    "a .pomdp file (Cassandra's format) or a saved .npz model"
+)
 
 
 def add_parser(sub: Any) -> None:
@@ -30,6 +33,7 @@ def add_parser(sub: Any) -> None:
     )
     s.add_argument("--time", type=float, default=None, metavar="S", help="ip, pbvi, hsvi: seconds at most")
     s.add_argument("--gamma", type=float, default=None, help="replace the model's discount")
+    s.add_argument("--seed", type=int, default=0, help="pbvi: the seed of the walks that gather its beliefs")
     s.add_argument("--out", default=None, metavar="POLICY.npz", help="save the alpha-vectors")
     s.add_argument("--format", choices=["table", "json"], default="table")
     s.set_defaults(run=run_solve)
@@ -84,7 +88,9 @@ def run_solve(args: argparse.Namespace) -> int:
         check_number("--gap", args.gap, low=0.0, low_open=True, finite=True, allowed="a positive number")
     model = resolve(args.model, args.gamma)
     start = time.perf_counter()
-    pol = solve(model, args.method, args.tol, args.time, _progress(args.progress), gap=args.gap)
+    pol = solve(
+        model, args.method, args.tol, args.time, _progress(args.progress), gap=args.gap, seed=args.seed
+    )
     seconds = time.perf_counter() - start
     if args.out is not None:
         pol.save(args.out)
@@ -94,6 +100,7 @@ def run_solve(args: argparse.Namespace) -> int:
             {
                 "model": args.model,
                 "method": args.method,
+                "seed": args.seed,
                 "gamma": model.gamma,
                 "lower": _finite(pol.lower),
                 "upper": _finite(pol.upper),
@@ -124,7 +131,11 @@ def run_simulate(args: argparse.Namespace) -> int:
     from bellkit.pomdp import AlphaVectorPolicy, resolve, simulate, solve
 
     model = resolve(args.model, args.gamma)
-    pol = AlphaVectorPolicy.load(args.policy) if args.policy is not None else solve(model, args.method)
+    pol = (
+        AlphaVectorPolicy.load(args.policy)
+        if args.policy is not None
+        else solve(model, args.method, seed=args.seed)
+    )
     if pol.vectors.shape[1] != model.n_states or int(pol.actions.max()) >= model.n_actions:
         raise ValueError(
             f"--policy {args.policy!r} has vectors over {pol.vectors.shape[1]} states and actions up to "

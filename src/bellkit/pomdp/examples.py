@@ -11,8 +11,10 @@ from collections.abc import Callable
 import numpy as np
 
 from bellkit.pomdp.model import FinitePOMDP
+from bellkit.pomdp.testbeds import ROCK_SAMPLES, four_by_three, rock_sample, tag
+from bellkit.specs import Form, Param, Registry
 
-__all__ = ["MODELS", "baby", "resolve", "tiger"]
+__all__ = ["MODELS", "NAMED", "baby", "resolve", "tiger"]
 
 
 def tiger(gamma: float = 0.95, listen_accuracy: float = 0.85) -> FinitePOMDP:
@@ -72,15 +74,34 @@ def baby(
     )  # fmt: skip
 
 
-MODELS: dict[str, Callable[[], FinitePOMDP]] = {"tiger": tiger, "baby": baby}
-"""The named models, by the name ``resolve`` and ``bellkit pomdp`` take."""
+MODELS: dict[str, Callable[[], FinitePOMDP]] = {
+    "tiger": tiger,
+    "baby": baby,
+    "4x3": four_by_three,
+    "tag": tag,
+}
+"""The models with no parameter, by name."""
+
+NAMED = Registry(
+    "POMDP",
+    (
+        *(Form(name, (), build) for name, build in MODELS.items()),
+        Form(
+            "rock-sample",
+            (Param("NAME", "str", default="zmdp-4-4", choices=tuple(ROCK_SAMPLES)),),
+            rock_sample,
+            note="ZMDP's instances",
+        ),
+    ),
+)
+"""Every named model, by the spec ``resolve`` and ``bellkit pomdp`` take (``rock-sample:zmdp-7-8``)."""
 
 
 def resolve(spec: str, gamma: float | None = None) -> FinitePOMDP:
-    """A model by name (``tiger``, ``baby``), or read from a ``.pomdp`` or ``.npz`` file.
+    """A model by its spec in :data:`NAMED` (``tiger``, ``rock-sample:zmdp-5-5``), or read from a file.
 
     Args:
-        spec: The name or the file.
+        spec: The spec, or a ``.pomdp`` or ``.npz`` file.
         gamma: A discount replacing the model's own (``None``: keep it).
 
     Raises:
@@ -88,8 +109,8 @@ def resolve(spec: str, gamma: float | None = None) -> FinitePOMDP:
     """
     from pathlib import Path
 
-    if spec in MODELS:
-        model = MODELS[spec]()
+    if spec.split(":")[0] in (*MODELS, "rock-sample"):
+        model: FinitePOMDP = NAMED.parse(spec)
     elif spec.lower().endswith(".pomdp"):
         from bellkit.pomdp.fileformat import read_pomdp
 
@@ -99,6 +120,6 @@ def resolve(spec: str, gamma: float | None = None) -> FinitePOMDP:
     else:
         hint = " (no such file)" if not Path(spec).exists() else ""
         raise ValueError(
-            f"unknown POMDP {spec!r}{hint}; known: {', '.join(MODELS)}, a .pomdp file or a saved .npz"
+            f"unknown POMDP {spec!r}{hint}; use {NAMED.allowed()}, a .pomdp file or a saved .npz"
         )
     return model if gamma is None else model.replace(gamma=gamma)

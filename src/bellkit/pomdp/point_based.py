@@ -21,6 +21,7 @@ import numpy as np
 
 from bellkit._types import FloatArray, Seed
 from bellkit.pomdp.bounds import blind, dynamics, fast_informed_bound, observation_matrices, point_backup
+from bellkit.pomdp.exact import prune
 from bellkit.pomdp.model import FinitePOMDP
 from bellkit.pomdp.policy import AlphaVectorPolicy
 from bellkit.seeding import make_rng
@@ -68,7 +69,8 @@ def point_based(
         pomdp: The model (``gamma < 1``).
         beliefs: The belief points ``(n, S)``; ``None``: ``n_beliefs`` gathered from ``b0``.
         n_beliefs: How many to gather when ``beliefs`` is ``None``.
-        tol: Stop when no point's value rises by more than this in an iteration.
+        tol: Stop when the value rises by no more than this in an iteration at any point and
+            any corner (a belief certain of one state).
         max_iterations: Iterations at most.
         time_limit: Seconds at most (checked between iterations).
         seed: Seed of the belief walks.
@@ -90,22 +92,25 @@ def point_based(
     g = pomdp.gamma
     M = observation_matrices(pomdp, Ts)
     Gamma, acts = floor.vectors, floor.actions
-    values = (B @ Gamma.T).max(axis=1)
+    values, corners = (B @ Gamma.T).max(axis=1), Gamma.max(axis=0)
     log: list[tuple[float, ...]] = []
     converged, it = False, 0
     while it < max_iterations:
         it += 1
         cand, cand_acts = point_backup(B, Gamma, M, R, g)
-        # keep an old vector where it is still the better one (values never fall)
-        old_best = (B @ Gamma.T).argmax(axis=1)
-        better = (np.einsum("ns,ns->n", B, cand) >= values - 1e-12)[:, None]
-        chosen = np.where(better, cand, Gamma[old_best])
-        chosen_acts = np.where(better[:, 0], cand_acts, acts[old_best])
-        unique, idx = np.unique(chosen, axis=0, return_index=True)
-        Gamma, acts = unique, chosen_acts[idx]
-        new_values = (B @ Gamma.T).max(axis=1)
-        change = float((new_values - values).max())
-        values = new_values
+        # Each new vector's successors are vectors of this Gamma; keeping them (but those whose
+        # surface the others cover) keeps V_Gamma <= H V_Gamma at every belief, so acting greedily
+        # on the vectors earns at least V_Gamma(b0): the proven lower bound is what the policy earns.
+        # A backup as good as the old vectors at its point may be better elsewhere: it is kept
+        # unless the others cover it, so improvements that take several steps can build up.
+        better = np.einsum("ns,ns->n", B, cand) >= values - 1e-12
+        Gamma, acts = np.vstack([Gamma, cand[better]]), np.concatenate([acts, cand_acts[better]])
+        keep = prune(Gamma)
+        Gamma, acts = Gamma[keep], acts[keep]
+        new_values, new_corners = (B @ Gamma.T).max(axis=1), Gamma.max(axis=0)
+        # the rise at the points and at the corners (the surface away from the points)
+        change = max(float((new_values - values).max()), float((new_corners - corners).max()))
+        values, corners = new_values, new_corners
         lower = float((Gamma @ pomdp.initial).max())
         seconds = time.perf_counter() - start
         log.append((float(it), seconds, lower, upper, float(len(Gamma))))

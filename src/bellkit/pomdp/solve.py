@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from bellkit._types import Seed
 from bellkit.pomdp.bounds import blind, fast_informed_bound, qmdp
 from bellkit.pomdp.exact import incremental_pruning
 from bellkit.pomdp.hsvi import hsvi
@@ -32,12 +33,14 @@ def solve(
     time_limit: float | None = None,
     callback: Callable[[int, float, float, float, int], None] | None = None,
     gap: float | None = None,
+    seed: Seed = 0,
 ) -> AlphaVectorPolicy:
     """Solve ``pomdp`` with the solver named ``method`` (a key of :data:`SOLVERS`).
 
     ``tol`` is the solver's own (the certified gap of ``ip``, the change at which ``pbvi``,
     ``fib`` and ``qmdp`` stop; ``None``: its default); ``gap`` is ``hsvi``'s target gap at ``b0``;
-    ``time_limit`` and ``callback`` are those of ``ip``, ``pbvi`` and ``hsvi``.
+    ``time_limit`` and ``callback`` are those of ``ip``, ``pbvi`` and ``hsvi``; ``seed`` is
+    ``pbvi``'s, of the walks that gather its beliefs (the others draw nothing).
 
     Raises:
         ValueError: For an unknown method, naming the known ones.
@@ -50,4 +53,6 @@ def solve(
         kwargs.update(time_limit=time_limit, callback=callback)
     if method == "hsvi" and gap is not None:
         kwargs["gap"] = gap
+    if method == "pbvi":
+        kwargs["seed"] = seed
     return solver(pomdp, **kwargs)
