@@ -47,6 +47,7 @@ def test_user_errors_are_one_line_with_exit_2(cli, tmp_path):
         (("pomdp", "solve", "tiger", "--tol", "0"), "--tol must be a positive number"),
         (("pomdp", "solve", "tiger", "--gamma", "1"), "needs gamma < 1"),
         (("pomdp", "solve", "tiger", "--out", str(tmp_path)), "is a directory"),
+        (("pomdp", "solve", "rock-sample:zmdp-3-3"), "NAME must be one of zmdp-4-4"),
         (
             ("pomdp", "simulate", "baby", "--policy", str(policy)),
             "has vectors over 2 states and actions up to 2",
@@ -54,3 +55,14 @@ def test_user_errors_are_one_line_with_exit_2(cli, tmp_path):
     ]:
         code, out, err = cli(*argv)
         assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and words in err, (argv, err)
+
+
+def test_named_benchmark_models_and_pbvis_seed(cli):
+    args = ("pomdp", "solve", "rock-sample:zmdp-4-4", "--method", "pbvi", "--seed", "3", "--format", "json")
+    code, out, _ = cli(*args)
+    doc = json.loads(out)
+    lib = pomdp.point_based(pomdp.rock_sample("zmdp-4-4"), seed=3)
+    assert code == 0 and doc["seed"] == 3 and doc["lower"] == lib.lower and doc["lower"] > 12
+    assert json.loads(cli(*args)[1])["vectors"] == doc["vectors"]  # same seed, same vectors
+    code, out, _ = cli("pomdp", "solve", "4x3", "--method", "qmdp", "--format", "json")
+    assert code == 0 and json.loads(out)["upper"] == pomdp.qmdp(pomdp.four_by_three()).upper

@@ -44,6 +44,7 @@ def test_there_is_a_notebook_per_section():
         "06-sweeps",
         "07-exploration",
         "08-ope",
+        "09-pomdp",
     ]
 
 

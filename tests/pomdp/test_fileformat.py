@@ -211,3 +211,29 @@ def test_reading_a_special_file_is_refused(tmp_path):
     os.mkfifo(fifo)
     with pytest.raises(ValueError, match="pipe.pomdp"):
         pomdp.read_pomdp(fifo)
+
+
+def test_entries_set_to_zero_are_neither_stored_nor_written():
+    # APPL's files open with "T: * : * : * 0.0" (every entry set) and then set the real ones:
+    # TagAvoid.pomdp's 3.8 million zeros made a 100 MB file when written back, and took 137 s to read.
+    import scipy.sparse as sp
+
+    S = 130  # S * A * S past the dense limit: the reader keeps T sparse
+    lines = [
+        f"discount: 0.9\nvalues: reward\nstates: {S}\nactions: 120\nobservations: 1\n",
+        "T: * : * : * 0.0",
+    ]
+    lines += [f"T: * : {s} : {(s + 1) % S} 1.0" for s in range(S)]
+    lines += ["O: * : * : 0 1.0", "R: * : * : * : * 1.0"]
+    m = pomdp.parse_pomdp("\n".join(lines))
+    assert sp.issparse(m.T) and m.T.nnz == S * 120
+    n = S * 120  # a model given explicit zeros: each row's 1 and a stored 0 beside it
+    cols = np.stack([(np.arange(n) // 120 + 1) % S, (np.arange(n) // 120 + 2) % S], axis=1).ravel()
+    data = np.tile([1.0, 0.0], n)
+    model = pomdp.FinitePOMDP(
+        sp.csr_array((data, cols, np.arange(0, 2 * n + 1, 2)), shape=(n, S)), m.Z, m.R, 0.9
+    )
+    stored = model.T.nnz
+    text = pomdp_text(model)
+    assert text.count("\nT: ") == n
+    assert model.T.nnz == stored  # writing changed nothing in the model

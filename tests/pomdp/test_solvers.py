@@ -131,3 +131,31 @@ def test_hsvi_brackets_the_exact_value_on_random_pomdps(seed):
     exact = pomdp.incremental_pruning(m, tol=1e-8)
     h = pomdp.hsvi(m, gap=1e-2, time_limit=30)
     assert h.lower <= exact.lower + 1e-9 and exact.lower <= h.upper + 1e-9
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_compiled_point_backup_is_the_formula(seed):
+    # alpha_b = max_a [R_a + gamma sum_o argmax_alpha b . (M_ao alpha)], M_ao = T_a diag(Z[a, :, o]),
+    # written here with dense numpy as the papers write it; bellkit's kernel never forms M_ao.
+    from bellkit.pomdp.bounds import Backups
+
+    m = random_pomdp(seed, S=5, A=3, O=3, gamma=0.9)
+    rng = np.random.default_rng(seed)
+    Gamma = rng.normal(size=(7, 5))
+    B = rng.dirichlet(np.ones(5) * 0.4, size=20)
+    vectors, actions = Backups(m).at(B, Gamma)
+    T = np.asarray(m.T)
+    for b, vec, act in zip(B, vectors, actions, strict=True):
+        best = None
+        for a in range(3):
+            alpha = m.R[:, a].copy()
+            for o in range(3):
+                M = T[:, a, :] * m.Z[a, :, o][None, :]
+                alpha += m.gamma * M @ Gamma[np.argmax(Gamma @ (b @ M))]
+            if best is None or b @ alpha > b @ best[0]:
+                best = (alpha, a)
+        np.testing.assert_allclose(vec, best[0], rtol=1e-12, atol=1e-12)
+        assert act == best[1]
+    p, nxt = Backups(m).successors(B[0], 1)
+    np.testing.assert_allclose(p, m.observation_probabilities(B[0], 1), rtol=1e-12)
+    np.testing.assert_allclose(nxt[2], m.belief_update(B[0], 1, 2), rtol=1e-12)

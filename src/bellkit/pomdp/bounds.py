@@ -25,7 +25,7 @@ from bellkit.pomdp.model import FinitePOMDP
 from bellkit.pomdp.policy import AlphaVectorPolicy
 from bellkit.specs import check_count, check_number
 
-__all__ = ["blind", "dynamics", "fast_informed_bound", "observation_matrices", "qmdp"]
+__all__ = ["Backups", "blind", "dynamics", "fast_informed_bound", "observation_matrices", "qmdp"]
 
 
 def dynamics(pomdp: FinitePOMDP) -> tuple[list[FloatArray], FloatArray]:
@@ -56,27 +56,45 @@ def observation_matrices(pomdp: FinitePOMDP, Ts: list[FloatArray]) -> list[list[
     return [[Ta * pomdp.Z[a][:, o][None, :] for o in range(pomdp.n_observations)] for a, Ta in enumerate(Ts)]
 
 
-def point_backup(
-    B: FloatArray, Gamma: FloatArray, M: list[list[FloatArray]], R: FloatArray, gamma: float
-) -> tuple[FloatArray, IntArray]:
-    """The exact backup of the vectors ``Gamma`` at every row of ``B``: one vector and its action per row.
+class Backups:
+    """The exact point backup and the belief successors of one model, compiled (``pomdp._kernels``).
 
-    ``alpha_b = max_a [R_a + gamma sum_o argmax_{alpha in Gamma} b . (M_ao alpha)]`` (ties in the
-    inner argmax to the lowest index, in the outer to the lowest action).
+    ``alpha_b = max_a [R_a + gamma sum_o argmax_{alpha in Gamma} b . (M_ao alpha)]``, ``M_ao[s, s']
+    = T(s'|s, a) Z(o|s', a)`` (ties in the inner argmax to the lowest index, in the outer to the
+    lowest action): PBVI's backups and HSVI's lower bound both call :meth:`at`. ``T`` is kept as
+    one CSR of rows ``s * A + a`` with terminal rows zeroed (worth 0), so a backup costs ``T``'s
+    entries and the belief's support, never an ``(S, S)`` matrix.
     """
-    n, S = B.shape
-    best_value = np.full(n, -np.inf)
-    best_vec = np.zeros((n, S))
-    best_act = np.zeros(n, dtype=np.int64)
-    for a, per_o in enumerate(M):
-        vec = np.tile(R[:, a], (n, 1))
-        for Mo in per_o:
-            G = Gamma @ Mo.T  # (K, S): each vector seen through (a, o)
-            vec += gamma * G[(B @ G.T).argmax(axis=1)]
-        value = np.einsum("ns,ns->n", B, vec)
-        take = value > best_value
-        best_value[take], best_vec[take], best_act[take] = value[take], vec[take], a
-    return best_vec, best_act
+
+    def __init__(self, pomdp: FinitePOMDP) -> None:
+        S, A = pomdp.n_states, pomdp.n_actions
+        dense = not sp.issparse(pomdp.T)
+        T = sp.csr_array(np.asarray(pomdp.T).reshape(S * A, S)) if dense else sp.csr_array(pomdp.T, copy=True)
+        T.eliminate_zeros()
+        T.data[np.repeat(np.repeat(pomdp.terminal, A), np.diff(T.indptr))] = 0.0
+        self.indptr, self.indices, self.data = T.indptr.astype(np.int64), T.indices.astype(np.int64), T.data
+        self.R = pomdp.R * (~pomdp.terminal)[:, None]
+        self.Z = np.ascontiguousarray(pomdp.Z, dtype=np.float64)
+        self.gamma = float(pomdp.gamma)
+        self.n_actions = A
+
+    def at(self, B: FloatArray, Gamma: FloatArray) -> tuple[FloatArray, IntArray]:
+        """The backup of the vectors ``Gamma`` at every row of ``B``: one vector and its action per row."""
+        from bellkit.pomdp._kernels import belief_backups
+
+        B = np.ascontiguousarray(np.atleast_2d(B), dtype=np.float64)
+        Gamma = np.ascontiguousarray(Gamma, dtype=np.float64)
+        vectors, actions = belief_backups(
+            B, self.n_actions, self.indptr, self.indices, self.data, self.Z, self.R, Gamma, self.gamma
+        )
+        return np.asarray(vectors), np.asarray(actions)
+
+    def successors(self, b: FloatArray, a: int) -> tuple[FloatArray, FloatArray]:
+        """``P(o | b, a)`` ``(O,)`` and the belief after each observation ``(O, S)`` (0 where ``P = 0``)."""
+        from bellkit.pomdp._kernels import successors
+
+        p, nxt = successors(b, a, self.n_actions, self.indptr, self.indices, self.data, self.Z)
+        return np.asarray(p), np.asarray(nxt)
 
 
 def _need_discount(pomdp: FinitePOMDP, method: str) -> None:

@@ -52,10 +52,11 @@ def advantage(alpha: FloatArray, others: FloatArray) -> tuple[float, FloatArray]
     return float(gain), b
 
 
-def prune(vectors: FloatArray, tol: float = PRUNE_TOLERANCE) -> IntArray:
+def prune(vectors: FloatArray, tol: float = PRUNE_TOLERANCE, pointwise: bool = False) -> IntArray:
     """The indices of a minimal subset of ``vectors`` with the same upper surface (Lark's filter).
 
-    Pointwise-dominated vectors and duplicates go first; then each candidate either gains a witness
+    Pointwise-dominated vectors and duplicates go first (with ``pointwise``, only they: no
+    program is solved, and the surface is the same); then each candidate either gains a witness
     belief (where the best candidate there is kept, ties to the lexicographically largest) or is
     shown useless by :func:`advantage`'s program (compiled: :func:`~bellkit.pomdp._kernels.prune_sorted`).
     """
@@ -64,7 +65,7 @@ def prune(vectors: FloatArray, tol: float = PRUNE_TOLERANCE) -> IntArray:
     if vectors.shape[0] <= 1:
         return np.arange(vectors.shape[0])
     order = np.lexsort(vectors.T[::-1])[::-1]  # lexicographically largest first
-    keep = prune_sorted(np.ascontiguousarray(vectors[order], dtype=np.float64), tol)
+    keep = prune_sorted(np.ascontiguousarray(vectors[order], dtype=np.float64), tol, pointwise)
     return np.sort(order[keep])
 
 

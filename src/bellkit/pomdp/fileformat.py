@@ -489,6 +489,8 @@ def _build(m: _Model, where: str) -> FinitePOMDP:
             scale = 1.0 if abs(total - 1.0) <= _EXACT else total
             normalised += scale != 1.0
             for t, p in row.items():
+                if p == 0.0:  # an entry set to 0 (after a wildcard's, say) is not stored
+                    continue
                 rows.append(s * A + a)
                 cols.append(t)
                 vals.append(p / scale)
@@ -572,7 +574,8 @@ def pomdp_text(pomdp: FinitePOMDP) -> str:
     for a in range(A):
         Ta = pomdp.transition(a)
         if sp.issparse(Ta):
-            Ta = sp.csr_array(Ta)
+            Ta = sp.csr_array(Ta, copy=True)  # a copy: the model's own arrays are never changed
+            Ta.eliminate_zeros()  # an unset entry is 0: only the others are written
             for s in range(S):
                 for k in range(Ta.indptr[s], Ta.indptr[s + 1]):
                     lines.append(f"T: {an[a]} : {sn[s]} : {sn[Ta.indices[k]]} {num(float(Ta.data[k]))}")

@@ -25,7 +25,8 @@ from collections.abc import Callable
 import numpy as np
 
 from bellkit._types import FloatArray
-from bellkit.pomdp.bounds import blind, dynamics, fast_informed_bound, observation_matrices, point_backup
+from bellkit.pomdp._kernels import sawtooth, upper_q
+from bellkit.pomdp.bounds import Backups, blind, fast_informed_bound
 from bellkit.pomdp.exact import prune
 from bellkit.pomdp.model import FinitePOMDP
 from bellkit.pomdp.policy import AlphaVectorPolicy
@@ -35,61 +36,48 @@ __all__ = ["hsvi"]
 
 
 class _Upper:
-    """The sawtooth upper bound: corner values and points ``(b_i, v_i)``."""
+    """The sawtooth upper bound: corner values and points ``(b_i, v_i)``, each point by its support."""
 
     def __init__(self, corners: FloatArray) -> None:
         self.corners = corners
-        S = corners.shape[0]
-        self.points = np.zeros((0, S))
-        self.values = np.zeros(0)
+        self.indptr = np.zeros(1, dtype=np.int64)
+        self.indices = np.zeros(0, dtype=np.int64)
+        self.data = np.zeros(0)
+        self.excess = np.zeros(0)  # v_i - c . b_i <= 0: each point lies below the corners' plane
 
     def __call__(self, B: FloatArray) -> FloatArray:
         """The bound at each row of ``B`` ``(m, S)``."""
         base = B @ self.corners
-        if self.points.shape[0] == 0:
+        if self.excess.size == 0:
             return np.asarray(base)
-        P = self.points
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(P[None, :, :] > 0, B[:, None, :] / P[None, :, :], np.inf)
-        phi = ratio.min(axis=2)  # (m, n)
-        excess = self.values - P @ self.corners  # <= 0: each point lies below the corners' plane
-        return np.asarray(np.minimum(base, (base[:, None] + phi * excess[None, :]).min(axis=1)))
+        return np.asarray(sawtooth(B, base, self.indptr, self.indices, self.data, self.excess))
 
     def add(self, b: FloatArray, v: float) -> None:
         """Record ``V(b) <= v`` where it tightens the bound."""
         if v < float(self(b[None])[0]) - 1e-12:
-            self.points = np.vstack([self.points, b])
-            self.values = np.append(self.values, v)
+            support = np.flatnonzero(b > 0)
+            self.indices = np.concatenate([self.indices, support])
+            self.data = np.concatenate([self.data, b[support]])
+            self.indptr = np.append(self.indptr, self.indices.size)
+            self.excess = np.append(self.excess, v - float(b @ self.corners))
 
 
-class _Model:
-    """What a backup at a belief reads: ``T_a``, ``Z``, ``R`` and the per-observation matrices."""
-
-    def __init__(self, pomdp: FinitePOMDP) -> None:
-        self.Ts, self.R = dynamics(pomdp)
-        self.Z = pomdp.Z
-        self.g = pomdp.gamma
-        self.A, self.O = pomdp.n_actions, pomdp.n_observations
-        self.M = observation_matrices(pomdp, self.Ts)
-
-    def successors(self, b: FloatArray, a: int) -> tuple[FloatArray, FloatArray]:
-        """``P(o | b, a)`` ``(O,)`` and the belief after each observation ``(O, S)`` (0 where ``P = 0``)."""
-        joint = (b @ self.Ts[a])[None, :] * self.Z[a].T  # (O, S)
-        p = joint.sum(axis=1)
-        return p, np.divide(joint, p[:, None], out=np.zeros_like(joint), where=p[:, None] > 0)
+class _Model(Backups):
+    """The backups, and the upper bound's action values at a belief."""
 
     def upper_q(self, b: FloatArray, upper: _Upper) -> FloatArray:
-        """``Q_upper(b, a)`` for every action."""
-        q = np.empty(self.A)
-        for a in range(self.A):
-            p, nxt = self.successors(b, a)
-            q[a] = b @ self.R[:, a] + self.g * float(p @ upper(nxt))
-        return q
+        """``Q_upper(b, a)`` for every action (compiled: :func:`bellkit.pomdp._kernels.upper_q`)."""
+        return np.asarray(
+            upper_q(
+                b, self.n_actions, self.indptr, self.indices, self.data, self.Z, self.R, self.gamma,
+                upper.corners, upper.indptr, upper.indices, upper.data, upper.excess,
+            )
+        )  # fmt: skip
 
     def lower_backup(self, b: FloatArray, Gamma: FloatArray) -> tuple[FloatArray, int]:
         """The exact point backup of the vectors ``Gamma`` at ``b``: a vector and its action."""
-        vec, act = point_backup(b[None], Gamma, self.M, self.R, self.g)
-        return vec[0], int(act[0])
+        vectors, actions = self.at(b, Gamma)
+        return vectors[0], int(actions[0])
 
 
 def hsvi(
@@ -155,14 +143,14 @@ def hsvi(
                 Gamma, acts = np.vstack([Gamma, vec]), np.append(acts, a)
             upper.add(b, float(model.upper_q(b, upper).max()))
         if trials % 10 == 0:
-            keep = prune(Gamma)
+            keep = prune(Gamma, pointwise=True)  # HSVI2's pruning: no program to solve
             Gamma, acts = Gamma[keep], acts[keep]
         lo, hi = lower_at(b0), float(upper(b0[None])[0])
         seconds = time.perf_counter() - start
         log.append((float(trials), seconds, lo, hi, float(len(Gamma))))
         if callback is not None:
             callback(trials, seconds, lo, hi, len(Gamma))
-    keep = prune(Gamma)
+    keep = prune(Gamma, pointwise=True)  # HSVI2's pruning: no program to solve
     Gamma, acts = Gamma[keep], acts[keep]
     lo, hi = lower_at(b0), float(upper(b0[None])[0])
     return AlphaVectorPolicy(

@@ -20,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 
 from bellkit._types import FloatArray, Seed
-from bellkit.pomdp.bounds import blind, dynamics, fast_informed_bound, observation_matrices, point_backup
+from bellkit.pomdp.bounds import Backups, blind, dynamics, fast_informed_bound
 from bellkit.pomdp.exact import prune
 from bellkit.pomdp.model import FinitePOMDP
 from bellkit.pomdp.policy import AlphaVectorPolicy
@@ -88,16 +88,14 @@ def point_based(
     B = reachable_beliefs(pomdp, n_beliefs, seed=seed) if beliefs is None else np.atleast_2d(beliefs)
     if B.shape[1] != pomdp.n_states:
         raise ValueError(f"beliefs must have {pomdp.n_states} columns (one per state), got {B.shape[1]}")
-    Ts, R = dynamics(pomdp)
-    g = pomdp.gamma
-    M = observation_matrices(pomdp, Ts)
+    backups = Backups(pomdp)
     Gamma, acts = floor.vectors, floor.actions
     values, corners = (B @ Gamma.T).max(axis=1), Gamma.max(axis=0)
     log: list[tuple[float, ...]] = []
     converged, it = False, 0
     while it < max_iterations:
         it += 1
-        cand, cand_acts = point_backup(B, Gamma, M, R, g)
+        cand, cand_acts = backups.at(B, Gamma)
         # Each new vector's successors are vectors of this Gamma; keeping them (but those whose
         # surface the others cover) keeps V_Gamma <= H V_Gamma at every belief, so acting greedily
         # on the vectors earns at least V_Gamma(b0): the proven lower bound is what the policy earns.
