@@ -61,6 +61,7 @@ nav:
       - 6. Sweeps and statistics: notebooks/06-sweeps.ipynb
       - 7. Exploration in MDPs: notebooks/07-exploration.ipynb
       - 8. Off-policy evaluation: notebooks/08-ope.ipynb
+      - 9. POMDPs: notebooks/09-pomdp.ipynb
   - bellkit view (the lecture in the browser): view.md
   - Errors and output: errors-and-output.md
   - File formats: file-formats.md

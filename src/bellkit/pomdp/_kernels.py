@@ -1,6 +1,7 @@
 """The POMDP solvers' inner loops, compiled: the pruning program, the point backup, the sawtooth.
 
-**The pruning program**, ``max_b min_j (alpha - beta_j) . b`` over the belief simplex, is the value of a matrix game whose row player picks the belief. With the payoffs shifted to
+**The pruning program**, ``max_b min_j (alpha - beta_j) . b`` over the belief simplex, is the
+value of a matrix game whose row player picks the belief. With the payoffs shifted to
 ``H = G + c >= 1`` (``G[s, j] = alpha(s) - beta_j(s)``) it is ``1 / z - c``, ``z`` the optimum of
 ``max 1'y`` subject to ``H y <= 1``, ``y >= 0``: a program whose slack basis is feasible, solved
 here by the tableau simplex with Bland's rule (no cycling); the belief is the optimal dual prices,
