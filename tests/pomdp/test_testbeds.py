@@ -167,3 +167,37 @@ def test_point_based_on_rock_sample_earns_its_lower_bound():
     assert policy.lower <= earned.high + 1e-9
     B = pomdp.reachable_beliefs(m, 40, seed=1)
     assert _bellman_gap(m, policy, B).min() >= -1e-9
+
+
+def test_a_bad_layout_or_rate_is_refused_naming_it():
+    L = pomdp.RockSampleLayout
+    for build, words in [
+        (
+            lambda: L(4, ((9, 9),), (0, 0), 1.0, "x"),
+            r"rock cell \(9, 9\) is not \(x, y\) with integers in 0..3",
+        ),
+        (lambda: L(4, ((1, 1), (1, 1)), (0, 0), 1.0, "x"), "two rocks share a cell"),
+        (lambda: L(4, (), (0, 0), 1.0, "x"), "at least one rock"),
+        (lambda: L(4, ((1, 1),), (0, 4), 1.0, "x"), r"start cell \(0, 4\)"),
+        (lambda: L(4, ((1, 1),), (0, 0), 0.0, "x"), "half_distance must be > 0"),
+        (lambda: pomdp.tag(stay=1.5), r"stay must be in \[0, 1\], got 1.5"),
+        # 40 x 40 cells and 30 rocks: 1.7e12 states, refused before anything is built
+        (
+            lambda: pomdp.rock_sample(L(40, tuple((i, i) for i in range(30)), (0, 0), 1.0, "x")),
+            r"RockSample of 1,717,986,918,401 states and 35 actions needs about .* of memory",
+        ),
+    ]:
+        with pytest.raises(ValueError, match=words):
+            build()
+
+
+def test_the_quick_bounds_of_a_sparse_model_are_the_dense_ones():
+    # RockSample is built sparse: the blind bound solves sparse systems, FIB multiplies sparse M_ao
+    m = pomdp.rock_sample("zmdp-4-4")
+    S, A = m.n_states, m.n_actions
+    dense = pomdp.FinitePOMDP(m.T.toarray().reshape(S, A, S), m.Z, m.R, m.gamma, m.initial)
+    np.testing.assert_allclose(pomdp.blind(m).vectors, pomdp.blind(dense).vectors, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        pomdp.fast_informed_bound(m).vectors, pomdp.fast_informed_bound(dense).vectors, rtol=1e-12, atol=1e-12
+    )
+    assert pomdp.blind(m).lower == pytest.approx(10 * 0.95**3)  # leave east from (0, 2): three steps, then 10

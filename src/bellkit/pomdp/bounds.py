@@ -16,6 +16,7 @@ partially observable Markov decision processes", JAIR 13):
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -28,8 +29,12 @@ from bellkit.specs import check_count, check_number
 __all__ = ["Backups", "blind", "dynamics", "fast_informed_bound", "observation_matrices", "qmdp"]
 
 
-def dynamics(pomdp: FinitePOMDP) -> tuple[list[FloatArray], FloatArray]:
-    """``[T_a]`` as dense ``(S, S)`` matrices and ``R`` ``(S, A)``, terminal rows zeroed (worth 0).
+def dynamics(pomdp: FinitePOMDP, sparse: bool = False) -> tuple[list[Any], FloatArray]:
+    """``[T_a]`` and ``R`` ``(S, A)``, terminal rows zeroed (worth 0).
+
+    Args:
+        pomdp: The model.
+        sparse: CSR matrices, the size of their entries, instead of dense ``(S, S)`` ones.
 
     Raises:
         ValueError: If the dense matrices would not fit in memory (naming the estimate).
@@ -37,8 +42,13 @@ def dynamics(pomdp: FinitePOMDP) -> tuple[list[FloatArray], FloatArray]:
     from bellkit._memory import require_memory
 
     S, A = pomdp.n_states, pomdp.n_actions
-    require_memory(8 * A * S * S, f"the dense transitions of a POMDP of {S:,} states and {A:,} actions")
     go = (~pomdp.terminal).astype(np.float64)
+    if sparse:
+        keep = sp.diags_array(go)
+        return [sp.csr_array(keep @ sp.csr_array(pomdp.transition(a))) for a in range(A)], pomdp.R * go[
+            :, None
+        ]
+    require_memory(8 * A * S * S, f"the dense transitions of a POMDP of {S:,} states and {A:,} actions")
     Ts = []
     for a in range(A):
         Ta = pomdp.transition(a)
@@ -47,13 +57,17 @@ def dynamics(pomdp: FinitePOMDP) -> tuple[list[FloatArray], FloatArray]:
     return Ts, pomdp.R * go[:, None]
 
 
-def observation_matrices(pomdp: FinitePOMDP, Ts: list[FloatArray]) -> list[list[FloatArray]]:
+def observation_matrices(pomdp: FinitePOMDP, Ts: list[Any]) -> list[list[Any]]:
     """``M[a][o][s, s'] = T(s'|s, a) Z(o|s', a)``: what ``alpha(s')`` contributes after ``(a, o)``.
 
-    Every backup over beliefs reads these: the fast informed bound, incremental pruning's
-    projections, the point backups of PBVI and HSVI.
+    The fast informed bound and incremental pruning's projections read these (sparse ``T_a``
+    give sparse ``M_ao``); the point backups never form them (:class:`Backups`).
     """
-    return [[Ta * pomdp.Z[a][:, o][None, :] for o in range(pomdp.n_observations)] for a, Ta in enumerate(Ts)]
+
+    def through(Ta: Any, z: FloatArray) -> Any:
+        return sp.csr_array(Ta.multiply(z[None, :])) if sp.issparse(Ta) else Ta * z[None, :]
+
+    return [[through(Ta, pomdp.Z[a][:, o]) for o in range(pomdp.n_observations)] for a, Ta in enumerate(Ts)]
 
 
 class Backups:
@@ -112,9 +126,24 @@ def blind(pomdp: FinitePOMDP) -> AlphaVectorPolicy:
     """
     _need_discount(pomdp, "the blind bound")
     start = time.perf_counter()
-    Ts, R = dynamics(pomdp)
     S = pomdp.n_states
-    vectors = np.array([np.linalg.solve(np.eye(S) - pomdp.gamma * Ta, R[:, a]) for a, Ta in enumerate(Ts)])
+    if sp.issparse(pomdp.T):  # a sparse model: one sparse solve per action, no (S, S) matrix
+        from scipy.sparse.linalg import spsolve
+
+        go = sp.diags_array((~pomdp.terminal).astype(np.float64))
+        R = pomdp.R * (~pomdp.terminal)[:, None]
+        eye = sp.eye_array(S, format="csc")
+        vectors = np.array(
+            [
+                spsolve(sp.csc_array(eye - pomdp.gamma * (go @ sp.csr_array(pomdp.transition(a)))), R[:, a])
+                for a in range(pomdp.n_actions)
+            ]
+        )
+    else:
+        Ts, R = dynamics(pomdp)
+        vectors = np.array(
+            [np.linalg.solve(np.eye(S) - pomdp.gamma * Ta, R[:, a]) for a, Ta in enumerate(Ts)]
+        )
     lower = float((vectors @ pomdp.initial).max())
     log = ((0.0, time.perf_counter() - start, lower, np.inf, float(len(vectors))),)
     return AlphaVectorPolicy(vectors, np.arange(pomdp.n_actions), "blind", lower=lower, log=log)
@@ -155,7 +184,7 @@ def fast_informed_bound(
     check_count("max_iterations", max_iterations)
     start = time.perf_counter()
     alpha = qmdp(pomdp, tol).vectors.copy()
-    Ts, R = dynamics(pomdp)
+    Ts, R = dynamics(pomdp, sparse=sp.issparse(pomdp.T))
     g = pomdp.gamma
     M = observation_matrices(pomdp, Ts)
     converged, it = False, 0

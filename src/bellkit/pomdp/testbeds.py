@@ -20,7 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from bellkit._memory import require_memory
 from bellkit.pomdp.model import FinitePOMDP
+from bellkit.specs import check_count, check_number
 
 __all__ = ["ROCK_SAMPLES", "RockSampleLayout", "four_by_three", "rock_sample", "tag"]
 
@@ -40,6 +42,22 @@ class RockSampleLayout:
     start: tuple[int, int]
     half_distance: float
     source: str
+
+    def __post_init__(self) -> None:
+        check_count("n", self.n)
+        if not self.rocks:
+            raise ValueError("a RockSample needs at least one rock, got none")
+        for what, cells in (("rock", self.rocks), ("start", (self.start,))):
+            for cell in cells:
+                if not (
+                    len(cell) == 2
+                    and all(isinstance(c, (int, np.integer)) and not isinstance(c, bool) for c in cell)
+                    and all(0 <= int(c) < self.n for c in cell)
+                ):
+                    raise ValueError(f"{what} cell {cell!r} is not (x, y) with integers in 0..{self.n - 1}")
+        if len(set(map(tuple, self.rocks))) < len(self.rocks):
+            raise ValueError(f"two rocks share a cell: {self.rocks!r}")
+        check_number("half_distance", self.half_distance, low=0.0, low_open=True, finite=True)
 
     @property
     def n_states(self) -> int:
@@ -122,6 +140,8 @@ def rock_sample(
     S = layout.n_states
     end = S - 1
     A = 4 + k + 1
+    # Z dense (A, S, 2), T one entry a row, the build's index arrays: refused before any is made
+    require_memory(S * A * (2 * 8 + 8 + 8 + 8 + 8), f"RockSample of {S:,} states and {A} actions")
     x, y, r = (a.ravel() for a in np.meshgrid(np.arange(n), np.arange(n), np.arange(R_count), indexing="ij"))
     here = r + R_count * (y + n * x)  # each non-terminal state's index, in order: here == arange
     succ = np.empty((S, A), dtype=np.int64)
@@ -181,8 +201,9 @@ def tag(gamma: float = 0.95, stay: float = 0.2) -> FinitePOMDP:
 
     Args:
         gamma: Discount (0.95).
-        stay: The opponent's probability of staying while the robot moves.
+        stay: The opponent's probability of staying while the robot moves, in ``[0, 1]``.
     """
+    stay = check_number("stay", stay, low=0.0, high=1.0)
     C = len(_TAG_CELLS)
     at = {cell: i for i, cell in enumerate(_TAG_CELLS)}
     tagged = C
