@@ -159,3 +159,14 @@ def test_the_compiled_point_backup_is_the_formula(seed):
     p, nxt = Backups(m).successors(B[0], 1)
     np.testing.assert_allclose(p, m.observation_probabilities(B[0], 1), rtol=1e-12)
     np.testing.assert_allclose(nxt[2], m.belief_update(B[0], 1, 2), rtol=1e-12)
+
+
+def test_point_based_names_a_belief_that_is_not_one():
+    tiger = pomdp.tiger()
+    for beliefs, words in [
+        ([[0.5, np.nan]], r"belief\[1\] is nan"),
+        ([[0.7, 0.7]], "sums to 1.4"),
+        ([[1.0, 0.0, 0.0]], r"rows of 2 probabilities, got shape \(1, 3\)"),
+    ]:
+        with pytest.raises(ValueError, match=words):
+            pomdp.point_based(tiger, beliefs=beliefs)

@@ -22,7 +22,7 @@ import numpy as np
 from bellkit._types import FloatArray, Seed
 from bellkit.pomdp.bounds import Backups, blind, dynamics, fast_informed_bound
 from bellkit.pomdp.exact import prune
-from bellkit.pomdp.model import FinitePOMDP
+from bellkit.pomdp.model import FinitePOMDP, check_belief
 from bellkit.pomdp.policy import AlphaVectorPolicy
 from bellkit.seeding import make_rng
 from bellkit.specs import check_count, check_number
@@ -85,9 +85,15 @@ def point_based(
     start = time.perf_counter()
     floor = blind(pomdp)
     upper = fast_informed_bound(pomdp).upper
-    B = reachable_beliefs(pomdp, n_beliefs, seed=seed) if beliefs is None else np.atleast_2d(beliefs)
-    if B.shape[1] != pomdp.n_states:
-        raise ValueError(f"beliefs must have {pomdp.n_states} columns (one per state), got {B.shape[1]}")
+    if beliefs is None:
+        B = reachable_beliefs(pomdp, n_beliefs, seed=seed)
+    else:
+        given = np.atleast_2d(np.asarray(beliefs, dtype=np.float64))
+        if given.ndim != 2 or given.shape[1] != pomdp.n_states:
+            raise ValueError(
+                f"beliefs must be rows of {pomdp.n_states} probabilities, got shape {given.shape}"
+            )
+        B = np.array([check_belief(b, pomdp.n_states) for b in given])  # each row named if it is not one
     backups = Backups(pomdp)
     Gamma, acts = floor.vectors, floor.actions
     values, corners = (B @ Gamma.T).max(axis=1), Gamma.max(axis=0)
