@@ -111,3 +111,15 @@ def test_the_notebook_view_names_the_sizes():
     html = pomdp.tiger()._repr_html_()
     assert "FinitePOMDP" in html and "observations" in html
     assert repr(pomdp.tiger()) == "FinitePOMDP(states=2, actions=3, observations=2, gamma=0.95, dense)"
+
+
+def test_a_policy_shows_its_bounds_and_vectors():
+    from tests.htmlcheck import parse
+
+    policy = pomdp.incremental_pruning(pomdp.tiger(), tol=1e-9)
+    page = parse(policy._repr_html_())
+    text = " ".join(page.text)
+    assert "AlphaVectorPolicy" in text and "incremental" in text and "19.37" in text
+    assert "the vectors" in text and "script" not in page.tags  # two states: each vector shown
+    big = pomdp.blind(pomdp.rock_sample("zmdp-4-4"))
+    assert "the vectors" not in " ".join(parse(big._repr_html_()).text)  # 257 states: counts only

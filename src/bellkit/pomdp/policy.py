@@ -8,6 +8,7 @@ each vector carries the action whose value it is, so the policy acts ``argmax``'
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from html import escape
 from pathlib import Path
 from typing import Any
 
@@ -130,3 +131,31 @@ class AlphaVectorPolicy:
             f"AlphaVectorPolicy({self.method}: {self.n_vectors} vectors, V*(b0) in "
             f"[{self.lower:.6g}, {self.upper:.6g}], {self.iterations} iterations)"
         )
+
+    def _repr_html_(self) -> str:
+        """A card: the solver, the proven bounds, and the vectors by action (each vector, for few states)."""
+        from bellkit._display import card, num, table
+
+        facts = [
+            ("solver", escape(self.method)),
+            ("V*(b0) in", f"[{num(self.lower)}, {num(self.upper)}]"),
+            ("gap", num(self.gap)),
+            ("vectors", f"{self.n_vectors:,}"),
+            ("iterations", f"{self.iterations:,}" + ("" if self.converged else " (stopped at a limit)")),
+        ]
+        acts, counts = np.unique(self.actions, return_counts=True)
+        parts = [
+            table(
+                ["action", "vectors"],
+                [[str(int(a)), f"{int(c):,}"] for a, c in zip(acts, counts, strict=True)],
+            )
+        ]
+        S = self.vectors.shape[1]
+        if S <= 8:
+            rows = [
+                [str(int(a)), *(num(x) for x in v)] for v, a in zip(self.vectors, self.actions, strict=True)
+            ]
+            parts.append(
+                table(["action", *(f"s{s}" for s in range(S))], rows, "the vectors", total=len(rows))
+            )
+        return card("AlphaVectorPolicy", facts, *parts)
