@@ -27,6 +27,9 @@ from bellkit.specs import check_count, check_number
 
 __all__ = ["PRUNE_TOLERANCE", "advantage", "incremental_pruning", "prune"]
 
+_SMALL = 1 << 24
+"""Cross-sums up to 16 MB are not checked against the memory limits (each check reads /proc)."""
+
 PRUNE_TOLERANCE = 1e-9
 """A vector whose best advantage over the others is at most this is pruned (pomdp-solve's scale)."""
 
@@ -103,9 +106,9 @@ def _backup(
             if acc is None:
                 acc = part
             else:
-                require_memory(
-                    8 * acc.shape[0] * part.shape[0] * part.shape[1], "a cross-sum of alpha-vectors"
-                )
+                size = 8 * acc.shape[0] * part.shape[0] * part.shape[1]
+                if size > _SMALL:  # reading the limits costs more than a small cross-sum itself
+                    require_memory(size, "a cross-sum of alpha-vectors")
                 acc = (acc[:, None, :] + part[None, :, :]).reshape(-1, part.shape[1])
                 acc = acc[prune(acc, tol)]
             if time.perf_counter() > deadline:
