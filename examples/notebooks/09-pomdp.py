@@ -17,7 +17,7 @@ import numpy as np
 from bellkit import pomdp
 
 QUICK = os.environ.get("BELLKIT_QUICK") == "1"
-EPISODES, HSVI_SECONDS = (1_000, 10) if QUICK else (10_000, 60)
+EPISODES, HSVI_SECONDS = (1_000, 5) if QUICK else (10_000, 60)
 
 tiger = pomdp.tiger(gamma=0.95)
 tiger
