@@ -43,18 +43,17 @@ def dynamics(pomdp: FinitePOMDP, sparse: bool = False) -> tuple[list[Any], Float
 
     S, A = pomdp.n_states, pomdp.n_actions
     go = (~pomdp.terminal).astype(np.float64)
+    R = pomdp.R * go[:, None]
     if sparse:
         keep = sp.diags_array(go)
-        return [sp.csr_array(keep @ sp.csr_array(pomdp.transition(a))) for a in range(A)], pomdp.R * go[
-            :, None
-        ]
+        return [sp.csr_array(keep @ sp.csr_array(pomdp.transition(a))) for a in range(A)], R
     require_memory(8 * A * S * S, f"the dense transitions of a POMDP of {S:,} states and {A:,} actions")
     Ts = []
     for a in range(A):
         Ta = pomdp.transition(a)
         dense = Ta.toarray() if sp.issparse(Ta) else np.array(Ta)
         Ts.append(dense * go[:, None])
-    return Ts, pomdp.R * go[:, None]
+    return Ts, R
 
 
 def observation_matrices(pomdp: FinitePOMDP, Ts: list[Any]) -> list[list[Any]]:
